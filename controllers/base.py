@@ -1,0 +1,79 @@
+"""The Controller protocol and the timing statistics every controller reports."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from locobench.envs.robots import RobotSpec
+from locobench.envs.types import Command, JointCommand, RobotState
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What the runner drives: `act()` is called every `control_dt` seconds of simulated time."""
+
+    name: str
+    control_dt: float
+    stats: ControllerStats
+
+    def reset(self, spec: RobotSpec, state: RobotState) -> None: ...
+
+    def act(self, state: RobotState, command: Command) -> JointCommand: ...
+
+
+@dataclass
+class ControllerStats:
+    """Per-call timings (ms), solver timings (ms) and failures; solve lists stay empty without a solver."""
+
+    act_ms: list[float] = field(default_factory=list)
+    solve_ms: list[float] = field(default_factory=list)
+    solver_iterations: list[int] = field(default_factory=list)
+    solver_failures: int = 0
+
+    def clear(self) -> None:
+        self.act_ms.clear()
+        self.solve_ms.clear()
+        self.solver_iterations.clear()
+        self.solver_failures = 0
+
+    def summary(self) -> dict[str, float | int | None]:
+        """Mean / p95 / max of the timings; None where nothing was measured (no solver)."""
+        out: dict[str, float | int | None] = {"solver_failures": self.solver_failures}
+        for name, values in (("act_ms", self.act_ms), ("solve_ms", self.solve_ms)):
+            v = np.asarray(values)
+            has = v.size > 0
+            out[f"{name}_mean"] = float(v.mean()) if has else None
+            out[f"{name}_p95"] = float(np.percentile(v, 95)) if has else None
+            out[f"{name}_max"] = float(v.max()) if has else None
+        return out
+
+
+class Timer:
+    """Context manager appending the elapsed wall time (ms) to a list."""
+
+    def __init__(self, sink: list[float]):
+        self.sink = sink
+
+    def __enter__(self) -> Timer:
+        self._t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.sink.append((time.perf_counter() - self._t0) * 1e3)
+
+
+_blas_limited = False
+
+
+def limit_blas_threads() -> None:
+    """Pin BLAS to one thread: controller math is small matrices, where two threads on two cores
+    were measured 30x slower."""
+    global _blas_limited
+    if not _blas_limited:
+        threadpool_limits(limits=1, user_api="blas")
+        _blas_limited = True

@@ -1,0 +1,503 @@
+"""The batched simulation core: N independent episodes of one robot, stepped in one process.
+
+Each env slot owns an MjModel (its terrain, friction and motor gains live there) and an MjData.
+The JointCommand motor law is MuJoCo's own affine actuator, set up once per model:
+force = clip(ctrl - kp * q - kd * dq, +-tau_max) with ctrl = kp * q_des + kd * dq_des + tau_ff, so
+`mj_step(m, d, k)` applies the command at every physics step without a Python round trip.
+Observations, rewards and terminations are computed with numpy over the whole batch. The
+single-env `LocomotionEnv` is this core with N = 1, so both give the same trajectories.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field, replace
+
+import mujoco
+import numpy as np
+
+from locobench.envs.observations import ObservationConfig, actor_obs, actor_size, privileged_obs, privileged_size
+from locobench.envs.rewards import RewardConfig, reward_terms, total_reward
+from locobench.envs.robots import RobotSpec, load_robot
+from locobench.envs.tasks import CommandConfig, CommandState, PushConfig, PushSchedule, ScheduledPush
+from locobench.envs.terrain import SEEDED_TERRAINS, Terrain, TerrainConfig, generate_terrain
+from locobench.envs.types import Command, JointCommand, RobotState
+
+TASKS = ("flat", "push", "terrain")
+ACTION_MODES = ("position", "motor")
+FALL_HEIGHT_FRACTION = 0.5  # a fall: base height above the terrain under 50 % of nominal
+FALL_TILT_RAD = math.radians(60.0)  # ... or roll or pitch beyond 60 degrees
+
+
+def task_defaults(task: str) -> tuple[CommandConfig, PushConfig | None, TerrainConfig]:
+    """Command, push and terrain of each task when the caller gives none (RL-friendly defaults)."""
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; expected one of: {', '.join(TASKS)}")
+    command = CommandConfig(sample=True)
+    if task == "flat":
+        return command, None, TerrainConfig(type="flat")
+    if task == "push":
+        return command, PushConfig(random=True), TerrainConfig(type="flat")
+    return command, None, TerrainConfig(type="rough", level=1, patch_start=0.5, patch_length=6.0, width=6.0)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines an episode distribution. None fields take the task's default."""
+
+    robot: str | RobotSpec = "quadruped"
+    task: str = "flat"
+    control_dt: float = 0.02
+    action_mode: str = "position"
+    command: CommandConfig | None = None
+    push: PushConfig | None = None
+    terrain: TerrainConfig | None = None
+    max_episode_s: float = 20.0
+    friction: float | tuple[float, float] | None = None  # ground friction per episode (range: sampled)
+    init_joint_noise: float = 0.0  # rad, uniform noise on the home joint angles at reset
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    privileged_obs: bool = False  # observations as {"policy": actor, "critic": privileged}
+    measure_energy: bool = False  # integrate |tau . dq| at every physics step (cost of transport)
+
+    def resolved(self) -> EnvConfig:
+        """The config with task defaults filled in and every value checked."""
+        command, push, terrain = task_defaults(self.task)
+        cfg = replace(
+            self,
+            command=_as(CommandConfig, self.command, command),
+            push=_as(PushConfig, self.push, push),
+            terrain=_as(TerrainConfig, self.terrain, terrain),
+        )
+        if cfg.action_mode not in ACTION_MODES:
+            raise ValueError(f"unknown action_mode {cfg.action_mode!r}; expected one of: {', '.join(ACTION_MODES)}")
+        if not (math.isfinite(cfg.max_episode_s) and cfg.max_episode_s > 0):
+            raise ValueError(f"max_episode_s must be positive, got {cfg.max_episode_s!r}")
+        if not (math.isfinite(cfg.control_dt) and cfg.control_dt > 0):
+            raise ValueError(f"control_dt must be positive, got {cfg.control_dt!r}")
+        return cfg
+
+
+def _as(cls: type, value: object, default: object) -> object:
+    """Accept a config dataclass, a dict of its fields (gym.make kwargs), or None (default)."""
+    if value is None:
+        return default
+    if isinstance(value, dict):
+        return cls(**value)
+    if not isinstance(value, cls):
+        raise TypeError(f"expected {cls.__name__} or dict, got {type(value).__name__}")
+    return value
+
+
+@dataclass
+class ModelIndex:
+    """Ids in one compiled model (terrain geoms are added to the world body, so geom ids shift)."""
+
+    is_terrain: np.ndarray  # (ngeom,) bool
+    foot_of_geom: np.ndarray  # (ngeom,) int, -1 if not a foot
+    forbidden: np.ndarray  # (ngeom,) bool: robot geoms whose terrain contact is a fall
+    penalised: np.ndarray  # (ngeom,) bool: robot geoms other than feet (collision penalty)
+    ground_geoms: np.ndarray  # terrain geoms at the ground friction (friction randomisation)
+
+
+def _index(model: mujoco.MjModel, spec: RobotSpec, terrain: Terrain) -> ModelIndex:
+    geom_body = model.geom_bodyid
+    is_terrain = geom_body == 0
+    foot = np.full(model.ngeom, -1)
+    for k, name in enumerate(spec.foot_geoms):
+        foot[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)] = k
+    ok_bodies = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in spec.contact_ok_bodies}
+    ok_bodies |= {int(geom_body[g]) for g in np.flatnonzero(foot >= 0)}
+    robot = ~is_terrain
+    forbidden = robot & ~np.isin(geom_body, list(ok_bodies))
+    penalised = robot & (foot < 0)
+    ground = np.flatnonzero(is_terrain & np.isclose(model.geom_friction[:, 0], terrain.config.friction))
+    return ModelIndex(is_terrain, foot, forbidden, penalised, ground)
+
+
+@dataclass
+class Slot:
+    """One env of the batch: its model, data, terrain and episode state."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    index: ModelIndex
+    terrain: Terrain
+    terrain_key: tuple
+    rng: np.random.Generator
+    command: CommandState
+    pushes: PushSchedule
+    friction: float = 0.9
+    step: int = 0  # physics steps since reset
+    energy: float = 0.0  # J, integral of |tau . dq| (when measured)
+    push_force: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+class LocomotionCore:
+    """N episodes of one robot. `reset(i)` and `step(actions)` are all the env classes need."""
+
+    def __init__(self, config: EnvConfig, num_envs: int = 1):
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.config = cfg = config.resolved()
+        self.spec = spec = load_robot(cfg.robot)
+        self.num_envs = n = num_envs
+        self.physics_dt = float(spec.model.opt.timestep)
+        self.n_substeps = round(cfg.control_dt / self.physics_dt)
+        if self.n_substeps < 1 or abs(self.n_substeps * self.physics_dt - cfg.control_dt) > 1e-9:
+            raise ValueError(f"control_dt {cfg.control_dt} must be a multiple of the physics step {self.physics_dt}")
+        self.control_dt = self.n_substeps * self.physics_dt
+        self.max_steps = round(cfg.max_episode_s / self.control_dt)
+        nj, nf = spec.n_joints, spec.n_legs
+        self.n_action = nj if cfg.action_mode == "position" else 5 * nj
+        self.actor_dim = actor_size(nj, nj)
+        self.privileged_dim = privileged_size(nf, cfg.observation)
+        self._mg = spec.total_mass * float(np.linalg.norm(spec.model.opt.gravity))
+        self._scan = cfg.observation.scan_points()
+        self._kp, self._kd = np.array(spec.kp), np.array(spec.kd)
+        self._qi, self._vi, self._ai = spec.qpos_idx, spec.dof_idx, spec.actuator_idx
+        self._compiled: dict[tuple, tuple[mujoco.MjModel, Terrain, ModelIndex]] = {}
+        ranges = np.array(cfg.command.ranges or spec.command_ranges, dtype=np.float64)
+        self.slots: list[Slot] = []
+        for _ in range(n):
+            model, terrain, index, key = self._model_for(cfg.terrain, 0)
+            self.slots.append(
+                Slot(model, mujoco.MjData(model), index, terrain, key, np.random.default_rng(),
+                     CommandState(cfg.command, ranges), PushSchedule(cfg.push or PushConfig(), self.physics_dt))
+            )
+        # batch buffers, refreshed by _gather()
+        self.qpos = np.zeros((n, spec.model.nq))
+        self.qvel = np.zeros((n, spec.model.nv))
+        self.rot = np.zeros((n, 3, 3))
+        self.tau = np.zeros((n, nj))
+        self.foot_contact = np.zeros((n, nf), dtype=bool)
+        self.n_forbidden = np.zeros(n, dtype=np.int64)
+        self.n_collisions = np.zeros(n, dtype=np.int64)
+        self.base_terrain_height = np.zeros(n)
+        self.command = np.zeros((n, 3))
+        self.last_action = np.zeros((n, self.n_action))
+        self.dq_prev = np.zeros((n, nj))
+        self.air_time = np.zeros((n, nf))
+        self.episode_steps = np.zeros(n, dtype=np.int64)
+        self._obs = np.zeros((n, self.actor_dim), dtype=np.float32)
+        self.reward_terms: dict[str, np.ndarray] = {}
+
+    # ---- models -------------------------------------------------------------------------------
+    def _model_for(self, terrain_cfg: TerrainConfig, seed: int) -> tuple[mujoco.MjModel, Terrain, ModelIndex, tuple]:
+        """A private copy of the robot + terrain model (compiled once per terrain, then copied)."""
+        key = (terrain_cfg, seed if terrain_cfg.type in SEEDED_TERRAINS else 0)
+        if key not in self._compiled:
+            terrain = generate_terrain(terrain_cfg, key[1])
+            mjspec = self.spec.mjspec()
+            terrain.add_to_spec(mjspec)
+            model = mjspec.compile()
+            _install_motor_model(model, self.spec)
+            self._compiled[key] = (model, terrain, _index(model, self.spec, terrain))
+        model, terrain, index = self._compiled[key]
+        return copy.copy(model), terrain, index, key
+
+    # ---- reset --------------------------------------------------------------------------------
+    def seed(self, i: int, seed: int | None) -> None:
+        self.slots[i].rng = np.random.default_rng(seed)
+
+    def reset(self, i: int) -> None:
+        """Start a new episode in slot i, drawing everything random from the slot's generator."""
+        cfg, spec, slot = self.config, self.spec, self.slots[i]
+        rng = slot.rng
+        terrain_seed = int(rng.integers(2**31))
+        key = (cfg.terrain, terrain_seed if cfg.terrain.type in SEEDED_TERRAINS else 0)
+        if key != slot.terrain_key:
+            slot.model, slot.terrain, slot.index, slot.terrain_key = self._model_for(cfg.terrain, terrain_seed)
+            slot.data = mujoco.MjData(slot.model)
+        m, d = slot.model, slot.data
+        slot.friction = self._set_friction(slot, rng)
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = spec.home_qpos
+        d.qpos[2] = spec.nominal_height + float(slot.terrain.height(0.0, 0.0, include_hidden=True))
+        if cfg.init_joint_noise > 0:
+            d.qpos[self._qi] += rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, spec.n_joints)
+        mujoco.mj_forward(m, d)
+        slot.step, slot.energy = 0, 0.0
+        slot.push_force = np.zeros(3)
+        slot.command.reset(rng)
+        slot.pushes.reset(rng)
+        self.command[i] = slot.command.value
+        self.last_action[i] = 0.0
+        self.air_time[i] = 0.0
+        self.episode_steps[i] = 0
+        self._gather_one(i)
+        self.dq_prev[i] = self.qvel[i, self._vi]
+
+    def _set_friction(self, slot: Slot, rng: np.random.Generator) -> float:
+        value = self.config.friction
+        if value is None:
+            return slot.terrain.config.friction
+        mu = float(rng.uniform(*value)) if isinstance(value, tuple) else float(value)
+        slot.model.geom_friction[slot.index.ground_geoms, 0] = mu
+        return mu
+
+    # ---- step ---------------------------------------------------------------------------------
+    def joint_commands(self, actions: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(q_des, dq_des, kp, kd, tau_ff), each (N, n_joints), from checked actions."""
+        n, nj = actions.shape[0], self.spec.n_joints
+        if self.config.action_mode == "position":
+            q_des = self.spec.q_home + self.spec.action_scale * np.clip(actions, -1.0, 1.0)
+            zeros = np.zeros((n, nj))
+            return q_des, zeros, np.broadcast_to(self._kp, (n, nj)), np.broadcast_to(self._kd, (n, nj)), zeros
+        parts = actions.reshape(n, 5, nj)
+        for k, name in ((2, "kp"), (3, "kd")):
+            if (parts[:, k] < 0).any():
+                raise ValueError(f"{name} must be >= 0, got {parts[:, k][parts[:, k] < 0][0]!r}")
+        return tuple(parts[:, k] for k in range(5))
+
+    def check_actions(self, actions: np.ndarray) -> np.ndarray:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, self.n_action):
+            raise ValueError(f"action has shape {a.shape}, expected {(self.num_envs, self.n_action)} "
+                             f"({self.config.action_mode} mode)")
+        if not np.isfinite(a).all():
+            bad = np.argwhere(~np.isfinite(a))[0]
+            raise ValueError(f"action contains a non-finite value {a[tuple(bad)]!r} at index {tuple(int(b) for b in bad)}")
+        return a
+
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
+        """Apply one control step (n_substeps physics steps) to every active env."""
+        actions = self.check_actions(actions)
+        q_des, dq_des, kp, kd, tau_ff = self.joint_commands(actions)
+        ctrl = kp * q_des + kd * dq_des + tau_ff
+        motor = self.config.action_mode == "motor"
+        ai = self._ai
+        envs = range(self.num_envs) if active is None else np.flatnonzero(active)
+        for i in envs:
+            slot = self.slots[i]
+            if motor:
+                slot.model.actuator_biasprm[ai, 1] = -kp[i]
+                slot.model.actuator_biasprm[ai, 2] = -kd[i]
+            slot.data.ctrl[ai] = ctrl[i]
+            self._advance(slot)
+            slot.pushes.advance(slot.step, slot.rng)
+        self.dq_prev[:] = self.qvel[:, self._vi]
+        self._gather(envs)
+        for i in envs:
+            slot = self.slots[i]
+            self.command[i] = slot.command.update(slot.step * self.physics_dt, self._yaw(i), slot.rng)
+            self.episode_steps[i] += 1
+        self._prev_action = self.last_action.copy()
+        self.last_action[list(envs)] = actions[list(envs)]
+
+    def _advance(self, slot: Slot) -> None:
+        """n_substeps physics steps; split where a push starts or ends, single steps for energy."""
+        m, d, k = slot.model, slot.data, self.n_substeps
+        push = slot.pushes.current(slot.step)
+        end = slot.step + k
+        if not self.config.measure_energy and (push is None or push.start_step >= end) and not slot.push_force.any():
+            mujoco.mj_step(m, d, k)
+            slot.step = end
+            return
+        while slot.step < end:
+            push = slot.pushes.current(slot.step)
+            if push is not None and push.start_step <= slot.step:
+                self._apply_push(slot, push)
+                n = min(end, push.end_step) - slot.step
+            else:
+                self._clear_push(slot)
+                n = (end if push is None else min(end, push.start_step)) - slot.step
+            if self.config.measure_energy:
+                for _ in range(n):
+                    mujoco.mj_step(m, d)
+                    slot.energy += float(np.abs(d.actuator_force[self._ai] @ d.qvel[self._vi])) * self.physics_dt
+            else:
+                mujoco.mj_step(m, d, n)
+            slot.step += n
+        if slot.pushes.current(slot.step) is None or slot.pushes.current(slot.step).start_step > slot.step:
+            self._clear_push(slot)
+
+    def _apply_push(self, slot: Slot, push: ScheduledPush) -> None:
+        if push.force is None:  # direction fixed in the heading frame at push start
+            rot = slot.data.xmat[self.spec.torso_id].reshape(3, 3)
+            ang = math.atan2(rot[1, 0], rot[0, 0]) + math.radians(push.dir_deg)
+            mag = self.spec.total_mass * push.dv / (push.n_steps * self.physics_dt)
+            push.force = np.array([mag * math.cos(ang), mag * math.sin(ang), 0.0])
+        slot.data.xfrc_applied[self.spec.torso_id, :3] = push.force
+        slot.push_force = push.force
+
+    def _clear_push(self, slot: Slot) -> None:
+        slot.data.xfrc_applied[self.spec.torso_id, :3] = 0.0
+        slot.push_force = np.zeros(3)
+
+    # ---- batch state --------------------------------------------------------------------------
+    def _gather(self, envs) -> None:
+        for i in envs:
+            self._gather_one(i)
+
+    def _gather_one(self, i: int) -> None:
+        slot, torso = self.slots[i], self.spec.torso_id
+        d, idx = slot.data, slot.index
+        self.qpos[i] = d.qpos
+        self.qvel[i] = d.qvel
+        self.rot[i] = d.xmat[torso].reshape(3, 3)
+        self.tau[i] = d.actuator_force[self._ai]
+        contact = self.foot_contact[i]
+        contact[:] = False
+        if d.ncon:
+            g = d.contact.geom
+            robot = np.where(idx.is_terrain[g[:, 0]], g[:, 1], g[:, 0])
+            feet = idx.foot_of_geom[robot]
+            contact[feet[feet >= 0]] = True
+            self.n_forbidden[i] = np.count_nonzero(idx.forbidden[robot])
+            self.n_collisions[i] = np.count_nonzero(idx.penalised[robot])
+        else:
+            self.n_forbidden[i] = self.n_collisions[i] = 0
+        self.base_terrain_height[i] = slot.terrain.height(d.qpos[0], d.qpos[1], include_hidden=True)
+
+    def _yaw(self, i: int) -> float:
+        return math.atan2(self.rot[i, 1, 0], self.rot[i, 0, 0])
+
+    def kinematics(self) -> dict[str, np.ndarray]:
+        """Batch quantities derived from the gathered state (all (N, ...) arrays)."""
+        rot, v_world, w_body = self.rot, self.qvel[:, 0:3], self.qvel[:, 3:6]
+        yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+        c, s = np.cos(yaw), np.sin(yaw)
+        v_heading = np.stack([c * v_world[:, 0] + s * v_world[:, 1], -s * v_world[:, 0] + c * v_world[:, 1],
+                              v_world[:, 2]], axis=1)
+        return {
+            "yaw": yaw,
+            "gravity_body": -rot[:, 2, :],
+            "v_heading": v_heading,
+            "v_body": np.einsum("nji,nj->ni", rot, v_world),
+            "w_body": w_body,
+            "yaw_rate": np.einsum("ni,ni->n", rot[:, 2, :], w_body),
+            "roll": np.arctan2(rot[:, 2, 1], rot[:, 2, 2]),
+            "pitch": np.arcsin(np.clip(-rot[:, 2, 0], -1.0, 1.0)),
+        }
+
+    def terminated(self, kin: dict[str, np.ndarray]) -> np.ndarray:
+        """A fall: base too low over the terrain, roll/pitch beyond 60 deg, or a forbidden contact."""
+        low = self.qpos[:, 2] - self.base_terrain_height < FALL_HEIGHT_FRACTION * self.spec.nominal_height
+        tilted = (np.abs(kin["roll"]) > FALL_TILT_RAD) | (np.abs(kin["pitch"]) > FALL_TILT_RAD)
+        return low | tilted | (self.n_forbidden > 0)
+
+    def truncated(self) -> np.ndarray:
+        return self.episode_steps >= self.max_steps
+
+    def rewards(self, kin: dict[str, np.ndarray], fell: np.ndarray, contact_before: np.ndarray) -> np.ndarray:
+        dt = self.control_dt
+        touchdown = self.foot_contact & ~contact_before
+        self.air_time += dt
+        air_at_touchdown = np.where(touchdown, self.air_time, 0.0)
+        self.air_time[self.foot_contact] = 0.0
+        tau_rel = self.tau / self.spec.torque_limit
+        prev = getattr(self, "_prev_action", self.last_action)
+        self.reward_terms = reward_terms(
+            self.config.reward, lin_vel_heading=kin["v_heading"], ang_vel_body=kin["w_body"],
+            yaw_rate=kin["yaw_rate"], gravity_body=kin["gravity_body"], command=self.command, tau_rel=tau_rel,
+            dq=self.qvel[:, self._vi], dq_prev=self.dq_prev, action=self.last_action, action_prev=prev,
+            air_time_at_touchdown=air_at_touchdown, touchdown=touchdown, n_collisions=self.n_collisions,
+            fell=fell, dt=dt,
+        )
+        return total_reward(self.config.reward, self.reward_terms, dt, self.num_envs)
+
+    # ---- observations -------------------------------------------------------------------------
+    def observations(self, kin: dict[str, np.ndarray]) -> np.ndarray | dict[str, np.ndarray]:
+        if self.config.action_mode == "position":
+            last = self.last_action
+        else:  # motor mode: the applied torques, normalised, stand in for the 60-number command
+            last = self.tau / self.spec.torque_limit
+        q_rel = self.qpos[:, self._qi] - self.spec.q_home
+        obs = actor_obs(self.config.observation, kin["gravity_body"], kin["w_body"], q_rel,
+                        self.qvel[:, self._vi], last, self.command, self._obs).copy()
+        if not self.config.privileged_obs:
+            return obs
+        return {"policy": obs, "critic": self.privileged(kin)}
+
+    def privileged(self, kin: dict[str, np.ndarray]) -> np.ndarray:
+        c, s = np.cos(kin["yaw"]), np.sin(kin["yaw"])
+        scan = np.zeros((self.num_envs, self.config.observation.n_scan))
+        for i, slot in enumerate(self.slots):
+            px = self.qpos[i, 0] + c[i] * self._scan[:, 0] - s[i] * self._scan[:, 1]
+            py = self.qpos[i, 1] + s[i] * self._scan[:, 0] + c[i] * self._scan[:, 1]
+            scan[i] = self.qpos[i, 2] - slot.terrain.height(px, py) - self.spec.nominal_height
+        friction = np.array([slot.friction for slot in self.slots])
+        push = np.array([slot.push_force for slot in self.slots]) / self._mg
+        return privileged_obs(self.config.observation, kin["v_body"], self.foot_contact.astype(np.float64),
+                              friction, push, scan)
+
+    # ---- for model-based controllers ----------------------------------------------------------
+    def robot_state(self, i: int = 0) -> RobotState:
+        """The true simulator state of env i, in the form controllers read."""
+        slot, spec = self.slots[i], self.spec
+        m, d = slot.model, slot.data
+        rot = d.xmat[spec.torso_id].reshape(3, 3).copy()
+        v_world = d.qvel[0:3].copy()
+        sites = spec.foot_site_ids
+        foot_vel = np.zeros((spec.n_legs, 3))
+        vel6 = np.zeros(6)
+        for k, s in enumerate(sites):
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, s, vel6, 0)
+            foot_vel[k] = vel6[3:]
+        force, contact = self._foot_forces(slot)
+        foot_pos = d.site_xpos[sites].copy()
+        return RobotState(
+            time=slot.step * self.physics_dt,
+            base_pos=d.qpos[0:3].copy(),
+            base_quat=d.qpos[3:7].copy(),
+            base_rot=rot,
+            base_lin_vel_world=v_world,
+            base_lin_vel_body=rot.T @ v_world,
+            base_ang_vel_body=d.qvel[3:6].copy(),
+            q=d.qpos[self._qi].copy(),
+            dq=d.qvel[self._vi].copy(),
+            foot_pos=foot_pos,
+            foot_vel=foot_vel,
+            foot_rot=d.site_xmat[sites].reshape(-1, 3, 3).copy(),
+            foot_contact=contact,
+            foot_force=force,
+            foot_terrain_height=np.asarray(slot.terrain.height(foot_pos[:, 0], foot_pos[:, 1]), dtype=np.float64),
+        )
+
+    def _foot_forces(self, slot: Slot) -> tuple[np.ndarray, np.ndarray]:
+        """Ground-on-foot contact force per foot (world), summed over its contacts."""
+        m, d, idx = slot.model, slot.data, slot.index
+        force = np.zeros((self.spec.n_legs, 3))
+        contact = np.zeros(self.spec.n_legs, dtype=bool)
+        local = np.zeros(6)
+        for c in range(d.ncon):
+            con = d.contact[c]
+            g1, g2 = con.geom
+            foot, sign = (idx.foot_of_geom[g2], 1.0) if idx.is_terrain[g1] else (idx.foot_of_geom[g1], -1.0)
+            if foot < 0:
+                continue
+            mujoco.mj_contactForce(m, d, c, local)
+            # contact frame rows are the normal and tangents; the force acts on geom2 along +normal
+            force[foot] += sign * (con.frame.reshape(3, 3).T @ local[:3])
+            contact[foot] = True
+        return force, contact
+
+    def current_command(self, i: int = 0) -> Command:
+        vx, vy, yaw = self.command[i]
+        return Command(float(vx), float(vy), float(yaw))
+
+
+def _install_motor_model(model: mujoco.MjModel, spec: RobotSpec) -> None:
+    """Turn each joint's torque motor into the JointCommand PD law (affine bias, torque-limited).
+
+    The default gains are installed for position mode; motor mode overwrites them every step.
+    """
+    a = spec.actuator_idx
+    model.actuator_gaintype[a] = mujoco.mjtGain.mjGAIN_FIXED
+    model.actuator_gainprm[a, :] = 0.0
+    model.actuator_gainprm[a, 0] = 1.0
+    model.actuator_biastype[a] = mujoco.mjtBias.mjBIAS_AFFINE
+    model.actuator_biasprm[a, :] = 0.0
+    model.actuator_biasprm[a, 1] = -np.asarray(spec.kp)
+    model.actuator_biasprm[a, 2] = -np.asarray(spec.kd)
+    model.actuator_ctrllimited[a] = 0  # ctrl carries kp*q_des + kd*dq_des + tau_ff, not a torque
+    model.actuator_forcelimited[a] = 1
+    model.actuator_forcerange[a] = np.stack([-spec.torque_limit, spec.torque_limit], axis=1)
+
+
+def joint_command_from_action(core: LocomotionCore, action: np.ndarray, i: int = 0) -> JointCommand:
+    """The JointCommand an action of env i stands for (for logs and tests)."""
+    parts = core.joint_commands(core.check_actions(np.broadcast_to(action, (core.num_envs, core.n_action))))
+    return JointCommand(*(np.array(p[i]) for p in parts))

@@ -1,0 +1,150 @@
+"""LocomotionEnv: one robot, one episode, as a gymnasium.Env (the batched core with N = 1)."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from locobench.envs.core import EnvConfig, LocomotionCore
+from locobench.envs.rendering import SlotRenderer
+from locobench.envs.types import Command, JointCommand, RobotState
+
+RENDER_MODES = ("human", "rgb_array")
+
+
+def make_config(**kwargs: Any) -> EnvConfig:
+    """EnvConfig from keyword arguments, naming any unknown one."""
+    known = {f.name for f in fields(EnvConfig)}
+    unknown = sorted(set(kwargs) - known)
+    if unknown:
+        raise TypeError(f"unknown env option(s) {unknown}; expected some of: {', '.join(sorted(known))}")
+    return EnvConfig(**kwargs)
+
+
+def observation_space(core: LocomotionCore) -> gym.Space:
+    actor = gym.spaces.Box(-np.inf, np.inf, (core.actor_dim,), np.float32)
+    if not core.config.privileged_obs:
+        return actor
+    critic = gym.spaces.Box(-np.inf, np.inf, (core.privileged_dim,), np.float32)
+    return gym.spaces.Dict({"policy": actor, "critic": critic})
+
+
+def action_space(core: LocomotionCore) -> gym.spaces.Box:
+    """Position mode: [-1, 1] per joint. Motor mode: the flat JointCommand with physical bounds."""
+    spec, nj = core.spec, core.spec.n_joints
+    if core.config.action_mode == "position":
+        return gym.spaces.Box(-1.0, 1.0, (nj,), np.float32)
+    lo = np.concatenate([spec.joint_range[:, 0], np.full(nj, -30.0), np.zeros(nj), np.zeros(nj), -spec.torque_limit])
+    hi = np.concatenate([spec.joint_range[:, 1], np.full(nj, 30.0), np.full(nj, 500.0), np.full(nj, 50.0),
+                         spec.torque_limit])
+    return gym.spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
+
+
+class LocomotionEnv(gym.Env):
+    """A legged robot walking to a velocity command, with optional pushes and terrain.
+
+    Keyword arguments are the fields of `EnvConfig` (robot, task, control_dt, action_mode, command,
+    push, terrain, max_episode_s, friction, ...), plus render_mode. Model-based controllers use
+    action_mode="motor" and read `robot_state()`; RL uses the default position mode.
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any):
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"unknown render_mode {render_mode!r}; expected one of: {', '.join(RENDER_MODES)}")
+        self.core = LocomotionCore(make_config(**kwargs), num_envs=1)
+        self.config = self.core.config
+        self.spec = self.core.spec
+        self.observation_space = observation_space(self.core)
+        self.action_space = action_space(self.core)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.core.control_dt)}
+        self._renderer = SlotRenderer(render_mode) if render_mode else None
+        self._kin: dict[str, np.ndarray] | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.core.seed(0, seed)
+        elif self._kin is None:  # first reset without a seed: draw one from gymnasium's generator
+            self.core.seed(0, int(self.np_random.integers(2**63)))
+        self.core.reset(0)
+        self._kin = self.core.kinematics()
+        if self.render_mode == "human":
+            self.render()
+        return _row(self.core.observations(self._kin)), self._info()
+
+    def step(self, action):
+        core = self.core
+        if self._kin is None:
+            raise RuntimeError("call reset() before step()")
+        contact_before = core.foot_contact.copy()
+        core.step(np.asarray(action, dtype=np.float64).reshape(1, -1) if np.ndim(action) == 1 else action)
+        kin = self._kin = core.kinematics()
+        fell = core.terminated(kin)
+        reward = core.rewards(kin, fell, contact_before)
+        obs = _row(core.observations(kin))
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward[0]), bool(fell[0]), bool(core.truncated()[0]), self._info()
+
+    def _info(self) -> dict[str, Any]:
+        slot = self.core.slots[0]
+        return {"time": slot.step * self.core.physics_dt, "command": self.core.command[0].copy(),
+                "push_force": slot.push_force.copy()}
+
+    # ---- what model-based controllers and the runner use --------------------------------------
+    def robot_state(self) -> RobotState:
+        return self.core.robot_state(0)
+
+    @property
+    def command(self) -> Command:
+        return self.core.current_command(0)
+
+    def step_command(self, command: JointCommand):
+        """step() with a JointCommand (motor mode)."""
+        return self.step(command.flat())
+
+    @property
+    def terrain(self):
+        return self.core.slots[0].terrain
+
+    @property
+    def model(self):
+        return self.core.slots[0].model
+
+    @property
+    def data(self):
+        return self.core.slots[0].data
+
+    @property
+    def time(self) -> float:
+        return self.core.slots[0].step * self.core.physics_dt
+
+    @property
+    def mechanical_energy(self) -> float:
+        """J of |tau . dq| integrated this episode (with measure_energy=True)."""
+        return self.core.slots[0].energy
+
+    def base_height_above_terrain(self) -> float:
+        return float(self.core.qpos[0, 2] - self.core.base_terrain_height[0])
+
+    def render(self):
+        if self._renderer is None:
+            gym.logger.warn("render() called without a render_mode")
+            return None
+        return self._renderer.render(self.model, self.data)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+
+
+def _row(obs):
+    if isinstance(obs, dict):
+        return {k: v[0] for k, v in obs.items()}
+    return obs[0]

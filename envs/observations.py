@@ -1,0 +1,74 @@
+"""Actor and privileged (critic) observations, computed with numpy over the whole batch."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Scales follow legged_gym; the height scan is a grid in the heading frame around the base."""
+
+    lin_vel_scale: float = 2.0
+    ang_vel_scale: float = 0.25
+    dof_vel_scale: float = 0.05
+    scan_x: tuple[float, ...] = (-0.6, -0.4, -0.2, 0.0, 0.2, 0.4, 0.6)
+    scan_y: tuple[float, ...] = (-0.3, -0.15, 0.0, 0.15, 0.3)
+
+    @property
+    def n_scan(self) -> int:
+        return len(self.scan_x) * len(self.scan_y)
+
+    def scan_points(self) -> np.ndarray:
+        """(n_scan, 2) grid points in the heading frame."""
+        gx, gy = np.meshgrid(self.scan_x, self.scan_y, indexing="ij")
+        return np.stack([gx.ravel(), gy.ravel()], axis=1)
+
+
+def actor_size(n_joints: int, n_last: int) -> int:
+    """projected gravity 3, ang vel 3, q 12, dq 12, last action, command 3."""
+    return 3 + 3 + 2 * n_joints + n_last + 3
+
+
+def privileged_size(n_feet: int, cfg: ObservationConfig) -> int:
+    """base lin vel 3, foot contacts, friction 1, push force 3, height scan."""
+    return 3 + n_feet + 1 + 3 + cfg.n_scan
+
+
+def actor_obs(
+    cfg: ObservationConfig,
+    gravity_body: np.ndarray,
+    ang_vel_body: np.ndarray,
+    q_rel: np.ndarray,
+    dq: np.ndarray,
+    last: np.ndarray,
+    command: np.ndarray,
+    out: np.ndarray,
+) -> np.ndarray:
+    """Proprioceptive observation, written into `out` (N, actor_size) to avoid allocations."""
+    n = q_rel.shape[1]
+    out[:, 0:3] = gravity_body
+    out[:, 3:6] = ang_vel_body * cfg.ang_vel_scale
+    out[:, 6 : 6 + n] = q_rel
+    out[:, 6 + n : 6 + 2 * n] = dq * cfg.dof_vel_scale
+    k = 6 + 2 * n + last.shape[1]
+    out[:, 6 + 2 * n : k] = last
+    out[:, k : k + 2] = command[:, :2] * cfg.lin_vel_scale
+    out[:, k + 2] = command[:, 2] * cfg.ang_vel_scale
+    return out
+
+
+def privileged_obs(
+    cfg: ObservationConfig,
+    lin_vel_body: np.ndarray,
+    foot_contact: np.ndarray,
+    friction: np.ndarray,
+    push_force_rel: np.ndarray,
+    height_scan: np.ndarray,
+) -> np.ndarray:
+    """What a critic may see and the actor may not (the real robot has no sensor for it)."""
+    return np.concatenate(
+        [lin_vel_body * cfg.lin_vel_scale, foot_contact, friction[:, None], push_force_rel, height_scan], axis=1
+    ).astype(np.float32)

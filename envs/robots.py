@@ -1,0 +1,275 @@
+"""RobotSpec: how the rest of the code learns about a robot, and the two shipped robots.
+
+A spec names the parts (joints in a fixed order, feet, torso) and everything numeric is read from
+the compiled MJCF, so a controller built from a spec never hard-codes a mass, inertia or length.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from functools import cache, cached_property
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from locobench.assets import asset_path
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Describes one MJCF robot: names in a fixed order plus properties of the compiled model.
+
+    Requirements on the MJCF: a free-joint base body `torso_body`; one torque `motor` per joint in
+    `joint_names` (gear 1, `forcerange` = the motor's torque limit); a site at each foot centre; a
+    keyframe `home_key` where the robot stands on z = 0.
+    """
+
+    name: str
+    mjcf: str  # path of the MJCF file
+    torso_body: str
+    joint_names: tuple[str, ...]  # grouped by leg, legs in `leg_names` order
+    leg_names: tuple[str, ...]  # quadruped FL, FR, RL, RR; biped L, R
+    foot_sites: tuple[str, ...]  # one per leg: the foot centre (sphere centre / sole centre)
+    foot_geoms: tuple[str, ...]  # one per leg: the geom that touches the ground
+    foot_type: str  # "point" (sphere feet, 3-D forces) or "flat" (soles, 6-D wrenches)
+    kp: tuple[float, ...]  # default joint stiffness (position mode), Nm/rad
+    kd: tuple[float, ...]  # default joint damping, Nm s/rad
+    action_scale: float = 0.25  # position mode: q_des = q_home + action_scale * a
+    contact_ok_bodies: tuple[str, ...] = ()  # besides the feet' bodies, may touch terrain without a fall
+    home_key: str = "home"
+    command_ranges: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0))
+
+    def __post_init__(self) -> None:
+        n = len(self.leg_names)
+        for attr in ("foot_sites", "foot_geoms"):
+            if len(getattr(self, attr)) != n:
+                raise ValueError(f"RobotSpec {self.name!r}: {attr} needs one entry per leg ({n})")
+        if len(self.joint_names) % n:
+            raise ValueError(f"RobotSpec {self.name!r}: {len(self.joint_names)} joints do not split into {n} legs")
+        for attr in ("kp", "kd"):
+            if len(getattr(self, attr)) != len(self.joint_names):
+                raise ValueError(f"RobotSpec {self.name!r}: {attr} needs one value per joint")
+        if self.foot_type not in ("point", "flat"):
+            raise ValueError(f"RobotSpec {self.name!r}: foot_type must be 'point' or 'flat', got {self.foot_type!r}")
+        if not Path(self.mjcf).exists():
+            raise FileNotFoundError(f"RobotSpec {self.name!r}: no MJCF at {self.mjcf}")
+
+    # ---- construction -------------------------------------------------------------------------
+    def mjspec(self) -> mujoco.MjSpec:
+        """A fresh editable MjSpec of the robot (the env adds terrain to it, then compiles)."""
+        return mujoco.MjSpec.from_file(self.mjcf)
+
+    @cached_property
+    def model(self) -> mujoco.MjModel:
+        """The robot compiled alone (no terrain): the source of every numeric property below."""
+        model = self.mjspec().compile()
+        self._validate(model)
+        return model
+
+    def _validate(self, m: mujoco.MjModel) -> None:
+        def need(objtype: mujoco.mjtObj, name: str, what: str) -> int:
+            idx = mujoco.mj_name2id(m, objtype, name)
+            if idx < 0:
+                raise ValueError(f"RobotSpec {self.name!r}: no {what} named {name!r} in {self.mjcf}")
+            return idx
+
+        body = need(mujoco.mjtObj.mjOBJ_BODY, self.torso_body, "body")
+        if m.body_jntnum[body] != 1 or m.jnt_type[m.body_jntadr[body]] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ValueError(f"RobotSpec {self.name!r}: torso body {self.torso_body!r} needs a free joint")
+        for j in self.joint_names:
+            jid = need(mujoco.mjtObj.mjOBJ_JOINT, j, "joint")
+            acts = [a for a in range(m.nu) if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] == jid]
+            if len(acts) != 1 or m.actuator_gear[acts[0], 0] != 1.0:
+                raise ValueError(f"RobotSpec {self.name!r}: joint {j!r} needs exactly one motor with gear 1")
+            if not m.actuator_forcelimited[acts[0]]:
+                raise ValueError(f"RobotSpec {self.name!r}: the motor of {j!r} needs a forcerange (torque limit)")
+        for s in self.foot_sites:
+            need(mujoco.mjtObj.mjOBJ_SITE, s, "site")
+        for g in self.foot_geoms:
+            need(mujoco.mjtObj.mjOBJ_GEOM, g, "geom")
+        for b in self.contact_ok_bodies:
+            need(mujoco.mjtObj.mjOBJ_BODY, b, "body")
+        need(mujoco.mjtObj.mjOBJ_KEY, self.home_key, "keyframe")
+
+    def with_changes(self, **changes) -> RobotSpec:
+        """A copy with some fields replaced (e.g. another MJCF for a heavier variant)."""
+        return dataclasses.replace(self, **changes)
+
+    # ---- indices into the compiled model ------------------------------------------------------
+    @cached_property
+    def torso_id(self) -> int:
+        return mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.torso_body)
+
+    @cached_property
+    def joint_ids(self) -> np.ndarray:
+        return np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in self.joint_names])
+
+    @cached_property
+    def qpos_idx(self) -> np.ndarray:
+        return self.model.jnt_qposadr[self.joint_ids].copy()
+
+    @cached_property
+    def dof_idx(self) -> np.ndarray:
+        return self.model.jnt_dofadr[self.joint_ids].copy()
+
+    @cached_property
+    def actuator_idx(self) -> np.ndarray:
+        """Actuator of each joint, in joint order."""
+        m = self.model
+        by_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu) if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
+        return np.array([by_joint[int(j)] for j in self.joint_ids])
+
+    @cached_property
+    def foot_site_ids(self) -> np.ndarray:
+        return np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s) for s in self.foot_sites])
+
+    @cached_property
+    def foot_geom_ids(self) -> np.ndarray:
+        return np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in self.foot_geoms])
+
+    # ---- physical properties read from the model ----------------------------------------------
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.leg_names)
+
+    @property
+    def leg_joint_slices(self) -> list[slice]:
+        k = self.n_joints // self.n_legs
+        return [slice(i * k, (i + 1) * k) for i in range(self.n_legs)]
+
+    @cached_property
+    def home_qpos(self) -> np.ndarray:
+        key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, self.home_key)
+        return self.model.key_qpos[key].copy()
+
+    @cached_property
+    def q_home(self) -> np.ndarray:
+        return self.home_qpos[self.qpos_idx].copy()
+
+    @cached_property
+    def _home_data(self) -> mujoco.MjData:
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = self.home_qpos
+        mujoco.mj_forward(self.model, d)
+        return d
+
+    @cached_property
+    def nominal_height(self) -> float:
+        """Base height above the ground when standing at `home` (m)."""
+        return float(self.home_qpos[self.model.jnt_qposadr[self.model.body_jntadr[self.torso_id]] + 2])
+
+    @cached_property
+    def total_mass(self) -> float:
+        return float(self.model.body_subtreemass[self.torso_id])
+
+    @cached_property
+    def com_offset_home(self) -> np.ndarray:
+        """Whole-robot CoM at `home`, in the base frame (m)."""
+        d = self._home_data
+        return d.xmat[self.torso_id].reshape(3, 3).T @ (d.subtree_com[self.torso_id] - d.xpos[self.torso_id])
+
+    @cached_property
+    def composite_inertia_home(self) -> np.ndarray:
+        """Whole-robot rotational inertia at `home` about its CoM, in the base frame (kg m^2)."""
+        m, d = self.model, self._home_data
+        com = d.subtree_com[self.torso_id]
+        inertia = np.zeros((3, 3))
+        for b in range(1, m.nbody):
+            rot = d.ximat[b].reshape(3, 3)
+            r = d.xipos[b] - com
+            inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T + m.body_mass[b] * (r @ r * np.eye(3) - np.outer(r, r))
+        base_rot = d.xmat[self.torso_id].reshape(3, 3)
+        return base_rot.T @ inertia @ base_rot
+
+    @cached_property
+    def hip_pos(self) -> np.ndarray:
+        """(n_legs, 3) position of each leg's first joint in the base frame (m)."""
+        m, d = self.model, self._home_data
+        first = self.joint_ids[[s.start for s in self.leg_joint_slices]]
+        rot, pos = d.xmat[self.torso_id].reshape(3, 3), d.xpos[self.torso_id]
+        return np.array([rot.T @ (d.xanchor[j] - pos) for j in first])
+
+    @cached_property
+    def foot_pos_home(self) -> np.ndarray:
+        """(n_legs, 3) foot site positions at `home`, in the base frame (m)."""
+        d = self._home_data
+        rot, pos = d.xmat[self.torso_id].reshape(3, 3), d.xpos[self.torso_id]
+        return (d.site_xpos[self.foot_site_ids] - pos) @ rot
+
+    @cached_property
+    def torque_limit(self) -> np.ndarray:
+        return self.model.actuator_forcerange[self.actuator_idx, 1].copy()
+
+    @cached_property
+    def joint_range(self) -> np.ndarray:
+        """(n_joints, 2) lower and upper joint limits (rad)."""
+        return self.model.jnt_range[self.joint_ids].copy()
+
+    @cached_property
+    def foot_size(self) -> np.ndarray:
+        """MuJoCo size of each foot geom: sphere radius, or sole box half sizes (x, y, z)."""
+        return self.model.geom_size[self.foot_geom_ids].copy()
+
+
+def quadruped_spec() -> RobotSpec:
+    """The Go1-class quadruped shipped in assets/quadruped.xml (Playground Go1 PD gains)."""
+    legs = ("FL", "FR", "RL", "RR")
+    return RobotSpec(
+        name="quadruped",
+        mjcf=str(asset_path("quadruped.xml")),
+        torso_body="trunk",
+        joint_names=tuple(f"{leg}_{j}" for leg in legs for j in ("hip_abd", "hip_pitch", "knee")),
+        leg_names=legs,
+        foot_sites=tuple(f"{leg}_foot" for leg in legs),
+        foot_geoms=tuple(f"{leg}_foot" for leg in legs),
+        foot_type="point",
+        kp=(35.0,) * 12,
+        kd=(0.5,) * 12,
+        action_scale=0.5,
+        contact_ok_bodies=tuple(f"{leg}_calf" for leg in legs),
+        command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
+    )
+
+
+def biped_spec() -> RobotSpec:
+    """The flat-footed 12-DoF biped shipped in assets/biped.xml."""
+    legs = ("L", "R")
+    joints = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
+    return RobotSpec(
+        name="biped",
+        mjcf=str(asset_path("biped.xml")),
+        torso_body="pelvis",
+        joint_names=tuple(f"{leg}_{j}" for leg in legs for j in joints),
+        leg_names=legs,
+        foot_sites=tuple(f"{leg}_foot" for leg in legs),
+        foot_geoms=tuple(f"{leg}_foot" for leg in legs),
+        foot_type="flat",
+        kp=(100.0, 100.0, 100.0, 150.0, 40.0, 40.0) * 2,
+        kd=(2.0, 2.0, 2.0, 4.0, 2.0, 2.0) * 2,
+        action_scale=0.25,
+        command_ranges=((-0.5, 0.8), (-0.3, 0.3), (-0.8, 0.8)),
+    )
+
+
+ROBOTS = {"quadruped": quadruped_spec, "biped": biped_spec}
+
+
+def load_robot(robot: str | RobotSpec) -> RobotSpec:
+    """A RobotSpec by name ("quadruped", "biped"), or the given spec unchanged."""
+    if isinstance(robot, RobotSpec):
+        return robot
+    if robot not in ROBOTS:
+        raise ValueError(f"unknown robot {robot!r}; expected one of: {', '.join(ROBOTS)} (or a RobotSpec)")
+    return _builtin_robot(robot)
+
+
+@cache
+def _builtin_robot(name: str) -> RobotSpec:
+    """One spec per shipped robot per process, so its compiled model and properties are shared."""
+    return ROBOTS[name]()

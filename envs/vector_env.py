@@ -1,0 +1,91 @@
+"""LocomotionVectorEnv: the native batched env behind gym.make_vec(..., "vector_entry_point").
+
+Many MjData in one process, observations and rewards computed with numpy over the batch. Env i
+reset with seed s + i behaves exactly like a LocomotionEnv reset with seed s + i. Autoreset follows
+gymnasium's default (next step): the step after an episode ends resets that env and returns its
+first observation with reward 0.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from locobench.envs.core import LocomotionCore
+from locobench.envs.locomotion_env import RENDER_MODES, action_space, make_config, observation_space
+from locobench.envs.rendering import SlotRenderer
+
+
+class LocomotionVectorEnv(VectorEnv):
+    metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP, "render_fps": 50}
+
+    def __init__(self, num_envs: int = 16, render_mode: str | None = None, **kwargs: Any):
+        if render_mode is not None and render_mode != "rgb_array":
+            raise ValueError(f"render_mode {render_mode!r} not supported by the vector env; use 'rgb_array' "
+                             f"(of {', '.join(RENDER_MODES)} only the single env opens a viewer)")
+        self.core = LocomotionCore(make_config(**kwargs), num_envs=num_envs)
+        self.num_envs = num_envs
+        self.spec_robot = self.core.spec
+        self.single_observation_space = observation_space(self.core)
+        self.single_action_space = action_space(self.core)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.render_mode = render_mode
+        self._renderer = SlotRenderer(render_mode) if render_mode else None
+        self._needs_reset = np.zeros(num_envs, dtype=bool)
+        self._started = False
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        n = self.num_envs
+        if seed is None and not self._started:
+            seeds = [int(s) for s in self.np_random.integers(2**63, size=n)]
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(n)]
+        elif seed is None:
+            seeds = [None] * n
+        else:
+            if len(seed) != n:
+                raise ValueError(f"got {len(seed)} seeds for {n} envs")
+            seeds = list(seed)
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self.core.seed(i, s)
+            self.core.reset(i)
+        self._started = True
+        self._needs_reset[:] = False
+        kin = self.core.kinematics()
+        return self.core.observations(kin), {}
+
+    def step(self, actions):
+        core, resetting = self.core, self._needs_reset.copy()
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        contact_before = core.foot_contact.copy()
+        core.step(actions, active=~resetting)
+        for i in np.flatnonzero(resetting):
+            core.reset(i)
+            contact_before[i] = core.foot_contact[i]
+        kin = core.kinematics()
+        fell = core.terminated(kin)
+        rewards = core.rewards(kin, fell, contact_before)
+        truncated = core.truncated() & ~fell
+        fell[resetting], truncated[resetting], rewards[resetting] = False, False, 0.0
+        self._needs_reset = fell | truncated
+        obs = core.observations(kin)
+        return obs, rewards, fell, truncated, {}
+
+    def render(self):
+        if self._renderer is None:
+            gym.logger.warn("render() called without render_mode='rgb_array'")
+            return None
+        slot = self.core.slots[0]
+        return self._renderer.render(slot.model, slot.data)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()

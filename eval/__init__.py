@@ -1,0 +1,1 @@
+"""locobench.eval: scenarios, metrics, the episode runner, sweeps, reports and the CLI."""

@@ -1,0 +1,120 @@
+"""The `locobench` command: eval (the benchmark table), bench (performance figures), view."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+DEMO_SCENARIOS = ["flat:vx=0", "flat:vx=0.5", "push:dv=0.5,dir=90", "terrain:type=rough,amp=0.02"]
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from locobench.controllers.registry import CONTROLLERS, parse_spec_string
+    from locobench.envs.robots import load_robot
+    from locobench.eval.report import write_reports
+    from locobench.eval.scenarios import parse_scenario
+    from locobench.eval.sweep import Job, run_sweep
+
+    controllers = list(CONTROLLERS) if args.controller == ["all"] else args.controller
+    for c in controllers:  # fail fast on a bad name, before any episode runs
+        name = parse_spec_string(c)[0]
+        if name not in CONTROLLERS:
+            from locobench.controllers.registry import make_controller
+
+            make_controller(c, args.robot[0])
+    for r in args.robot:
+        spec = load_robot(r)
+        for s in args.scenario:
+            parse_scenario(s, spec, quick=args.quick)
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    jobs = [Job(r, c, s, args.seed + e, args.quick) for r in args.robot for c in controllers for s in args.scenario
+            for e in range(args.episodes)]
+    out = Path(args.out)
+    records = run_sweep(jobs, out, workers=args.workers, backend=args.backend, progress=not args.no_progress)
+    keys = {j.key for j in jobs}
+    mine = [r for r in records if (r["robot"], r["controller"], r["scenario"], int(r["seed"])) in keys]
+    print(write_reports(mine, out))
+    print(f"results: {out / 'results.jsonl'}  summary: {out / 'summary.md'}, {out / 'summary.csv'}")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from locobench.eval.bench import bench_markdown, bench_robot
+
+    results = {r: bench_robot(r, num_envs=args.num_envs, repeats=args.repeats, scale=args.scale) for r in args.robot}
+    text = bench_markdown(results, args.num_envs)
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    return 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    from locobench.eval.runner import run_episode
+
+    if args.video:
+        try:
+            import imageio
+        except ImportError as exc:
+            raise RuntimeError("--video needs imageio with ffmpeg: pip install 'imageio[ffmpeg]'") from exc
+        frames: list = []
+        record = run_episode(args.robot, args.controller, args.scenario, seed=args.seed, render_mode="rgb_array",
+                             frames=frames)
+        imageio.mimsave(args.video, frames, fps=min(50, round(len(frames) / max(record["duration_s"], 1e-9))))
+        print(f"wrote {args.video} ({len(frames)} frames)")
+    else:
+        record = run_episode(args.robot, args.controller, args.scenario, seed=args.seed, render_mode="human")
+    print({k: record[k] for k in ("success", "fell", "duration_s", "distance_m", "vel_rmse")})
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="locobench", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    e = sub.add_parser("eval", help="score controllers on scenarios; writes results.jsonl, summary.csv, summary.md")
+    e.add_argument("--robot", nargs="+", default=["quadruped", "biped"])
+    e.add_argument("--controller", nargs="+", default=["all"], help="names with options (convex_mpc:gait=bound) or all")
+    e.add_argument("--scenario", nargs="+", default=DEMO_SCENARIOS, help="e.g. flat:vx=0.5 push:dv=0.5,dir=90")
+    e.add_argument("--episodes", type=int, default=1, help="episodes per case, seeds seed .. seed+episodes-1")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--out", default="runs/eval")
+    e.add_argument("--workers", type=int, default=1, help="local worker processes")
+    e.add_argument("--backend", choices=["local", "ray"], default="local")
+    e.add_argument("--quick", action="store_true", help="5 s flat episodes (recorded in params)")
+    e.add_argument("--no-progress", action="store_true")
+    e.set_defaults(func=_eval)
+
+    b = sub.add_parser("bench", help="env step costs against raw mj_step on the same model")
+    b.add_argument("--robot", nargs="+", default=["quadruped", "biped"])
+    b.add_argument("--num-envs", type=int, default=64)
+    b.add_argument("--repeats", type=int, default=5)
+    b.add_argument("--scale", type=float, default=1.0, help="work per timed block (smaller = quicker, noisier)")
+    b.add_argument("--out", help="also write the markdown table here")
+    b.set_defaults(func=_bench)
+
+    v = sub.add_parser("view", help="watch one episode in the MuJoCo viewer, or write a video")
+    v.add_argument("--robot", default="quadruped")
+    v.add_argument("--controller", default="stand")
+    v.add_argument("--scenario", default="flat:vx=0")
+    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--video", help="write an mp4 here instead of opening the viewer")
+    v.set_defaults(func=_view)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, RuntimeError, FileNotFoundError) as exc:
+        print(f"locobench {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,102 @@
+"""Sweeps: many independent episodes, in worker processes, streamed to results.jsonl.
+
+Each finished episode is appended and flushed at once, so an interrupted sweep resumes from the
+file without redoing finished episodes.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+from collections.abc import Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from locobench.eval.runner import run_episode
+
+
+@dataclass(frozen=True)
+class Job:
+    robot: str
+    controller: str
+    scenario: str
+    seed: int
+    quick: bool = False
+
+    @property
+    def key(self) -> tuple[str, str, str, int]:
+        return (self.robot, self.controller, self.scenario, self.seed)
+
+
+def record_key(record: dict[str, Any]) -> tuple[str, str, str, int]:
+    return (record["robot"], record["controller"], record["scenario"], int(record["seed"]))
+
+
+def load_results(path: Path) -> list[dict[str, Any]]:
+    """The records of a results.jsonl; a line cut short by an interruption is skipped."""
+    if not path.exists():
+        return []
+    records = []
+    for line in path.read_text().splitlines():
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return records
+
+
+def _run(job: Job) -> dict[str, Any]:
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    return run_episode(job.robot, job.controller, job.scenario, seed=job.seed, quick=job.quick)
+
+
+def _results(jobs: list[Job], workers: int, backend: str) -> Iterator[dict[str, Any]]:
+    if backend == "ray":
+        yield from _ray_results(jobs)
+    elif workers <= 1:
+        for job in jobs:
+            yield _run(job)
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            for future in as_completed([pool.submit(_run, job) for job in jobs]):
+                yield future.result()
+
+
+def _ray_results(jobs: list[Job]) -> Iterator[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise RuntimeError("--backend ray needs Ray: pip install 'locobench[ray]'") from exc
+    ray.init(ignore_reinit_error=True)
+    remote = ray.remote(_run)
+    pending = [remote.remote(job) for job in jobs]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(done[0])
+
+
+def run_sweep(jobs: Iterable[Job], out_dir: Path, workers: int = 1, backend: str = "local",
+              progress: bool = True) -> list[dict[str, Any]]:
+    """Run every job not already in out_dir/results.jsonl; return all records of the file."""
+    if backend not in ("local", "ray"):
+        raise ValueError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "results.jsonl"
+    done = {record_key(r) for r in load_results(path)}
+    todo = [j for j in jobs if j.key not in done]
+    bar = tqdm(total=len(todo), desc="episodes", unit="ep", disable=not progress)
+    with path.open("a") as f:
+        for record in _results(todo, workers, backend):
+            f.write(json.dumps(record) + "\n")
+            f.flush()
+            bar.set_postfix_str(f"{record['robot']}/{record['controller']}/{record['scenario']}: "
+                                f"{'ok' if record['success'] else 'FAIL'}")
+            bar.update()
+    bar.close()
+    return load_results(path)
