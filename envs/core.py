@@ -28,6 +28,7 @@ TASKS = ("flat", "push", "terrain")
 ACTION_MODES = ("position", "motor")
 FALL_HEIGHT_FRACTION = 0.5  # a fall: base height above the terrain under 50 % of nominal
 FALL_TILT_RAD = math.radians(60.0)  # ... or roll or pitch beyond 60 degrees
+_SIN_TILT, _TAN_TILT = math.sin(FALL_TILT_RAD), math.tan(FALL_TILT_RAD)
 
 
 def task_defaults(task: str) -> tuple[CommandConfig, PushConfig | None, TerrainConfig]:
@@ -56,7 +57,7 @@ class EnvConfig:
     max_episode_s: float = 20.0
     friction: float | tuple[float, float] | None = None  # ground friction per episode (range: sampled)
     init_joint_noise: float = 0.0  # rad, uniform noise on the home joint angles at reset
-    reward: RewardConfig = field(default_factory=RewardConfig)
+    reward: RewardConfig | None = field(default_factory=RewardConfig)  # None: reward 0, not computed
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     privileged_obs: bool = False  # observations as {"policy": actor, "critic": privileged}
     measure_energy: bool = False  # integrate |tau . dq| at every physics step (cost of transport)
@@ -100,6 +101,11 @@ class ModelIndex:
     penalised: np.ndarray  # (ngeom,) bool: robot geoms other than feet (collision penalty)
     ground_geoms: np.ndarray  # terrain geoms at the ground friction (friction randomisation)
 
+    def __post_init__(self) -> None:  # plain lists: per-contact lookups in the step loop are scalar
+        self.terrain_list = self.is_terrain.tolist()
+        self.foot_list = self.foot_of_geom.tolist()
+        self.forbidden_list = [int(b) for b in self.forbidden]
+
 
 def _index(model: mujoco.MjModel, spec: RobotSpec, terrain: Terrain) -> ModelIndex:
     geom_body = model.geom_bodyid
@@ -132,6 +138,15 @@ class Slot:
     step: int = 0  # physics steps since reset
     energy: float = 0.0  # J, integral of |tau . dq| (when measured)
     push_force: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    pushing: bool = False
+
+    def bind(self, torso_id: int) -> None:
+        """Cache views into the model/data (each attribute access of the bindings builds a new array)."""
+        m, d = self.model, self.data
+        self.qpos, self.qvel, self.ctrl, self.actuator_force = d.qpos, d.qvel, d.ctrl, d.actuator_force
+        self.torso_rot = d.xmat[torso_id].reshape(3, 3)
+        self.neg_kp, self.neg_kd = m.actuator_biasprm[:, 1], m.actuator_biasprm[:, 2]
+        self.terrain_floor = self.terrain.floor_z if self.terrain.config.type == "flat" else None
 
 
 class LocomotionCore:
@@ -155,17 +170,20 @@ class LocomotionCore:
         self.privileged_dim = privileged_size(nf, cfg.observation)
         self._mg = spec.total_mass * float(np.linalg.norm(spec.model.opt.gravity))
         self._scan = cfg.observation.scan_points()
+        self._fall_height = FALL_HEIGHT_FRACTION * spec.nominal_height
+        self._reward_weights = cfg.reward.weights() if cfg.reward is not None else None
         self._kp, self._kd = np.array(spec.kp), np.array(spec.kd)
-        self._qi, self._vi, self._ai = spec.qpos_idx, spec.dof_idx, spec.actuator_idx
+        # index arrays as slices where contiguous (as in both shipped robots): much cheaper in the step
+        self._qi, self._vi, self._ai = _fast_index(spec.qpos_idx), _fast_index(spec.dof_idx), _fast_index(spec.actuator_idx)
         self._compiled: dict[tuple, tuple[mujoco.MjModel, Terrain, ModelIndex]] = {}
         ranges = np.array(cfg.command.ranges or spec.command_ranges, dtype=np.float64)
         self.slots: list[Slot] = []
         for _ in range(n):
             model, terrain, index, key = self._model_for(cfg.terrain, 0)
-            self.slots.append(
-                Slot(model, mujoco.MjData(model), index, terrain, key, np.random.default_rng(),
-                     CommandState(cfg.command, ranges), PushSchedule(cfg.push or PushConfig(), self.physics_dt))
-            )
+            slot = Slot(model, mujoco.MjData(model), index, terrain, key, np.random.default_rng(),
+                        CommandState(cfg.command, ranges), PushSchedule(cfg.push or PushConfig(), self.physics_dt))
+            slot.bind(spec.torso_id)
+            self.slots.append(slot)
         # batch buffers, refreshed by _gather()
         self.qpos = np.zeros((n, spec.model.nq))
         self.qvel = np.zeros((n, spec.model.nv))
@@ -176,12 +194,14 @@ class LocomotionCore:
         self.n_collisions = np.zeros(n, dtype=np.int64)
         self.base_terrain_height = np.zeros(n)
         self.command = np.zeros((n, 3))
+        self.v_heading = np.zeros((n, 3))
         self.last_action = np.zeros((n, self.n_action))
+        self.prev_action = np.zeros((n, self.n_action))
         self.dq_prev = np.zeros((n, nj))
         self.air_time = np.zeros((n, nf))
         self.episode_steps = np.zeros(n, dtype=np.int64)
         self._obs = np.zeros((n, self.actor_dim), dtype=np.float32)
-        self.reward_terms: dict[str, np.ndarray] = {}
+        self.reward_terms = np.zeros((n, 0))  # (N, n_terms) of the last step; names: rewards.term_dict
 
     # ---- models -------------------------------------------------------------------------------
     def _model_for(self, terrain_cfg: TerrainConfig, seed: int) -> tuple[mujoco.MjModel, Terrain, ModelIndex, tuple]:
@@ -210,6 +230,7 @@ class LocomotionCore:
         if key != slot.terrain_key:
             slot.model, slot.terrain, slot.index, slot.terrain_key = self._model_for(cfg.terrain, terrain_seed)
             slot.data = mujoco.MjData(slot.model)
+            slot.bind(spec.torso_id)
         m, d = slot.model, slot.data
         slot.friction = self._set_friction(slot, rng)
         mujoco.mj_resetData(m, d)
@@ -219,11 +240,12 @@ class LocomotionCore:
             d.qpos[self._qi] += rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, spec.n_joints)
         mujoco.mj_forward(m, d)
         slot.step, slot.energy = 0, 0.0
-        slot.push_force = np.zeros(3)
+        slot.push_force, slot.pushing = np.zeros(3), False
         slot.command.reset(rng)
         slot.pushes.reset(rng)
         self.command[i] = slot.command.value
         self.last_action[i] = 0.0
+        self.prev_action[i] = 0.0
         self.air_time[i] = 0.0
         self.episode_steps[i] = 0
         self._gather_one(i)
@@ -246,52 +268,62 @@ class LocomotionCore:
             zeros = np.zeros((n, nj))
             return q_des, zeros, np.broadcast_to(self._kp, (n, nj)), np.broadcast_to(self._kd, (n, nj)), zeros
         parts = actions.reshape(n, 5, nj)
-        for k, name in ((2, "kp"), (3, "kd")):
-            if (parts[:, k] < 0).any():
-                raise ValueError(f"{name} must be >= 0, got {parts[:, k][parts[:, k] < 0][0]!r}")
         return tuple(parts[:, k] for k in range(5))
 
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
+        """(N, n_action) float64 actions; a wrong shape, NaN/inf or negative gain is named."""
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, self.n_action):
             raise ValueError(f"action has shape {a.shape}, expected {(self.num_envs, self.n_action)} "
                              f"({self.config.action_mode} mode)")
-        if not np.isfinite(a).all():
+        if not math.isfinite(a.sum()):  # one reduction; the slow search runs only on a bad action
             bad = np.argwhere(~np.isfinite(a))[0]
             raise ValueError(f"action contains a non-finite value {a[tuple(bad)]!r} at index {tuple(int(b) for b in bad)}")
+        if self.config.action_mode == "motor":
+            nj = self.spec.n_joints
+            gains = a[:, 2 * nj : 4 * nj]
+            if gains.min() < 0:
+                k = int(np.argmin(gains.min(axis=0)))
+                name = "kp" if k < nj else "kd"
+                raise ValueError(f"{name} must be >= 0, got {gains.min()!r} for joint {self.spec.joint_names[k % nj]!r}")
         return a
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
-        """Apply one control step (n_substeps physics steps) to every active env."""
+        """Apply one control step (n_substeps physics steps) to every active env, then refresh the
+        batch state and the commands."""
         actions = self.check_actions(actions)
-        q_des, dq_des, kp, kd, tau_ff = self.joint_commands(actions)
-        ctrl = kp * q_des + kd * dq_des + tau_ff
+        ai, nj = self._ai, self.spec.n_joints
         motor = self.config.action_mode == "motor"
-        ai = self._ai
-        envs = range(self.num_envs) if active is None else np.flatnonzero(active)
+        if not motor:
+            ctrl = self._kp * (self.spec.q_home + self.spec.action_scale * np.clip(actions, -1.0, 1.0))
+        else:
+            q_des, dq_des = actions[:, :nj], actions[:, nj : 2 * nj]
+            kp, kd = actions[:, 2 * nj : 3 * nj], actions[:, 3 * nj : 4 * nj]
+            ctrl = kp * q_des + kd * dq_des + actions[:, 4 * nj :]
+            neg_kp, neg_kd = -kp, -kd
+        envs = range(self.num_envs) if active is None else np.flatnonzero(active).tolist()
+        self.dq_prev[:] = self.qvel[:, self._vi]
+        self.prev_action[:] = self.last_action
         for i in envs:
             slot = self.slots[i]
             if motor:
-                slot.model.actuator_biasprm[ai, 1] = -kp[i]
-                slot.model.actuator_biasprm[ai, 2] = -kd[i]
-            slot.data.ctrl[ai] = ctrl[i]
+                slot.neg_kp[ai] = neg_kp[i]
+                slot.neg_kd[ai] = neg_kd[i]
+            slot.ctrl[ai] = ctrl[i]
             self._advance(slot)
             slot.pushes.advance(slot.step, slot.rng)
-        self.dq_prev[:] = self.qvel[:, self._vi]
-        self._gather(envs)
-        for i in envs:
-            slot = self.slots[i]
-            self.command[i] = slot.command.update(slot.step * self.physics_dt, self._yaw(i), slot.rng)
+            self._gather_one(i)
+            rot = slot.torso_rot
+            self.command[i] = slot.command.update(slot.step * self.physics_dt, rot, slot.rng)
             self.episode_steps[i] += 1
-        self._prev_action = self.last_action.copy()
-        self.last_action[list(envs)] = actions[list(envs)]
+            self.last_action[i] = actions[i]
 
     def _advance(self, slot: Slot) -> None:
         """n_substeps physics steps; split where a push starts or ends, single steps for energy."""
         m, d, k = slot.model, slot.data, self.n_substeps
         push = slot.pushes.current(slot.step)
         end = slot.step + k
-        if not self.config.measure_energy and (push is None or push.start_step >= end) and not slot.push_force.any():
+        if not self.config.measure_energy and not slot.pushing and (push is None or push.start_step >= end):
             mujoco.mj_step(m, d, k)
             slot.step = end
             return
@@ -306,11 +338,12 @@ class LocomotionCore:
             if self.config.measure_energy:
                 for _ in range(n):
                     mujoco.mj_step(m, d)
-                    slot.energy += float(np.abs(d.actuator_force[self._ai] @ d.qvel[self._vi])) * self.physics_dt
+                    slot.energy += abs(float(d.actuator_force[self._ai] @ d.qvel[self._vi])) * self.physics_dt
             else:
                 mujoco.mj_step(m, d, n)
             slot.step += n
-        if slot.pushes.current(slot.step) is None or slot.pushes.current(slot.step).start_step > slot.step:
+        push = slot.pushes.current(slot.step)
+        if push is None or push.start_step > slot.step:
             self._clear_push(slot)
 
     def _apply_push(self, slot: Slot, push: ScheduledPush) -> None:
@@ -320,99 +353,109 @@ class LocomotionCore:
             mag = self.spec.total_mass * push.dv / (push.n_steps * self.physics_dt)
             push.force = np.array([mag * math.cos(ang), mag * math.sin(ang), 0.0])
         slot.data.xfrc_applied[self.spec.torso_id, :3] = push.force
-        slot.push_force = push.force
+        slot.push_force, slot.pushing = push.force, True
 
     def _clear_push(self, slot: Slot) -> None:
-        slot.data.xfrc_applied[self.spec.torso_id, :3] = 0.0
-        slot.push_force = np.zeros(3)
+        if slot.pushing:
+            slot.data.xfrc_applied[self.spec.torso_id, :3] = 0.0
+            slot.push_force, slot.pushing = np.zeros(3), False
 
     # ---- batch state --------------------------------------------------------------------------
-    def _gather(self, envs) -> None:
-        for i in envs:
-            self._gather_one(i)
-
     def _gather_one(self, i: int) -> None:
-        slot, torso = self.slots[i], self.spec.torso_id
+        """Copy env i's state into the batch arrays; classify its contacts with plain lists."""
+        slot = self.slots[i]
         d, idx = slot.data, slot.index
-        self.qpos[i] = d.qpos
-        self.qvel[i] = d.qvel
-        self.rot[i] = d.xmat[torso].reshape(3, 3)
-        self.tau[i] = d.actuator_force[self._ai]
-        contact = self.foot_contact[i]
-        contact[:] = False
+        self.qpos[i] = slot.qpos
+        self.qvel[i] = slot.qvel
+        self.rot[i] = slot.torso_rot
+        self.tau[i] = slot.actuator_force[self._ai]
+        flags = [False] * self.spec.n_legs
+        forbidden = collisions = 0
         if d.ncon:
-            g = d.contact.geom
-            robot = np.where(idx.is_terrain[g[:, 0]], g[:, 1], g[:, 0])
-            feet = idx.foot_of_geom[robot]
-            contact[feet[feet >= 0]] = True
-            self.n_forbidden[i] = np.count_nonzero(idx.forbidden[robot])
-            self.n_collisions[i] = np.count_nonzero(idx.penalised[robot])
-        else:
-            self.n_forbidden[i] = self.n_collisions[i] = 0
-        self.base_terrain_height[i] = slot.terrain.height(d.qpos[0], d.qpos[1], include_hidden=True)
+            for g1, g2 in d.contact.geom.tolist():
+                robot = g2 if idx.terrain_list[g1] else g1
+                foot = idx.foot_list[robot]
+                if foot >= 0:
+                    flags[foot] = True
+                else:
+                    collisions += 1
+                    forbidden += idx.forbidden_list[robot]
+        self.foot_contact[i] = flags
+        self.n_forbidden[i], self.n_collisions[i] = forbidden, collisions
+        floor = slot.terrain_floor
+        self.base_terrain_height[i] = (floor if floor is not None
+                                       else slot.terrain.height(slot.qpos[0], slot.qpos[1], include_hidden=True))
 
-    def _yaw(self, i: int) -> float:
-        return math.atan2(self.rot[i, 1, 0], self.rot[i, 0, 0])
+    def derive(self) -> None:
+        """Batch quantities that observations, rewards and terminations share."""
+        rot, v = self.rot, self.qvel[:, 0:3]
+        self.w_body = self.qvel[:, 3:6]
+        self.gravity_body = -rot[:, 2, :]
+        # heading frame: rotate by -yaw, with cos/sin of yaw read off the first column of R
+        cs = rot[:, 0:2, 0] / np.hypot(rot[:, 0, 0], rot[:, 1, 0])[:, None]
+        vh = self.v_heading
+        vh[:, 0] = np.add.reduce(cs * v[:, 0:2], axis=1)
+        vh[:, 1] = cs[:, 0] * v[:, 1] - cs[:, 1] * v[:, 0]
+        vh[:, 2] = v[:, 2]
+        self.heading_cs = cs
+        self.yaw_rate = np.add.reduce(rot[:, 2, :] * self.w_body, axis=1)
 
-    def kinematics(self) -> dict[str, np.ndarray]:
-        """Batch quantities derived from the gathered state (all (N, ...) arrays)."""
-        rot, v_world, w_body = self.rot, self.qvel[:, 0:3], self.qvel[:, 3:6]
-        yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
-        c, s = np.cos(yaw), np.sin(yaw)
-        v_heading = np.stack([c * v_world[:, 0] + s * v_world[:, 1], -s * v_world[:, 0] + c * v_world[:, 1],
-                              v_world[:, 2]], axis=1)
-        return {
-            "yaw": yaw,
-            "gravity_body": -rot[:, 2, :],
-            "v_heading": v_heading,
-            "v_body": np.einsum("nji,nj->ni", rot, v_world),
-            "w_body": w_body,
-            "yaw_rate": np.einsum("ni,ni->n", rot[:, 2, :], w_body),
-            "roll": np.arctan2(rot[:, 2, 1], rot[:, 2, 2]),
-            "pitch": np.arcsin(np.clip(-rot[:, 2, 0], -1.0, 1.0)),
-        }
+    def evaluate(self, contact_before: np.ndarray, stepped: np.ndarray | None = None) -> tuple:
+        """(observations, rewards, terminated, truncated) of the whole batch after a step; `stepped`
+        masks the envs that did step (the others were just reset)."""
+        self.derive()
+        fell = self.terminated()
+        reward = self.rewards(fell, contact_before, stepped)
+        return self.observations(), reward, fell, self.truncated()
 
-    def terminated(self, kin: dict[str, np.ndarray]) -> np.ndarray:
+    def terminated(self) -> np.ndarray:
         """A fall: base too low over the terrain, roll/pitch beyond 60 deg, or a forbidden contact."""
-        low = self.qpos[:, 2] - self.base_terrain_height < FALL_HEIGHT_FRACTION * self.spec.nominal_height
-        tilted = (np.abs(kin["roll"]) > FALL_TILT_RAD) | (np.abs(kin["pitch"]) > FALL_TILT_RAD)
+        g = self.rot[:, 2, :]  # world z in body axes: pitch = asin(-g_x), roll = atan2(g_y, g_z)
+        low = self.qpos[:, 2] - self.base_terrain_height < self._fall_height
+        tilted = (np.abs(g[:, 0]) > _SIN_TILT) | (np.abs(g[:, 1]) > _TAN_TILT * g[:, 2]) | (g[:, 2] <= 0)
         return low | tilted | (self.n_forbidden > 0)
 
     def truncated(self) -> np.ndarray:
         return self.episode_steps >= self.max_steps
 
-    def rewards(self, kin: dict[str, np.ndarray], fell: np.ndarray, contact_before: np.ndarray) -> np.ndarray:
+    def rewards(self, fell: np.ndarray, contact_before: np.ndarray, stepped: np.ndarray | None = None) -> np.ndarray:
+        """The RL reward of the last step (zeros when the config has no reward)."""
+        if self.config.reward is None:
+            return np.zeros(self.num_envs)
         dt = self.control_dt
         touchdown = self.foot_contact & ~contact_before
-        self.air_time += dt
+        if stepped is None:
+            self.air_time += dt
+        else:
+            self.air_time[stepped] += dt
         air_at_touchdown = np.where(touchdown, self.air_time, 0.0)
         self.air_time[self.foot_contact] = 0.0
-        tau_rel = self.tau / self.spec.torque_limit
-        prev = getattr(self, "_prev_action", self.last_action)
         self.reward_terms = reward_terms(
-            self.config.reward, lin_vel_heading=kin["v_heading"], ang_vel_body=kin["w_body"],
-            yaw_rate=kin["yaw_rate"], gravity_body=kin["gravity_body"], command=self.command, tau_rel=tau_rel,
-            dq=self.qvel[:, self._vi], dq_prev=self.dq_prev, action=self.last_action, action_prev=prev,
-            air_time_at_touchdown=air_at_touchdown, touchdown=touchdown, n_collisions=self.n_collisions,
-            fell=fell, dt=dt,
+            self.config.reward, lin_vel_heading=self.v_heading, ang_vel_body=self.w_body,
+            yaw_rate=self.yaw_rate, gravity_body=self.gravity_body, command=self.command,
+            tau_rel=self.tau / self.spec.torque_limit, dq=self.qvel[:, self._vi], dq_prev=self.dq_prev,
+            action=self.last_action, action_prev=self.prev_action, air_time_at_touchdown=air_at_touchdown,
+            touchdown=touchdown, n_collisions=self.n_collisions, fell=fell, dt=dt,
         )
-        return total_reward(self.config.reward, self.reward_terms, dt, self.num_envs)
+        return total_reward(self.config.reward, self._reward_weights, self.reward_terms, dt)
 
     # ---- observations -------------------------------------------------------------------------
-    def observations(self, kin: dict[str, np.ndarray]) -> np.ndarray | dict[str, np.ndarray]:
+    def observations(self) -> np.ndarray | dict[str, np.ndarray]:
+        """Actor observations (N, actor_dim), or {"policy", "critic"} with privileged_obs."""
         if self.config.action_mode == "position":
             last = self.last_action
         else:  # motor mode: the applied torques, normalised, stand in for the 60-number command
             last = self.tau / self.spec.torque_limit
         q_rel = self.qpos[:, self._qi] - self.spec.q_home
-        obs = actor_obs(self.config.observation, kin["gravity_body"], kin["w_body"], q_rel,
+        obs = actor_obs(self.config.observation, self.gravity_body, self.w_body, q_rel,
                         self.qvel[:, self._vi], last, self.command, self._obs).copy()
         if not self.config.privileged_obs:
             return obs
-        return {"policy": obs, "critic": self.privileged(kin)}
+        return {"policy": obs, "critic": self.privileged()}
 
-    def privileged(self, kin: dict[str, np.ndarray]) -> np.ndarray:
-        c, s = np.cos(kin["yaw"]), np.sin(kin["yaw"])
+    def privileged(self) -> np.ndarray:
+        """Base velocity, contacts, friction, push force and a height scan: for critics only."""
+        c, s = self.heading_cs[:, 0], self.heading_cs[:, 1]
         scan = np.zeros((self.num_envs, self.config.observation.n_scan))
         for i, slot in enumerate(self.slots):
             px = self.qpos[i, 0] + c[i] * self._scan[:, 0] - s[i] * self._scan[:, 1]
@@ -420,7 +463,8 @@ class LocomotionCore:
             scan[i] = self.qpos[i, 2] - slot.terrain.height(px, py) - self.spec.nominal_height
         friction = np.array([slot.friction for slot in self.slots])
         push = np.array([slot.push_force for slot in self.slots]) / self._mg
-        return privileged_obs(self.config.observation, kin["v_body"], self.foot_contact.astype(np.float64),
+        v_body = np.einsum("nji,nj->ni", self.rot, self.qvel[:, 0:3])
+        return privileged_obs(self.config.observation, v_body, self.foot_contact.astype(np.float64),
                               friction, push, scan)
 
     # ---- for model-based controllers ----------------------------------------------------------
@@ -477,6 +521,13 @@ class LocomotionCore:
     def current_command(self, i: int = 0) -> Command:
         vx, vy, yaw = self.command[i]
         return Command(float(vx), float(vy), float(yaw))
+
+
+def _fast_index(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice for a run of consecutive indices (views, no fancy-index copies), else the array."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
 
 
 def _install_motor_model(model: mujoco.MjModel, spec: RobotSpec) -> None:

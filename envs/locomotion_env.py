@@ -25,10 +25,11 @@ def make_config(**kwargs: Any) -> EnvConfig:
 
 
 def observation_space(core: LocomotionCore) -> gym.Space:
-    actor = gym.spaces.Box(-np.inf, np.inf, (core.actor_dim,), np.float32)
+    clip = core.config.observation.clip
+    actor = gym.spaces.Box(-clip, clip, (core.actor_dim,), np.float32)
     if not core.config.privileged_obs:
         return actor
-    critic = gym.spaces.Box(-np.inf, np.inf, (core.privileged_dim,), np.float32)
+    critic = gym.spaces.Box(-clip, clip, (core.privileged_dim,), np.float32)
     return gym.spaces.Dict({"policy": actor, "critic": critic})
 
 
@@ -58,39 +59,38 @@ class LocomotionEnv(gym.Env):
             raise ValueError(f"unknown render_mode {render_mode!r}; expected one of: {', '.join(RENDER_MODES)}")
         self.core = LocomotionCore(make_config(**kwargs), num_envs=1)
         self.config = self.core.config
-        self.spec = self.core.spec
+        self.robot = self.core.spec  # RobotSpec (env.spec is gymnasium's EnvSpec)
         self.observation_space = observation_space(self.core)
         self.action_space = action_space(self.core)
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.core.control_dt)}
         self._renderer = SlotRenderer(render_mode) if render_mode else None
-        self._kin: dict[str, np.ndarray] | None = None
+        self._started = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if seed is not None:
             self.core.seed(0, seed)
-        elif self._kin is None:  # first reset without a seed: draw one from gymnasium's generator
+        elif not self._started:  # first reset without a seed: draw one from gymnasium's generator
             self.core.seed(0, int(self.np_random.integers(2**63)))
         self.core.reset(0)
-        self._kin = self.core.kinematics()
+        self.core.derive()
+        self._started = True
         if self.render_mode == "human":
             self.render()
-        return _row(self.core.observations(self._kin)), self._info()
+        return _row(self.core.observations()), self._info()
 
     def step(self, action):
         core = self.core
-        if self._kin is None:
+        if not self._started:
             raise RuntimeError("call reset() before step()")
         contact_before = core.foot_contact.copy()
-        core.step(np.asarray(action, dtype=np.float64).reshape(1, -1) if np.ndim(action) == 1 else action)
-        kin = self._kin = core.kinematics()
-        fell = core.terminated(kin)
-        reward = core.rewards(kin, fell, contact_before)
-        obs = _row(core.observations(kin))
+        action = np.asarray(action, dtype=np.float64)
+        core.step(action.reshape(1, -1) if action.ndim == 1 else action)
+        obs, reward, fell, truncated = core.evaluate(contact_before)
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward[0]), bool(fell[0]), bool(core.truncated()[0]), self._info()
+        return _row(obs), float(reward[0]), bool(fell[0]), bool(truncated[0]), self._info()
 
     def _info(self) -> dict[str, Any]:
         slot = self.core.slots[0]

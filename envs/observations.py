@@ -16,6 +16,7 @@ class ObservationConfig:
     dof_vel_scale: float = 0.05
     scan_x: tuple[float, ...] = (-0.6, -0.4, -0.2, 0.0, 0.2, 0.4, 0.6)
     scan_y: tuple[float, ...] = (-0.3, -0.15, 0.0, 0.15, 0.3)
+    clip: float = 100.0  # every observation is clipped to +-clip (legged_gym's clip_observations)
 
     @property
     def n_scan(self) -> int:
@@ -57,7 +58,7 @@ def actor_obs(
     out[:, 6 + 2 * n : k] = last
     out[:, k : k + 2] = command[:, :2] * cfg.lin_vel_scale
     out[:, k + 2] = command[:, 2] * cfg.ang_vel_scale
-    return out
+    return np.clip(out, -cfg.clip, cfg.clip, out=out)
 
 
 def privileged_obs(
@@ -69,6 +70,7 @@ def privileged_obs(
     height_scan: np.ndarray,
 ) -> np.ndarray:
     """What a critic may see and the actor may not (the real robot has no sensor for it)."""
-    return np.concatenate(
+    obs = np.concatenate(
         [lin_vel_body * cfg.lin_vel_scale, foot_contact, friction[:, None], push_force_rel, height_scan], axis=1
     ).astype(np.float32)
+    return np.clip(obs, -cfg.clip, cfg.clip, out=obs)

@@ -6,9 +6,14 @@ legged_gym does, so early falls are not preferred to walking).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
+
+# Terms that are a row-wise sum of squares, in the order reward_terms() stacks them.
+SQUARED_TERMS = ("tracking_lin_vel", "tracking_ang_vel", "lin_vel_z", "ang_vel_xy", "orientation", "torques",
+                 "dof_acc", "action_rate")
+OTHER_TERMS = ("feet_air_time", "collision", "termination")
 
 
 @dataclass(frozen=True)
@@ -28,9 +33,9 @@ class RewardConfig:
     air_time_target: float = 0.5
     only_positive: bool = True
 
-    def weights(self) -> dict[str, float]:
-        skip = {"tracking_sigma", "air_time_target", "only_positive"}
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
+    def weights(self) -> np.ndarray:
+        """Weights in SQUARED_TERMS + OTHER_TERMS order."""
+        return np.array([getattr(self, name) for name in SQUARED_TERMS + OTHER_TERMS], dtype=np.float64)
 
 
 def reward_terms(
@@ -51,41 +56,44 @@ def reward_terms(
     n_collisions: np.ndarray,
     fell: np.ndarray,
     dt: float,
-) -> dict[str, np.ndarray]:
-    """Each term (unweighted), (N,) arrays; terms with weight 0 are skipped."""
-    w = cfg.weights()
-    t: dict[str, np.ndarray] = {}
-    if w["tracking_lin_vel"]:
-        err = np.sum((command[:, :2] - lin_vel_heading[:, :2]) ** 2, axis=1)
-        t["tracking_lin_vel"] = np.exp(-err / cfg.tracking_sigma)
-    if w["tracking_ang_vel"]:
-        t["tracking_ang_vel"] = np.exp(-((command[:, 2] - yaw_rate) ** 2) / cfg.tracking_sigma)
-    if w["lin_vel_z"]:
-        t["lin_vel_z"] = lin_vel_heading[:, 2] ** 2
-    if w["ang_vel_xy"]:
-        t["ang_vel_xy"] = np.sum(ang_vel_body[:, :2] ** 2, axis=1)
-    if w["orientation"]:
-        t["orientation"] = np.sum(gravity_body[:, :2] ** 2, axis=1)
-    if w["torques"]:
-        t["torques"] = np.sum(tau_rel**2, axis=1)
-    if w["dof_acc"]:
-        t["dof_acc"] = np.sum(((dq - dq_prev) / dt) ** 2, axis=1)
-    if w["action_rate"]:
-        t["action_rate"] = np.sum((action - action_prev) ** 2, axis=1)
-    if w["feet_air_time"]:
-        moving = np.linalg.norm(command[:, :2], axis=1) > 0.1
-        t["feet_air_time"] = np.sum((air_time_at_touchdown - cfg.air_time_target) * touchdown, axis=1) * moving
-    if w["collision"]:
-        t["collision"] = n_collisions.astype(np.float64)
-    if w["termination"]:
-        t["termination"] = fell.astype(np.float64)
-    return t
+) -> np.ndarray:
+    """(N, n_terms) unweighted terms, columns in SQUARED_TERMS + OTHER_TERMS order.
+
+    The squared terms come from one stacked array and one segmented reduction: on small batches
+    numpy's per-call overhead, not arithmetic, is the cost.
+    """
+    parts = [
+        command[:, :2] - lin_vel_heading[:, :2],
+        (command[:, 2] - yaw_rate)[:, None],
+        lin_vel_heading[:, 2:3],
+        ang_vel_body[:, :2],
+        gravity_body[:, :2],
+        tau_rel,
+        (dq - dq_prev) / dt,
+        action - action_prev,
+    ]
+    x = np.concatenate(parts, axis=1)
+    nj = tau_rel.shape[1]
+    offsets = [0, 2, 3, 4, 6, 8, 8 + nj, 8 + 2 * nj]  # where each part starts in x
+    n = x.shape[0]
+    terms = np.empty((n, len(SQUARED_TERMS) + len(OTHER_TERMS)))
+    sq = terms[:, : len(SQUARED_TERMS)]
+    np.add.reduceat(x * x, offsets, axis=1, out=sq)
+    sq[:, :2] = np.exp(sq[:, :2] * (-1.0 / cfg.tracking_sigma))
+    moving = np.add.reduce(command[:, :2] * command[:, :2], axis=1) > 0.01  # |command| > 0.1 m/s
+    k = len(SQUARED_TERMS)
+    terms[:, k] = np.add.reduce((air_time_at_touchdown - cfg.air_time_target) * touchdown, axis=1) * moving
+    terms[:, k + 1] = n_collisions
+    terms[:, k + 2] = fell
+    return terms
 
 
-def total_reward(cfg: RewardConfig, terms: dict[str, np.ndarray], dt: float, n: int) -> np.ndarray:
-    w = cfg.weights()
-    r = np.zeros(n)
-    for name, value in terms.items():
-        r += w[name] * value
-    r *= dt
+def total_reward(cfg: RewardConfig, weights: np.ndarray, terms: np.ndarray, dt: float) -> np.ndarray:
+    """dt * weighted sum of the terms, clipped at 0 from below when only_positive."""
+    r = terms @ (weights * dt)
     return np.maximum(r, 0.0) if cfg.only_positive else r
+
+
+def term_dict(terms: np.ndarray) -> dict[str, np.ndarray]:
+    """The terms by name (for logging)."""
+    return {name: terms[:, k] for k, name in enumerate(SQUARED_TERMS + OTHER_TERMS)}

@@ -146,6 +146,8 @@ class CommandState:
         self.start = np.zeros(3)
         self._new_target(0.0, rng)
         self.value = self.start.copy() if self.config.ramp_s > 0 else self.target.copy()
+        if self.config.heading_hold:
+            self.value[2] = 0.0
 
     def _new_target(self, t: float, rng: np.random.Generator) -> None:
         c = self.config
@@ -156,18 +158,18 @@ class CommandState:
             self.target = np.array([c.vx, c.vy, c.yaw], dtype=np.float64)
         self.t_change = t
 
-    def update(self, t: float, yaw: float, rng: np.random.Generator) -> np.ndarray:
-        """The command at time t (s), given the current heading (rad)."""
+    def update(self, t: float, base_rot: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The command at time t (s), given the base orientation (for heading hold)."""
         c = self.config
         if t >= self.t_next_sample:
             self.start = self.value.copy()
             self._new_target(t, rng)
-        if c.ramp_s > 0:
-            a = min(1.0, (t - self.t_change) / c.ramp_s)
-            self.value = self.start + a * (self.target - self.start)
+        if c.ramp_s > 0 and t - self.t_change < c.ramp_s:
+            self.value = self.start + ((t - self.t_change) / c.ramp_s) * (self.target - self.start)
         else:
-            self.value = self.target.copy()
-        if c.heading_hold:
-            err = math.atan2(math.sin(-yaw), math.cos(-yaw))
-            self.value[2] = min(1.0, max(-1.0, c.heading_gain * err))
+            self.value = self.target  # shared, never written to: heading hold below copies first
+        if c.heading_hold:  # steer back to the initial heading (yaw 0)
+            yaw = math.atan2(base_rot[1, 0], base_rot[0, 0])
+            self.value = self.value.copy()
+            self.value[2] = min(1.0, max(-1.0, -c.heading_gain * yaw))
         return self.value

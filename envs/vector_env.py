@@ -29,7 +29,7 @@ class LocomotionVectorEnv(VectorEnv):
                              f"(of {', '.join(RENDER_MODES)} only the single env opens a viewer)")
         self.core = LocomotionCore(make_config(**kwargs), num_envs=num_envs)
         self.num_envs = num_envs
-        self.spec_robot = self.core.spec
+        self.robot = self.core.spec
         self.single_observation_space = observation_space(self.core)
         self.single_action_space = action_space(self.core)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -58,8 +58,8 @@ class LocomotionVectorEnv(VectorEnv):
             self.core.reset(i)
         self._started = True
         self._needs_reset[:] = False
-        kin = self.core.kinematics()
-        return self.core.observations(kin), {}
+        self.core.derive()
+        return self.core.observations(), {}
 
     def step(self, actions):
         core, resetting = self.core, self._needs_reset.copy()
@@ -70,13 +70,10 @@ class LocomotionVectorEnv(VectorEnv):
         for i in np.flatnonzero(resetting):
             core.reset(i)
             contact_before[i] = core.foot_contact[i]
-        kin = core.kinematics()
-        fell = core.terminated(kin)
-        rewards = core.rewards(kin, fell, contact_before)
-        truncated = core.truncated() & ~fell
+        obs, rewards, fell, truncated = core.evaluate(contact_before, stepped=~resetting)
+        truncated &= ~fell
         fell[resetting], truncated[resetting], rewards[resetting] = False, False, 0.0
         self._needs_reset = fell | truncated
-        obs = core.observations(kin)
         return obs, rewards, fell, truncated, {}
 
     def render(self):

@@ -17,20 +17,17 @@ from locobench.envs.locomotion_env import LocomotionEnv
 from locobench.envs.registration import ENV_IDS
 
 
-def _median_rate(fn: Callable[[], int], repeats: int) -> float:
-    """Median over repeats of (work units done by fn) / seconds."""
-    rates = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        n = fn()
-        rates.append(n / (time.perf_counter() - t0))
-    return float(np.median(rates))
+def _rate(fn: Callable[[], int]) -> float:
+    """Work units done by fn per second."""
+    t0 = time.perf_counter()
+    n = fn()
+    return n / (time.perf_counter() - t0)
 
 
 def _raw_stepper(env: LocomotionEnv, steps: int) -> Callable[[], int]:
     """Raw mj_step on a copy of the env's own model, holding the home pose like a zero action."""
     model, data = env.model, mujoco.MjData(env.model)
-    spec = env.spec
+    spec = env.robot
     ctrl = np.asarray(spec.kp) * spec.q_home
 
     def run() -> int:
@@ -71,26 +68,33 @@ def bench_robot(robot: str, num_envs: int = 64, repeats: int = 5, scale: float =
             vec.step(vzero)
         return n * num_envs
 
-    motor = LocomotionEnv(robot=robot, action_mode="motor", control_dt=0.002, command={"vx": 0.0})
-    motor.reset(seed=0)
-    spec = motor.spec
+    spec = single.robot
     hold = np.concatenate([spec.q_home, np.zeros(spec.n_joints), spec.kp, spec.kd, np.zeros(spec.n_joints)])
 
-    def motor_steps() -> int:
-        n = int(4000 * scale)
-        for _ in range(n):
-            _, _, term, trunc, _ = motor.step(hold)
-            if term or trunc:
-                motor.reset()
-        return n
+    def motor_stepper(**options) -> Callable[[], int]:
+        env = LocomotionEnv(robot=robot, action_mode="motor", control_dt=0.002, command={"vx": 0.0}, **options)
+        env.reset(seed=0)
+
+        def run() -> int:
+            n = int(4000 * scale)
+            for _ in range(n):
+                _, _, term, trunc, _ = env.step(hold)
+                if term or trunc:
+                    env.reset()
+            return n
+
+        return run
+
+    motor_steps = motor_stepper()
+    loop_steps = motor_stepper(reward=None)  # as run_episode configures it: no RL reward
 
     substeps = single.core.n_substeps
-    out = {"raw_steps_per_s": [], "single_steps_per_s": [], "vec_env_steps_per_s": [], "motor_steps_per_s": []}
-    for _ in range(repeats):  # interleave, so drift in machine load hits all four alike
-        out["raw_steps_per_s"].append(_median_rate(raw, 1))
-        out["single_steps_per_s"].append(_median_rate(single_steps, 1))
-        out["vec_env_steps_per_s"].append(_median_rate(vec_steps, 1))
-        out["motor_steps_per_s"].append(_median_rate(motor_steps, 1))
+    timed = {"raw_steps_per_s": raw, "single_steps_per_s": single_steps, "vec_env_steps_per_s": vec_steps,
+             "motor_steps_per_s": motor_steps, "loop_steps_per_s": loop_steps}
+    out: dict[str, list[float]] = {k: [] for k in timed}
+    for _ in range(repeats):  # interleaved, so drift in machine load hits all of them alike
+        for name, fn in timed.items():
+            out[name].append(_rate(fn))
     med = {k: float(np.median(v)) for k, v in out.items()}
     vec.close()
     raw_rate = med["raw_steps_per_s"]
@@ -99,7 +103,8 @@ def bench_robot(robot: str, num_envs: int = 64, repeats: int = 5, scale: float =
         "substeps": substeps,
         "vec_physics_fraction": med["vec_env_steps_per_s"] * substeps / raw_rate,
         "single_cost_ratio": (1.0 / med["single_steps_per_s"]) / (substeps / raw_rate),
-        "motor_cost_ratio": (1.0 / med["motor_steps_per_s"]) / (1.0 / raw_rate),
+        "motor_cost_ratio": raw_rate / med["motor_steps_per_s"],
+        "loop_cost_ratio": raw_rate / med["loop_steps_per_s"],
     }
 
 
@@ -107,13 +112,14 @@ def bench_markdown(results: dict[str, dict[str, float]], num_envs: int) -> str:
     lines = [
         "| robot | raw mj_step/s | batched N=%d env steps/s (physics fraction, target >= 0.70) | "
         "single step() (cost / its raw steps, target <= 1.5) | motor step() at 0.002 s (cost / 1 raw step, "
-        "target <= 3) |" % num_envs,
-        "|---|---|---|---|---|",
+        "target <= 3) | same, reward=None (the eval runner's loop) |" % num_envs,
+        "|---|---|---|---|---|---|",
     ]
     for robot, r in results.items():
         lines.append(
             f"| {robot} | {r['raw_steps_per_s']:,.0f} | {r['vec_env_steps_per_s']:,.0f} "
             f"({r['vec_physics_fraction']:.2f}) | {r['single_steps_per_s']:,.0f}/s "
-            f"({r['single_cost_ratio']:.2f}x) | {r['motor_steps_per_s']:,.0f}/s ({r['motor_cost_ratio']:.2f}x) |"
+            f"({r['single_cost_ratio']:.2f}x) | {r['motor_steps_per_s']:,.0f}/s ({r['motor_cost_ratio']:.2f}x) | "
+            f"{r['loop_steps_per_s']:,.0f}/s ({r['loop_cost_ratio']:.2f}x) |"
         )
     return "\n".join(lines)

@@ -49,8 +49,9 @@ def run_episode(
         ctrl = make_controller(controller, spec)
     else:
         ctrl, ctrl_text, ctrl_options = controller, controller.name, {}
+    # the runner reads robot_state(), never the RL reward, so the env skips computing it
     env = LocomotionEnv(robot=spec, action_mode="motor", control_dt=ctrl.control_dt, measure_energy=True,
-                        render_mode=render_mode, **scen.env_kwargs)
+                        reward=None, render_mode=render_mode, **scen.env_kwargs)
     env.reset(seed=seed)
     state = env.robot_state()
     start = state.base_pos.copy()

@@ -1,0 +1,70 @@
+"""Gymnasium / stable-baselines3 API conformance of every registered id, in both action modes."""
+
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+from locobench.envs import ENV_IDS, LocomotionEnv
+
+
+@pytest.mark.parametrize("action_mode", ["position", "motor"])
+@pytest.mark.parametrize("env_id", list(ENV_IDS))
+def test_check_env_passes(env_id, action_mode):
+    env = gym.make(env_id, action_mode=action_mode, control_dt=0.02 if action_mode == "position" else 0.002)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        gym_check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=True)
+    # a checker warning counts as a failure, but for the advice to normalise the motor-mode action
+    # space: a JointCommand is physical (rad, Nm/rad, Nm) by design
+    problems = [str(w.message) for w in caught if "symmetric and normalized" not in str(w.message)]
+    assert problems == []
+    env.close()
+
+
+def test_privileged_observation_groups():
+    env = LocomotionEnv(robot="quadruped", task="terrain", privileged_obs=True)
+    gym_check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {"policy", "critic"}
+    assert obs["critic"].shape == env.observation_space["critic"].shape
+    # the height scan sees the terrain: rough ground gives a non-constant scan somewhere on the patch
+    env.core.slots[0].data.qpos[0] = 2.0
+    env.step(np.zeros(12))
+    scan = env.core.privileged()[0][-env.config.observation.n_scan:]
+    assert np.ptp(scan) > 1e-3
+
+
+def test_actor_observation_has_no_base_linear_velocity():
+    env = LocomotionEnv(robot="quadruped")
+    env.reset(seed=0)
+    obs0 = env.core.observations()[0].copy()
+    env.core.qvel[0, 0:3] = [1.0, -0.5, 0.2]  # change only the base linear velocity
+    env.core.derive()
+    assert np.array_equal(env.core.observations()[0], obs0)
+
+
+def test_make_from_another_project():
+    """gym.make("locobench.envs:ID") imports and registers the package on its own."""
+    code = ("import gymnasium as gym; env = gym.make('locobench.envs:locobench/BipedFlat-v0'); "
+            "obs, _ = env.reset(seed=1); print(obs.shape)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "(45,)"
+
+
+def test_position_action_maps_to_home_offsets():
+    env = LocomotionEnv(robot="quadruped")
+    env.reset(seed=0)
+    a = np.linspace(-1, 1, 12)
+    from locobench.envs.core import joint_command_from_action
+
+    cmd = joint_command_from_action(env.core, a)
+    np.testing.assert_allclose(cmd.q_des, env.robot.q_home + env.robot.action_scale * a)
+    np.testing.assert_allclose(cmd.kp, env.robot.kp)
+    assert not cmd.dq_des.any() and not cmd.tau_ff.any()

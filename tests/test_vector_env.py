@@ -1,0 +1,58 @@
+"""The native batched env equals N single envs with the same seeds."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from locobench.envs import LocomotionEnv
+from locobench.envs.vector_env import LocomotionVectorEnv
+
+
+@pytest.mark.parametrize("env_id", ["locobench/QuadrupedPush-v0", "locobench/BipedPush-v0"])
+def test_make_vec_matches_single_envs(env_id):
+    n, steps, seed = 16, 150, 7
+    options = {"init_joint_noise": 0.05, "max_episode_s": 1.0}  # short episodes: autoresets happen
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **options)
+    assert isinstance(vec.unwrapped, LocomotionVectorEnv)
+    singles = [gym.make(env_id, **options).unwrapped for _ in range(n)]
+    obs_v, _ = vec.reset(seed=seed)
+    obs_s = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(singles)])
+    np.testing.assert_array_equal(obs_v, obs_s)
+    rng = np.random.default_rng(0)
+    done = np.zeros(n, dtype=bool)
+    max_diff, resets = 0.0, 0
+    for _ in range(steps):
+        actions = rng.uniform(-0.5, 0.5, (n, vec.single_action_space.shape[0])).astype(np.float32)
+        obs_v, rew_v, term_v, trunc_v, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            if done[i]:  # gymnasium's next-step autoreset: this step resets env i
+                obs, rew, term, trunc = env.reset()[0], 0.0, False, False
+                resets += 1
+            else:
+                obs, rew, term, trunc, _ = env.step(actions[i])
+            done[i] = term or trunc
+            qpos_v = vec.unwrapped.core.slots[i].data.qpos
+            max_diff = max(max_diff, float(np.abs(qpos_v - env.data.qpos).max()))
+            assert rew_v[i] == pytest.approx(rew, abs=1e-9) and term_v[i] == term and trunc_v[i] == trunc
+            np.testing.assert_allclose(obs_v[i], obs, atol=1e-6)
+    assert max_diff <= 1e-9
+    assert resets >= n  # every env went through at least one autoreset
+    vec.close()
+
+
+def test_vector_env_spaces_and_shapes():
+    vec = gym.make_vec("locobench/QuadrupedFlat-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    obs, _ = vec.reset(seed=0)
+    assert obs.shape == (4, 45) and vec.action_space.shape == (4, 12)
+    obs, rew, term, trunc, info = vec.step(np.zeros((4, 12)))
+    assert rew.shape == term.shape == trunc.shape == (4,)
+    assert vec.observation_space.contains(obs.astype(np.float32))
+
+
+def test_single_env_steps_its_control_dt():
+    env = LocomotionEnv(robot="biped", control_dt=0.01)
+    env.reset(seed=0)
+    for _ in range(7):
+        env.step(np.zeros(12))
+    assert env.time == pytest.approx(0.07)
+    assert env.data.time == pytest.approx(0.07)
