@@ -71,7 +71,6 @@ class LocomotionVectorEnv(VectorEnv):
             core.reset(i)
             contact_before[i] = core.foot_contact[i]
         obs, rewards, fell, truncated = core.evaluate(contact_before, stepped=~resetting)
-        truncated &= ~fell
         fell[resetting], truncated[resetting], rewards[resetting] = False, False, 0.0
         self._needs_reset = fell | truncated
         return obs, rewards, fell, truncated, {}

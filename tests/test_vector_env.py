@@ -33,7 +33,7 @@ def test_make_vec_matches_single_envs(env_id):
             done[i] = term or trunc
             qpos_v = vec.unwrapped.core.slots[i].data.qpos
             max_diff = max(max_diff, float(np.abs(qpos_v - env.data.qpos).max()))
-            assert rew_v[i] == pytest.approx(rew, abs=1e-9) and term_v[i] == term and trunc_v[i] == trunc
+            assert (rew_v[i], term_v[i], trunc_v[i]) == (pytest.approx(rew, abs=1e-9), term, trunc)
             np.testing.assert_allclose(obs_v[i], obs, atol=1e-6)
     assert max_diff <= 1e-9
     assert resets >= n  # every env went through at least one autoreset
