@@ -26,9 +26,9 @@ class SlotRenderer:
             return self._renderer.render()
         if self._viewer is None or self._model is not model:
             self.close()
-            import mujoco.viewer  # imported lazily: needs a display
+            from mujoco import viewer  # imported lazily: needs a display
 
-            self._viewer = mujoco.viewer.launch_passive(model, data)
+            self._viewer = viewer.launch_passive(model, data)
             self._model = model
         self._viewer.sync()
         return None

@@ -50,6 +50,14 @@ def load_results(path: Path) -> list[dict[str, Any]]:
     return records
 
 
+def _end_with_newline(path: Path) -> None:
+    if path.exists() and path.stat().st_size:
+        with path.open("rb+") as f:
+            f.seek(-1, os.SEEK_END)
+            if f.read(1) != b"\n":
+                f.write(b"\n")
+
+
 def _run(job: Job) -> dict[str, Any]:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     return run_episode(job.robot, job.controller, job.scenario, seed=job.seed, quick=job.quick)
@@ -91,6 +99,7 @@ def run_sweep(jobs: Iterable[Job], out_dir: Path, workers: int = 1, backend: str
     done = {record_key(r) for r in load_results(path)}
     todo = [j for j in jobs if j.key not in done]
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", disable=not progress)
+    _end_with_newline(path)  # a line cut short by an interruption must not swallow the next record
     with path.open("a") as f:
         for record in _results(todo, workers, backend):
             f.write(json.dumps(record) + "\n")

@@ -1,0 +1,109 @@
+"""`locobench eval`: results.jsonl with every DESIGN.md field, summaries, resume, scenario rules."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from locobench.envs import load_robot
+from locobench.eval.cli import main
+from locobench.eval.runner import run_episode
+from locobench.eval.scenarios import parse_scenario
+
+REQUIRED = ["robot", "controller", "scenario", "params", "seed", "success", "fell", "fall_time_s", "duration_s",
+            "distance_m", "vel_rmse", "yaw_rate_rmse", "cost_of_transport", "act_ms_mean", "act_ms_p95",
+            "solve_ms_mean", "solve_ms_p95", "solve_ms_max", "solver_failures", "state_source", "wall_s",
+            "locobench_version"]
+
+
+def _records(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+
+
+def test_cli_eval_stand_flat_both_robots(tmp_path):
+    exe = Path(sys.executable).with_name("locobench")
+    cmd = [str(exe), "eval", "--robot", "quadruped", "biped", "--controller", "stand", "--scenario", "flat:vx=0",
+           "--episodes", "1", "--out", str(tmp_path)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    records = _records(tmp_path)
+    assert sorted(r["robot"] for r in records) == ["biped", "quadruped"]
+    for r in records:
+        assert [k for k in REQUIRED if k not in r] == []
+        assert r["success"] is True and r["fell"] is False and r["fall_time_s"] is None
+        assert r["duration_s"] == pytest.approx(20.0)
+        assert r["state_source"] == "true" and r["params"] == {"vx": 0.0, "vy": 0.0, "yaw": 0.0, "duration": 20.0}
+        assert r["act_ms_p95"] > 0 and r["solve_ms_p95"] is None  # stand has no solver
+    assert (tmp_path / "summary.csv").exists()
+    table = (tmp_path / "summary.md").read_text()
+    assert "| stand | 100 (0.00) |" in table and "### biped" in table
+    assert "| stand |" in proc.stdout  # the table is printed
+
+
+def test_resume_skips_finished_episodes(tmp_path):
+    args = ["eval", "--robot", "quadruped", "--controller", "stand", "--scenario", "flat:vx=0,duration=1",
+            "flat:vx=0.2,duration=1", "--episodes", "2", "--out", str(tmp_path), "--no-progress"]
+    assert main(args) == 0
+    first = _records(tmp_path)
+    assert len(first) == 4
+    # an interrupted run: drop the last line and cut the one before in half
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    (tmp_path / "results.jsonl").write_text("\n".join(lines[:2]) + "\n" + lines[2][:40])
+    assert main(args) == 0
+    again = [json.loads(x) for x in (tmp_path / "results.jsonl").read_text().splitlines() if x.endswith("}")]
+    keys = [(r["scenario"], r["seed"]) for r in again]
+    assert len(keys) == len(set(keys)) == 4
+    assert [r["wall_s"] for r in again[:2]] == [r["wall_s"] for r in first[:2]]  # not rerun
+
+
+def test_parallel_workers_give_the_same_records(tmp_path):
+    base = ["eval", "--robot", "biped", "--controller", "stand", "--scenario", "push:dv=0.1,dir=90",
+            "flat:vx=0,duration=1", "--no-progress"]
+    assert main(base + ["--out", str(tmp_path / "a")]) == 0
+    assert main(base + ["--out", str(tmp_path / "b"), "--workers", "2"]) == 0
+    strip = ("wall_s", "act_ms_mean", "act_ms_p95", "act_ms_max")
+    a = sorted((_records(tmp_path / "a")), key=lambda r: r["scenario"])
+    b = sorted((_records(tmp_path / "b")), key=lambda r: r["scenario"])
+    assert [{k: v for k, v in r.items() if k not in strip} for r in a] == \
+           [{k: v for k, v in r.items() if k not in strip} for r in b]
+
+
+def test_push_scenario_defaults_and_impulse():
+    quad, biped = load_robot("quadruped"), load_robot("biped")
+    s = parse_scenario("push:dv=0.5,dir=90", quad)
+    assert s.params == {"dv": 0.5, "dir": 90.0, "vx": 0.3, "t": 3.0, "dur": 0.1}
+    assert s.duration_s == pytest.approx(3.0 + 0.1 + 4.0)
+    assert parse_scenario("push:dv=0.5", biped).params["vx"] == 0.2
+    r = run_episode("quadruped", "stand", "push:dv=0.2,dir=180", seed=0)
+    assert r["success"] and r["impulse_Ns"] == pytest.approx(quad.total_mass * 0.2)
+
+
+def test_terrain_scenario_needs_to_reach_the_goal():
+    """Standing still on terrain is not a success: the patch must be crossed."""
+    spec = load_robot("quadruped")
+    s = parse_scenario("terrain:type=stairs_up,level=1", spec)
+    assert s.params["rise"] == pytest.approx(0.05) and s.params["vx"] == 0.4
+    assert s.duration_s == pytest.approx(2 * s.goal_x / 0.4 + 5.0)
+    r = run_episode("quadruped", "stand", "terrain:type=rough,amp=0.02", seed=0)
+    assert r["success"] is False and r["fell"] is False and r["reached_goal"] is False
+
+
+def test_a_crashing_controller_is_a_recorded_failure():
+    class Broken:
+        name = "broken"
+        control_dt = 0.02
+
+        def __init__(self):
+            from locobench.controllers.base import ControllerStats
+
+            self.stats = ControllerStats()
+
+        def reset(self, spec, state):
+            pass
+
+        def act(self, state, command):
+            raise RuntimeError("solver exploded")
+
+    r = run_episode("quadruped", Broken(), "flat:vx=0,duration=1")
+    assert r["success"] is False and "solver exploded" in r["error"]

@@ -1,0 +1,50 @@
+"""The JointCommand motor law is applied at every physics step, with torque clipping."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from locobench.envs import JointCommand, LocomotionEnv
+
+ROBOTS = ("quadruped", "biped")
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_actuator_force_is_the_clipped_pd_law_at_every_physics_step(robot):
+    """Install a command the way env.step does, then check each physics step of the interval."""
+    env = LocomotionEnv(robot=robot, action_mode="motor", control_dt=0.01)  # 5 physics steps per command
+    env.reset(seed=0)
+    spec, d, slot = env.robot, env.data, env.core.slots[0]
+    rng = np.random.default_rng(1)
+    clipped = 0
+    for _ in range(20):
+        n = spec.n_joints
+        cmd = JointCommand(spec.q_home + rng.uniform(-0.5, 0.5, n), rng.uniform(-2, 2, n), rng.uniform(0, 300, n),
+                           rng.uniform(0, 5, n), rng.uniform(-30, 30, n))
+        env.core.step(cmd.flat()[None])  # installs the command (and runs one control step)
+        for _ in range(env.core.n_substeps):
+            q, dq = d.qpos[spec.qpos_idx].copy(), d.qvel[spec.dof_idx].copy()
+            mujoco.mj_step(env.model, d)
+            want = cmd.kp * (cmd.q_des - q) + cmd.kd * (cmd.dq_des - dq) + cmd.tau_ff
+            limit = spec.torque_limit
+            clipped += int(np.sum(np.abs(want) > limit))
+            np.testing.assert_allclose(d.actuator_force[spec.actuator_idx], np.clip(want, -limit, limit), atol=1e-9)
+        assert slot.ctrl is d.ctrl or np.shares_memory(slot.ctrl, d.ctrl)
+    assert clipped > 0  # the draw exercised the torque limits
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_env_step_applies_the_command_it_was_given(robot):
+    """Through env.step: after one 0.002 s step the applied torque is the law at the old state."""
+    env = LocomotionEnv(robot=robot, action_mode="motor", control_dt=0.002)
+    env.reset(seed=0)
+    spec, d = env.robot, env.data
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        q, dq = d.qpos[spec.qpos_idx].copy(), d.qvel[spec.dof_idx].copy()
+        cmd = JointCommand(spec.q_home + rng.uniform(-0.2, 0.2, spec.n_joints), np.zeros(spec.n_joints),
+                           rng.uniform(20, 200, spec.n_joints), rng.uniform(0, 3, spec.n_joints),
+                           rng.uniform(-10, 10, spec.n_joints))
+        env.step_command(cmd)
+        want = np.clip(cmd.kp * (cmd.q_des - q) - cmd.kd * dq + cmd.tau_ff, -spec.torque_limit, spec.torque_limit)
+        np.testing.assert_allclose(d.actuator_force[spec.actuator_idx], want, atol=1e-9)
