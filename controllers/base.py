@@ -7,10 +7,9 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from threadpoolctl import threadpool_limits
-
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import Command, JointCommand, RobotState
+from threadpoolctl import threadpool_limits
 
 
 @runtime_checkable

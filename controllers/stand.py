@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-
 from locobench.controllers.base import ControllerStats, Timer
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import Command, JointCommand, RobotState

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
-
 from locobench.envs.observations import ObservationConfig, actor_obs, actor_size, privileged_obs, privileged_size
 from locobench.envs.rewards import RewardConfig, reward_terms, total_reward
 from locobench.envs.robots import RobotSpec, load_robot
@@ -174,7 +173,8 @@ class LocomotionCore:
         self._reward_weights = cfg.reward.weights() if cfg.reward is not None else None
         self._kp, self._kd = np.array(spec.kp), np.array(spec.kd)
         # index arrays as slices where contiguous (as in both shipped robots): much cheaper in the step
-        self._qi, self._vi, self._ai = _fast_index(spec.qpos_idx), _fast_index(spec.dof_idx), _fast_index(spec.actuator_idx)
+        self._qi, self._vi = _fast_index(spec.qpos_idx), _fast_index(spec.dof_idx)
+        self._ai = _fast_index(spec.actuator_idx)
         self._compiled: dict[tuple, tuple[mujoco.MjModel, Terrain, ModelIndex]] = {}
         ranges = np.array(cfg.command.ranges or spec.command_ranges, dtype=np.float64)
         self.slots: list[Slot] = []
@@ -278,14 +278,16 @@ class LocomotionCore:
                              f"({self.config.action_mode} mode)")
         if not math.isfinite(a.sum()):  # one reduction; the slow search runs only on a bad action
             bad = np.argwhere(~np.isfinite(a))[0]
-            raise ValueError(f"action contains a non-finite value {a[tuple(bad)]!r} at index {tuple(int(b) for b in bad)}")
+            where = tuple(int(b) for b in bad)
+            raise ValueError(f"action contains a non-finite value {a[where]!r} at index {where}")
         if self.config.action_mode == "motor":
             nj = self.spec.n_joints
             gains = a[:, 2 * nj : 4 * nj]
             if gains.min() < 0:
                 k = int(np.argmin(gains.min(axis=0)))
                 name = "kp" if k < nj else "kd"
-                raise ValueError(f"{name} must be >= 0, got {gains.min()!r} for joint {self.spec.joint_names[k % nj]!r}")
+                joint = self.spec.joint_names[k % nj]
+                raise ValueError(f"{name} must be >= 0, got {gains.min()!r} for joint {joint!r}")
         return a
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:

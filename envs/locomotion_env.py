@@ -7,7 +7,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-
 from locobench.envs.core import EnvConfig, LocomotionCore
 from locobench.envs.rendering import SlotRenderer
 from locobench.envs.types import Command, JointCommand, RobotState

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-
 from locobench.assets import asset_path
 
 
@@ -80,7 +79,8 @@ class RobotSpec:
             raise ValueError(f"RobotSpec {self.name!r}: torso body {self.torso_body!r} needs a free joint")
         for j in self.joint_names:
             jid = need(mujoco.mjtObj.mjOBJ_JOINT, j, "joint")
-            acts = [a for a in range(m.nu) if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] == jid]
+            acts = [a for a in range(m.nu)
+                    if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] == jid]
             if len(acts) != 1 or m.actuator_gear[acts[0], 0] != 1.0:
                 raise ValueError(f"RobotSpec {self.name!r}: joint {j!r} needs exactly one motor with gear 1")
             if not m.actuator_forcelimited[acts[0]]:
@@ -118,7 +118,8 @@ class RobotSpec:
     def actuator_idx(self) -> np.ndarray:
         """Actuator of each joint, in joint order."""
         m = self.model
-        by_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu) if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
+        by_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)
+                    if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
         return np.array([by_joint[int(j)] for j in self.joint_ids])
 
     @cached_property
@@ -190,7 +191,7 @@ class RobotSpec:
     @cached_property
     def hip_pos(self) -> np.ndarray:
         """(n_legs, 3) position of each leg's first joint in the base frame (m)."""
-        m, d = self.model, self._home_data
+        d = self._home_data
         first = self.joint_ids[[s.start for s in self.leg_joint_slices]]
         rot, pos = d.xmat[self.torso_id].reshape(3, 3), d.xpos[self.torso_id]
         return np.array([rot.T @ (d.xanchor[j] - pos) for j in first])

@@ -41,7 +41,8 @@ class CommandConfig:
     def __post_init__(self) -> None:
         _check_finite("CommandConfig", vx=self.vx, vy=self.vy, yaw=self.yaw, ramp_s=self.ramp_s)
         if self.ramp_s < 0 or self.resample_s <= 0:
-            raise ValueError(f"CommandConfig: ramp_s must be >= 0 and resample_s > 0, got {self.ramp_s}, {self.resample_s}")
+            raise ValueError(f"CommandConfig: ramp_s must be >= 0 and resample_s > 0, "
+                             f"got {self.ramp_s}, {self.resample_s}")
         if self.ranges is not None and (len(self.ranges) != 3 or any(lo > hi for lo, hi in self.ranges)):
             raise ValueError(f"CommandConfig: ranges must be three (low, high) pairs, got {self.ranges!r}")
 

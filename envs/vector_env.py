@@ -14,7 +14,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-
 from locobench.envs.core import LocomotionCore
 from locobench.envs.locomotion_env import RENDER_MODES, action_space, make_config, observation_space
 from locobench.envs.rendering import SlotRenderer

@@ -12,7 +12,6 @@ from collections.abc import Callable
 import gymnasium as gym
 import mujoco
 import numpy as np
-
 from locobench.envs.locomotion_env import LocomotionEnv
 from locobench.envs.registration import ENV_IDS
 
@@ -110,9 +109,9 @@ def bench_robot(robot: str, num_envs: int = 64, repeats: int = 5, scale: float =
 
 def bench_markdown(results: dict[str, dict[str, float]], num_envs: int) -> str:
     lines = [
-        "| robot | raw mj_step/s | batched N=%d env steps/s (physics fraction, target >= 0.70) | "
+        f"| robot | raw mj_step/s | batched N={num_envs} env steps/s (physics fraction, target >= 0.70) | "
         "single step() (cost / its raw steps, target <= 1.5) | motor step() at 0.002 s (cost / 1 raw step, "
-        "target <= 3) | same, reward=None (the eval runner's loop) |" % num_envs,
+        "target <= 3) | same, reward=None (the eval runner's loop) |",
         "|---|---|---|---|---|---|",
     ]
     for robot, r in results.items():

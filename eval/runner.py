@@ -8,7 +8,6 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 import numpy as np
-
 from locobench.controllers.base import Controller
 from locobench.controllers.registry import make_controller, parse_spec_string
 from locobench.envs.locomotion_env import LocomotionEnv

@@ -15,9 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from locobench.eval.runner import run_episode
+from tqdm import tqdm
 
 
 @dataclass(frozen=True)

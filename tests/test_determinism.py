@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from locobench.envs import LocomotionEnv
 
 ROBOTS = ("quadruped", "biped")

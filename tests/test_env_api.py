@@ -8,9 +8,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
 from locobench.envs import ENV_IDS, LocomotionEnv
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 
 @pytest.mark.parametrize("action_mode", ["position", "motor"])

@@ -6,7 +6,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from locobench.envs import load_robot
 from locobench.eval.cli import main
 from locobench.eval.runner import run_episode

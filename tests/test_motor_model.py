@@ -3,7 +3,6 @@
 import mujoco
 import numpy as np
 import pytest
-
 from locobench.envs import JointCommand, LocomotionEnv
 
 ROBOTS = ("quadruped", "biped")

@@ -7,7 +7,6 @@ import math
 import mujoco
 import numpy as np
 import pytest
-
 from locobench.envs import LocomotionEnv, Push, PushConfig
 
 ROBOTS = ("quadruped", "biped")

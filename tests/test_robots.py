@@ -3,7 +3,6 @@
 import mujoco
 import numpy as np
 import pytest
-
 from locobench.envs import LocomotionEnv, RobotSpec, load_robot
 
 
@@ -48,7 +47,7 @@ def test_spec_errors_name_the_missing_part():
     s = load_robot("quadruped")
     bad = s.with_changes(foot_sites=("FL_foot", "FR_foot", "RL_foot", "nope"))
     with pytest.raises(ValueError, match="nope"):
-        bad.model
+        _ = bad.model
 
 
 def test_a_variant_spec_runs_in_the_env(tmp_path):

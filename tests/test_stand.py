@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from locobench.controllers import make_controller
 from locobench.envs import LocomotionEnv
 

@@ -3,7 +3,6 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-
 from locobench.envs import LocomotionEnv
 from locobench.envs.vector_env import LocomotionVectorEnv
 
