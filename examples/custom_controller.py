@@ -2,8 +2,8 @@
 
     python examples/custom_controller.py
 
-This one holds a crouched pose with PD and the `stand` controller's gravity compensation, to show
-the loop that every model-based controller in locobench runs (500 Hz here).
+This one holds a crouched pose (about 3 cm lower) with PD and the `stand` controller's gravity
+compensation, to show the loop that every model-based controller in locobench runs (500 Hz here).
 """
 
 import numpy as np
@@ -13,8 +13,14 @@ from locobench.envs import Command, JointCommand, LocomotionEnv, RobotSpec, Robo
 from locobench.eval.runner import run_episode
 
 
+# per-leg joint offsets that lower the hip and keep the foot under it (and flat): hip pitch +d, knee -2d
+# for the quadruped's (abd, hip, knee) legs; hip pitch -d, knee +2d, ankle pitch -d for the biped's
+# (yaw, roll, pitch, knee, ankle pitch, ankle roll) legs
+CROUCH = {4: np.array([0.0, 0.1, -0.2]), 2: np.array([0.0, 0.0, -0.1, 0.2, -0.1, 0.0])}
+
+
 class CrouchController:
-    """Stand, 3 cm lower: PD to a bent pose plus the stand controller's gravity torques."""
+    """Stand, a few cm lower: PD to a bent pose plus the stand controller's gravity torques."""
 
     name = "crouch"
     control_dt = 0.002
@@ -26,10 +32,7 @@ class CrouchController:
         self.spec = spec
         self.stand = make_controller("stand", spec, control_dt=self.control_dt)
         self.stand.reset(spec, state)
-        self.q_target = spec.q_home.copy()
-        for leg in spec.leg_joint_slices:  # bend hip pitch and knee of each leg a little
-            self.q_target[leg.start + 1] += 0.15 if spec.n_legs == 4 else -0.1
-            self.q_target[leg.start + 2 + (spec.n_legs == 2)] += -0.3 if spec.n_legs == 4 else 0.2
+        self.q_target = spec.q_home + np.tile(CROUCH[spec.n_legs], spec.n_legs)
         self.stats.clear()
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
@@ -48,5 +51,5 @@ if __name__ == "__main__":
         env.step_command(ctrl.act(env.robot_state(), env.command))
     print(f"base height {env.data.qpos[2]:.3f} m (home {env.robot.nominal_height:.3f} m)")
     # ... or scored by the benchmark runner, like any registered controller
-    record = run_episode("biped", CrouchController(), "push:dv=0.2,dir=90", seed=0)
+    record = run_episode("quadruped", CrouchController(), "push:dv=0.2,dir=90", seed=0)
     print({k: record[k] for k in ("success", "fell", "duration_s", "act_ms_p95")})
