@@ -31,7 +31,9 @@ gl:
 test: install
 	$(BIN)/python -m pytest -q
 
+# a fresh run each time (eval itself resumes an interrupted run from results.jsonl)
 demo: install
+	rm -rf runs/demo
 	$(BIN)/locobench eval --robot quadruped biped --controller all --episodes 1 --out runs/demo
 
 lint: install

@@ -414,7 +414,8 @@ class LocomotionCore:
         """A fall: base too low over the terrain, roll/pitch beyond 60 deg, or a forbidden contact."""
         g = self.rot[:, 2, :]  # world z in body axes: pitch = asin(-g_x), roll = atan2(g_y, g_z)
         low = self.qpos[:, 2] - self.base_terrain_height < self._fall_height
-        tilted = (np.abs(g[:, 0]) > _SIN_TILT) | (np.abs(g[:, 1]) > _TAN_TILT * g[:, 2]) | (g[:, 2] <= 0)
+        # |pitch| > 60 deg: |g_x| > sin 60;  |roll| > 60 deg: |g_y| > tan 60 * g_z (or g_z <= 0)
+        tilted = (np.abs(g[:, 0]) > _SIN_TILT) | (np.abs(g[:, 1]) >= _TAN_TILT * g[:, 2])
         return low | tilted | (self.n_forbidden > 0)
 
     def truncated(self) -> np.ndarray:
@@ -425,13 +426,13 @@ class LocomotionCore:
         if self.config.reward is None:
             return np.zeros(self.num_envs)
         dt = self.control_dt
-        touchdown = self.foot_contact & ~contact_before
+        touchdown = self.foot_contact > contact_before  # in contact now, not before
         if stepped is None:
             self.air_time += dt
         else:
             self.air_time[stepped] += dt
-        air_at_touchdown = np.where(touchdown, self.air_time, 0.0)
-        self.air_time[self.foot_contact] = 0.0
+        air_at_touchdown = self.air_time * touchdown
+        self.air_time *= ~self.foot_contact
         self.reward_terms = reward_terms(
             self.config.reward, lin_vel_heading=self.v_heading, ang_vel_body=self.w_body,
             yaw_rate=self.yaw_rate, gravity_body=self.gravity_body, command=self.command,

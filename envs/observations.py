@@ -58,7 +58,8 @@ def actor_obs(
     out[:, 6 + 2 * n : k] = last
     out[:, k : k + 2] = command[:, :2] * cfg.lin_vel_scale
     out[:, k + 2] = command[:, 2] * cfg.ang_vel_scale
-    return np.clip(out, -cfg.clip, cfg.clip, out=out)
+    np.minimum(out, cfg.clip, out=out)  # ufuncs: np.clip's Python wrapper costs more than the work
+    return np.maximum(out, -cfg.clip, out=out)
 
 
 def privileged_obs(
