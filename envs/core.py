@@ -16,7 +16,14 @@ from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
-from locobench.envs.observations import ObservationConfig, actor_obs, actor_size, privileged_obs, privileged_size
+from locobench.envs.observations import (
+    ObservationConfig,
+    actor_obs,
+    actor_scales,
+    actor_size,
+    privileged_obs,
+    privileged_size,
+)
 from locobench.envs.rewards import RewardConfig, reward_terms, total_reward
 from locobench.envs.robots import RobotSpec, load_robot
 from locobench.envs.tasks import CommandConfig, CommandState, PushConfig, PushSchedule, ScheduledPush
@@ -200,7 +207,7 @@ class LocomotionCore:
         self.dq_prev = np.zeros((n, nj))
         self.air_time = np.zeros((n, nf))
         self.episode_steps = np.zeros(n, dtype=np.int64)
-        self._obs = np.zeros((n, self.actor_dim), dtype=np.float32)
+        self._obs_scales = actor_scales(cfg.observation, nj, nj)
         self.reward_terms = np.zeros((n, 0))  # (N, n_terms) of the last step; names: rewards.term_dict
 
     # ---- models -------------------------------------------------------------------------------
@@ -315,10 +322,13 @@ class LocomotionCore:
             self._advance(slot)
             slot.pushes.advance(slot.step, slot.rng)
             self._gather_one(i)
-            rot = slot.torso_rot
-            self.command[i] = slot.command.update(slot.step * self.physics_dt, rot, slot.rng)
-            self.episode_steps[i] += 1
-            self.last_action[i] = actions[i]
+            self.command[i] = slot.command.update(slot.step * self.physics_dt, slot.torso_rot, slot.rng)
+        if active is None:
+            self.episode_steps += 1
+            self.last_action[:] = actions
+        else:
+            self.episode_steps[active] += 1
+            self.last_action[active] = actions[active]
 
     def _advance(self, slot: Slot) -> None:
         """n_substeps physics steps; split where a push starts or ends, single steps for energy."""
@@ -450,8 +460,8 @@ class LocomotionCore:
         else:  # motor mode: the applied torques, normalised, stand in for the 60-number command
             last = self.tau / self.spec.torque_limit
         q_rel = self.qpos[:, self._qi] - self.spec.q_home
-        obs = actor_obs(self.config.observation, self.gravity_body, self.w_body, q_rel,
-                        self.qvel[:, self._vi], last, self.command, self._obs).copy()
+        obs = actor_obs(self.config.observation, self._obs_scales, self.gravity_body, self.w_body, q_rel,
+                        self.qvel[:, self._vi], last, self.command)
         if not self.config.privileged_obs:
             return obs
         return {"policy": obs, "critic": self.privileged()}

@@ -104,9 +104,22 @@ class LocomotionEnv(gym.Env):
     def command(self) -> Command:
         return self.core.current_command(0)
 
-    def step_command(self, command: JointCommand):
-        """step() with a JointCommand (motor mode)."""
-        return self.step(command.flat())
+    def advance(self, command: JointCommand) -> tuple[bool, bool]:
+        """Step control_dt under a JointCommand (motor mode) and return (terminated, truncated).
+
+        The control-loop path: no observation or reward is computed (a model-based controller reads
+        `robot_state()` instead), which makes it several times cheaper than step() at 500 Hz. Use one
+        of step() or advance() per episode: advance() does not keep the reward's history.
+        """
+        if self.config.action_mode != "motor":
+            raise ValueError(f"advance() takes a JointCommand: make the env with action_mode='motor', "
+                             f"not {self.config.action_mode!r}")
+        if not self._started:
+            raise RuntimeError("call reset() before advance()")
+        self.core.step(command.flat()[None])
+        if self.render_mode == "human":
+            self.render()
+        return bool(self.core.terminated()[0]), bool(self.core.truncated()[0])
 
     @property
     def terrain(self):

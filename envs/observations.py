@@ -38,28 +38,32 @@ def privileged_size(n_feet: int, cfg: ObservationConfig) -> int:
     return 3 + n_feet + 1 + 3 + cfg.n_scan
 
 
+def actor_scales(cfg: ObservationConfig, n_joints: int, n_last: int) -> np.ndarray:
+    """Per-entry scale of the actor observation, in actor_obs() order."""
+    return np.concatenate([
+        np.ones(3), np.full(3, cfg.ang_vel_scale), np.ones(n_joints), np.full(n_joints, cfg.dof_vel_scale),
+        np.ones(n_last), [cfg.lin_vel_scale, cfg.lin_vel_scale, cfg.ang_vel_scale],
+    ])
+
+
 def actor_obs(
     cfg: ObservationConfig,
+    scales: np.ndarray,
     gravity_body: np.ndarray,
     ang_vel_body: np.ndarray,
     q_rel: np.ndarray,
     dq: np.ndarray,
     last: np.ndarray,
     command: np.ndarray,
-    out: np.ndarray,
 ) -> np.ndarray:
-    """Proprioceptive observation, written into `out` (N, actor_size) to avoid allocations."""
-    n = q_rel.shape[1]
-    out[:, 0:3] = gravity_body
-    out[:, 3:6] = ang_vel_body * cfg.ang_vel_scale
-    out[:, 6 : 6 + n] = q_rel
-    out[:, 6 + n : 6 + 2 * n] = dq * cfg.dof_vel_scale
-    k = 6 + 2 * n + last.shape[1]
-    out[:, 6 + 2 * n : k] = last
-    out[:, k : k + 2] = command[:, :2] * cfg.lin_vel_scale
-    out[:, k + 2] = command[:, 2] * cfg.ang_vel_scale
-    np.minimum(out, cfg.clip, out=out)  # ufuncs: np.clip's Python wrapper costs more than the work
-    return np.maximum(out, -cfg.clip, out=out)
+    """Proprioceptive observation (N, actor_size): projected gravity, base angular velocity,
+    joint positions relative to home, joint velocities, last action, command; scaled and clipped.
+    One concatenate and a few whole-array ufuncs: on small batches numpy's per-call cost dominates."""
+    obs = np.concatenate([gravity_body, ang_vel_body, q_rel, dq, last, command], axis=1)
+    obs *= scales
+    np.minimum(obs, cfg.clip, out=obs)
+    np.maximum(obs, -cfg.clip, out=obs)
+    return obs.astype(np.float32)
 
 
 def privileged_obs(

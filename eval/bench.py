@@ -1,124 +1,122 @@
-"""`locobench bench`: env overhead against raw mj_step on the same model, measured in one run.
+"""`locobench bench`: env step costs against raw mj_step on the same model and the same states.
 
-Every figure is the median over `repeats` timed blocks; each ratio compares two things timed in the
-same process, one right after the other (this machine's timings are noisy).
+Before every timed env step, each env's MjData is copied into a spare one and the raw physics of
+that step (the same number of `mj_step`s, same model, same ctrl) is timed on the copy. The two
+timings are interleaved step by step, so they see the same robot states (standing, falling, lying)
+and the same machine load; the ratio is what the env adds. Figures are medians over `repeats`
+blocks (this machine's timings are noisy).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import gymnasium as gym
 import mujoco
 import numpy as np
+from locobench.envs.core import LocomotionCore
 from locobench.envs.locomotion_env import LocomotionEnv
 from locobench.envs.registration import ENV_IDS
+from locobench.envs.types import JointCommand
 
 
-def _rate(fn: Callable[[], int]) -> float:
-    """Work units done by fn per second."""
-    t0 = time.perf_counter()
-    n = fn()
-    return n / (time.perf_counter() - t0)
+@dataclass
+class Timing:
+    env_s: float = 0.0
+    raw_s: float = 0.0
+    env_steps: int = 0
+
+    @property
+    def ratio(self) -> float:
+        return self.env_s / self.raw_s
 
 
-def _raw_stepper(env: LocomotionEnv, steps: int) -> Callable[[], int]:
-    """Raw mj_step on a copy of the env's own model, holding the home pose like a zero action."""
-    model, data = env.model, mujoco.MjData(env.model)
+def _interleaved(core: LocomotionCore, step: Callable[[], object], steps: int) -> Timing:
+    """Time `steps` calls of step() against raw mj_step on copies of every slot's data."""
+    spares = [mujoco.MjData(slot.model) for slot in core.slots]
+    timing = Timing()
+    pc = time.perf_counter
+    k = core.n_substeps
+    for _ in range(steps):
+        for i, slot in enumerate(core.slots):
+            if spares[i].model is not slot.model:  # a reset onto new terrain swaps the model
+                spares[i] = mujoco.MjData(slot.model)
+            mujoco.mj_copyData(spares[i], slot.model, slot.data)
+        t0 = pc()
+        for slot, spare in zip(core.slots, spares, strict=True):
+            mujoco.mj_step(slot.model, spare, k)
+        t1 = pc()
+        step()
+        t2 = pc()
+        timing.raw_s += t1 - t0
+        timing.env_s += t2 - t1
+        timing.env_steps += core.num_envs
+    return timing
+
+
+def _single(robot: str, action_mode: str, control_dt: float, loop: bool = False
+            ) -> tuple[LocomotionCore, Callable[[], None]]:
+    """A single env and a step function that holds home (and resets after a fall); `loop` uses the
+    control-loop path advance() instead of step()."""
+    env = LocomotionEnv(robot=robot, action_mode=action_mode, control_dt=control_dt, command={"vx": 0.0})
+    env.reset(seed=0)
     spec = env.robot
-    ctrl = np.asarray(spec.kp) * spec.q_home
+    if action_mode == "position":
+        action = np.zeros(spec.n_joints)
+    else:  # hold home with the default gains, like a zero position action
+        action = np.concatenate([spec.q_home, np.zeros(spec.n_joints), spec.kp, spec.kd, np.zeros(spec.n_joints)])
+    command = JointCommand.from_flat(action, spec.n_joints) if loop else None
 
-    def run() -> int:
-        for k in range(steps):
-            if k % 500 == 0:  # back to home every second, so the robot stays in its standing regime
-                mujoco.mj_resetData(model, data)
-                data.qpos[:] = spec.home_qpos
-                data.ctrl[spec.actuator_idx] = ctrl
-            mujoco.mj_step(model, data)
-        return steps
+    def step() -> None:
+        term, trunc = env.advance(command) if loop else env.step(action)[2:4]
+        if term or trunc:
+            env.reset()
 
-    return run
+    return env.core, step
 
 
 def bench_robot(robot: str, num_envs: int = 64, repeats: int = 5, scale: float = 1.0) -> dict[str, float]:
-    """Raw physics rate and the three env costs the foundation issue targets, for one robot."""
+    """The three env costs the foundation issue targets (plus the runner's loop), for one robot."""
     env_id = next(k for k, v in ENV_IDS.items() if v["robot"] == robot and v["task"] == "flat")
-    single = LocomotionEnv(robot=robot, command={"vx": 0.0})
-    single.reset(seed=0)
-    raw = _raw_stepper(single, int(4000 * scale))
-    zero = np.zeros(single.action_space.shape)
-
-    def single_steps() -> int:
-        n = int(400 * scale)
-        for _ in range(n):
-            _, _, term, trunc, _ = single.step(zero)
-            if term or trunc:
-                single.reset()
-        return n
-
     vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", command={"vx": 0.0})
     vec.reset(seed=0)
     vzero = np.zeros(vec.action_space.shape)
-
-    def vec_steps() -> int:
-        n = int(30 * scale)
-        for _ in range(n):
-            vec.step(vzero)
-        return n * num_envs
-
-    spec = single.robot
-    hold = np.concatenate([spec.q_home, np.zeros(spec.n_joints), spec.kp, spec.kd, np.zeros(spec.n_joints)])
-
-    def motor_stepper(**options) -> Callable[[], int]:
-        env = LocomotionEnv(robot=robot, action_mode="motor", control_dt=0.002, command={"vx": 0.0}, **options)
-        env.reset(seed=0)
-
-        def run() -> int:
-            n = int(4000 * scale)
-            for _ in range(n):
-                _, _, term, trunc, _ = env.step(hold)
-                if term or trunc:
-                    env.reset()
-            return n
-
-        return run
-
-    motor_steps = motor_stepper()
-    loop_steps = motor_stepper(reward=None)  # as run_episode configures it: no RL reward
-
-    substeps = single.core.n_substeps
-    timed = {"raw_steps_per_s": raw, "single_steps_per_s": single_steps, "vec_env_steps_per_s": vec_steps,
-             "motor_steps_per_s": motor_steps, "loop_steps_per_s": loop_steps}
-    out: dict[str, list[float]] = {k: [] for k in timed}
-    for _ in range(repeats):  # interleaved, so drift in machine load hits all of them alike
-        for name, fn in timed.items():
-            out[name].append(_rate(fn))
-    med = {k: float(np.median(v)) for k, v in out.items()}
-    vec.close()
-    raw_rate = med["raw_steps_per_s"]
-    return {
-        **med,
-        "substeps": substeps,
-        "vec_physics_fraction": med["vec_env_steps_per_s"] * substeps / raw_rate,
-        "single_cost_ratio": (1.0 / med["single_steps_per_s"]) / (substeps / raw_rate),
-        "motor_cost_ratio": raw_rate / med["motor_steps_per_s"],
-        "loop_cost_ratio": raw_rate / med["loop_steps_per_s"],
+    cases = {
+        "vec": (vec.unwrapped.core, lambda: vec.step(vzero), int(20 * scale)),
+        "single": (*_single(robot, "position", 0.02), int(300 * scale)),
+        "motor": (*_single(robot, "motor", 0.002), int(3000 * scale)),
+        "loop": (*_single(robot, "motor", 0.002, loop=True), int(3000 * scale)),
     }
+    results: dict[str, list[Timing]] = {name: [] for name in cases}
+    for _ in range(repeats):  # interleaved blocks: drift in machine load hits every case alike
+        for name, (core, step, steps) in cases.items():
+            results[name].append(_interleaved(core, step, steps))
+    vec.close()
+    out: dict[str, float] = {}
+    for name, timings in results.items():
+        out[f"{name}_ratio"] = float(np.median([t.ratio for t in timings]))
+        out[f"{name}_steps_per_s"] = float(np.median([t.env_steps / t.env_s for t in timings]))
+        out[f"{name}_raw_steps_per_s"] = float(np.median(
+            [t.env_steps * cases[name][0].n_substeps / t.raw_s for t in timings]))
+    out["vec_physics_fraction"] = 1.0 / out["vec_ratio"]
+    return out
 
 
 def bench_markdown(results: dict[str, dict[str, float]], num_envs: int) -> str:
     lines = [
-        f"| robot | raw mj_step/s | batched N={num_envs} env steps/s (physics fraction, target >= 0.70) | "
-        "single step() (cost / its raw steps, target <= 1.5) | motor step() at 0.002 s (cost / 1 raw step, "
-        "target <= 3) | same, reward=None (the eval runner's loop) |",
+        f"| robot | raw mj_step/s | batched N={num_envs}, position, 0.02 s: env steps/s (fraction of raw physics, "
+        "target >= 0.70) | single step(), position, 0.02 s (cost / its 10 raw steps, target <= 1.5) | "
+        "single step(), motor, 0.002 s (cost / 1 raw step, target <= 3) | advance(), motor, 0.002 s: no obs/reward "
+        "(the eval runner's control loop) |",
         "|---|---|---|---|---|---|",
     ]
     for robot, r in results.items():
         lines.append(
-            f"| {robot} | {r['raw_steps_per_s']:,.0f} | {r['vec_env_steps_per_s']:,.0f} "
-            f"({r['vec_physics_fraction']:.2f}) | {r['single_steps_per_s']:,.0f}/s "
-            f"({r['single_cost_ratio']:.2f}x) | {r['motor_steps_per_s']:,.0f}/s ({r['motor_cost_ratio']:.2f}x) | "
-            f"{r['loop_steps_per_s']:,.0f}/s ({r['loop_cost_ratio']:.2f}x) |"
+            f"| {robot} | {r['motor_raw_steps_per_s']:,.0f} | {r['vec_steps_per_s']:,.0f} "
+            f"({r['vec_physics_fraction']:.2f}) | {r['single_steps_per_s']:,.0f}/s ({r['single_ratio']:.2f}x) | "
+            f"{r['motor_steps_per_s']:,.0f}/s ({r['motor_ratio']:.2f}x) | "
+            f"{r['loop_steps_per_s']:,.0f}/s ({r['loop_ratio']:.2f}x) |"
         )
     return "\n".join(lines)

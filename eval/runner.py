@@ -48,9 +48,8 @@ def run_episode(
         ctrl = make_controller(controller, spec)
     else:
         ctrl, ctrl_text, ctrl_options = controller, controller.name, {}
-    # the runner reads robot_state(), never the RL reward, so the env skips computing it
     env = LocomotionEnv(robot=spec, action_mode="motor", control_dt=ctrl.control_dt, measure_energy=True,
-                        reward=None, render_mode=render_mode, **scen.env_kwargs)
+                        render_mode=render_mode, **scen.env_kwargs)
     env.reset(seed=seed)
     state = env.robot_state()
     start = state.base_pos.copy()
@@ -62,7 +61,7 @@ def run_episode(
         while True:
             command = env.core.command[0].copy()
             joint_command = ctrl.act(state, env.command)
-            _, _, terminated, truncated, _ = env.step(joint_command.flat())
+            terminated, truncated = env.advance(joint_command)  # no obs/reward: the controller reads state
             state = env.robot_state()
             v = heading_velocity(state.base_rot, state.base_lin_vel_world)
             trace.add(state.time, command, v[:2], float(state.base_ang_vel_world[2]))

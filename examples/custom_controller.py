@@ -7,11 +7,9 @@ compensation, to show the loop that every model-based controller in locobench ru
 """
 
 import numpy as np
-
 from locobench.controllers import ControllerStats, make_controller
 from locobench.envs import Command, JointCommand, LocomotionEnv, RobotSpec, RobotState
 from locobench.eval.runner import run_episode
-
 
 # per-leg joint offsets that lower the hip and keep the foot under it (and flat): hip pitch +d, knee -2d
 # for the quadruped's (abd, hip, knee) legs; hip pitch -d, knee +2d, ankle pitch -d for the biped's
@@ -48,7 +46,7 @@ if __name__ == "__main__":
     env.reset(seed=0)
     ctrl.reset(env.robot, env.robot_state())
     for _ in range(1000):
-        env.step_command(ctrl.act(env.robot_state(), env.command))
+        env.advance(ctrl.act(env.robot_state(), env.command))
     print(f"base height {env.data.qpos[2]:.3f} m (home {env.robot.nominal_height:.3f} m)")
     # ... or scored by the benchmark runner, like any registered controller
     record = run_episode("quadruped", CrouchController(), "push:dv=0.2,dir=90", seed=0)

@@ -4,9 +4,8 @@
 """
 
 import gymnasium as gym
-import numpy as np
-
 import locobench.envs  # noqa: F401  (registers locobench/QuadrupedFlat-v0 and the other ids)
+import numpy as np
 
 # one env, position actions in [-1, 1] around the home pose (what RL policies output)
 env = gym.make("locobench/QuadrupedPush-v0", command={"vx": 0.5})

@@ -44,6 +44,6 @@ def test_env_step_applies_the_command_it_was_given(robot):
         cmd = JointCommand(spec.q_home + rng.uniform(-0.2, 0.2, spec.n_joints), np.zeros(spec.n_joints),
                            rng.uniform(20, 200, spec.n_joints), rng.uniform(0, 3, spec.n_joints),
                            rng.uniform(-10, 10, spec.n_joints))
-        env.step_command(cmd)
+        env.advance(cmd)
         want = np.clip(cmd.kp * (cmd.q_des - q) - cmd.kd * dq + cmd.tau_ff, -spec.torque_limit, spec.torque_limit)
         np.testing.assert_allclose(d.actuator_force[spec.actuator_idx], want, atol=1e-9)

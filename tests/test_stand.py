@@ -17,7 +17,7 @@ def test_stand_holds_height_and_place_for_10_s(robot):
     heights = []
     while env.time < 10.0 - 1e-9:
         state = env.robot_state()
-        _, _, terminated, _, _ = env.step_command(ctrl.act(state, env.command))
+        terminated, _ = env.advance(ctrl.act(state, env.command))
         assert not terminated
         heights.append(env.data.qpos[2])
     err = np.abs(np.array(heights) - env.robot.nominal_height)
@@ -36,7 +36,7 @@ def test_gravity_compensation_is_what_keeps_the_height(robot):
     ctrl.reset(env.robot, env.robot_state())
     fell = False
     while env.time < 3.0 - 1e-9 and not fell:
-        _, _, fell, _, _ = env.step_command(ctrl.act(env.robot_state(), env.command))
+        fell, _ = env.advance(ctrl.act(env.robot_state(), env.command))
     assert fell or env.robot.nominal_height - env.data.qpos[2] > 0.02
 
 
@@ -48,7 +48,7 @@ def test_stand_feed_forward_balances_the_weight(robot):
     env.reset(seed=0)
     ctrl.reset(env.robot, env.robot_state())
     for _ in range(50):
-        env.step_command(ctrl.act(env.robot_state(), env.command))
+        env.advance(ctrl.act(env.robot_state(), env.command))
     state = env.robot_state()
     weight = env.robot.total_mass * 9.81
     assert state.foot_contact.all()
