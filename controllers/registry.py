@@ -6,14 +6,16 @@ from collections.abc import Callable
 from typing import Any
 
 from locobench.controllers.base import Controller, limit_blas_threads
+from locobench.controllers.convex_mpc import ConvexMPC
 from locobench.controllers.stand import StandController
 from locobench.envs.robots import RobotSpec, load_robot
 
 # name -> factory(spec, **options); each model-based controller adds itself here as it lands.
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "stand": lambda spec, **options: StandController(**options),
+    "convex_mpc": lambda spec, **options: ConvexMPC(spec, **options),
 }
-PLANNED = ("lip_dcm", "convex_mpc", "nmpc", "ilqg", "ppo")
+PLANNED = ("lip_dcm", "nmpc", "ilqg", "ppo")
 
 
 def parse_spec_string(text: str) -> tuple[str, dict[str, Any]]:

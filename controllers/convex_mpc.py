@@ -1,0 +1,276 @@
+"""`convex_mpc`: Di Carlo et al. (2018), MIT Cheetah 3 convex MPC, on any RobotSpec.
+
+Every `iterations` leg-control ticks, a QP over the ground-reaction forces of the next `horizon`
+MPC steps is solved: yaw-linearised single-rigid-body dynamics (discretised exactly), condensed to
+the forces alone, with a friction pyramid and normal-force bounds per foot (zero for feet the gait
+has in the air). Flat feet (the biped) get a 6-D wrench each, with the centre of pressure kept inside
+the sole. OSQP's workspace is built once; each solve updates P, q and the bounds and warm-starts.
+A failed solve is counted and answered by a static weight distribution over the stance feet.
+
+Between solves the first force of the plan is applied through the legs (-J^T f) while swing feet
+follow a trajectory to a Raibert/capture-point foothold (controllers/footstep.py, swing.py).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+from locobench.controllers.base import ControllerStats, Timer
+from locobench.controllers.footstep import FootstepConfig, plan_foothold, predicted_hip
+from locobench.controllers.gait import GaitScheduler, make_gait
+from locobench.controllers.leg_control import LegKinematics, SwingGains
+from locobench.controllers.srb import GRAVITY, N_STATE, RigidBodyParams, SingleRigidBody, rot_z, srb_state
+from locobench.controllers.swing import swing_point
+from locobench.envs.robots import RobotSpec
+from locobench.envs.types import Command, JointCommand, RobotState
+
+_OSQP_OK = (1, 2)  # solved, solved inaccurate
+
+
+@dataclass(frozen=True)
+class ConvexMPCConfig:
+    """Defaults follow the Mini Cheetah (REFERENCES.md), scaled to the robot where it matters."""
+
+    gait: str | None = None  # None: trot (quadruped), walk (biped)
+    gait_period: float | None = None  # s; None: the gait's own
+    horizon: int = 10
+    mpc_dt: float = 0.03  # s per MPC step
+    control_dt: float = 0.002  # s per leg-control tick (act() call)
+    mu: float = 0.6  # friction coefficient the plan assumes (below the ground's, for margin)
+    fz_max: float = 1.5  # max normal force per foot, in units of m g
+    # state weights: roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz
+    q_weights: tuple[float, ...] = (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.2, 0.2, 0.1)
+    r_weight: float = 4e-5  # per N^2 (and per (N m)^2 of foot moments)
+    swing_height: float = 0.08  # m above the higher end of the swing
+    footstep: FootstepConfig = field(default_factory=FootstepConfig)
+    swing: SwingGains = field(default_factory=SwingGains)
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
+    max_iter: int = 4000
+
+    @property
+    def iterations(self) -> int:
+        """Leg-control ticks per MPC solve."""
+        return max(1, round(self.mpc_dt / self.control_dt))
+
+
+class ConvexMPC:
+    name = "convex_mpc"
+
+    def __init__(self, spec: RobotSpec, config: ConvexMPCConfig | None = None, **options):
+        cfg = config or ConvexMPCConfig()
+        if options:
+            from dataclasses import replace
+
+            unknown = sorted(set(options) - set(ConvexMPCConfig.__dataclass_fields__))
+            if unknown:
+                raise ValueError(f"convex_mpc: unknown option(s) {unknown}")
+            cfg = replace(cfg, **{k: (int(v) if k == "horizon" else v) for k, v in options.items()})
+        self.config = cfg
+        self.control_dt = cfg.control_dt
+        self.spec = spec
+        self.stats = ControllerStats()
+        self.flat_feet = spec.foot_type == "flat"
+        self.srb = SingleRigidBody(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=self.flat_feet)
+        self.per_foot = self.srb.per_foot
+        default_gait = "trot" if spec.n_legs == 4 else "walk"
+        self.gait = make_gait(cfg.gait or default_gait, spec.n_legs, period=cfg.gait_period)
+        self._build_qp_structure()
+
+    # ---- QP structure (fixed for the life of the controller) ----------------------------------
+    def _build_qp_structure(self) -> None:
+        cfg, spec = self.config, self.spec
+        n_u = self.srb.n_input * cfg.horizon
+        self._n_u = n_u
+        rows_per_foot = 5 + (5 if self.flat_feet else 0)
+        self._rows_per_foot = rows_per_foot
+        rows, cols, vals = [], [], []
+        r = 0
+        half_len, half_wid = (spec.foot_size[0, 0], spec.foot_size[0, 1]) if self.flat_feet else (0.0, 0.0)
+        mu = cfg.mu
+        for k in range(cfg.horizon):
+            for i in range(spec.n_legs):
+                c = (k * spec.n_legs + i) * self.per_foot
+                # friction pyramid (<= 0) and the normal force (bounds set per solve)
+                for col_val in ([(c, 1.0), (c + 2, -mu)], [(c, -1.0), (c + 2, -mu)],
+                                [(c + 1, 1.0), (c + 2, -mu)], [(c + 1, -1.0), (c + 2, -mu)], [(c + 2, 1.0)]):
+                    for cc, v in col_val:
+                        rows.append(r)
+                        cols.append(cc)
+                        vals.append(v)
+                    r += 1
+                if self.flat_feet:  # centre of pressure inside the sole, bounded yaw moment
+                    for col_val in ([(c + 3, 1.0), (c + 2, -half_wid)], [(c + 3, -1.0), (c + 2, -half_wid)],
+                                    [(c + 4, 1.0), (c + 2, -half_len)], [(c + 4, -1.0), (c + 2, -half_len)],
+                                    [(c + 5, 1.0), (c + 2, -0.5 * mu * half_wid)]):
+                        for cc, v in col_val:
+                            rows.append(r)
+                            cols.append(cc)
+                            vals.append(v)
+                        r += 1
+        self._n_rows = r
+        self._a_con = sparse.csc_matrix((vals, (rows, cols)), shape=(r, n_u))
+        self._triu = np.triu_indices(n_u)
+        order = np.lexsort((self._triu[0], self._triu[1]))  # CSC order: by column, then row
+        self._triu = (self._triu[0][order], self._triu[1][order])
+        self._solver: osqp.OSQP | None = None
+        self._weights = np.tile(np.asarray(cfg.q_weights + (0.0,), dtype=np.float64), cfg.horizon)
+
+    # ---- Controller protocol ------------------------------------------------------------------
+    def reset(self, spec: RobotSpec, state: RobotState) -> None:
+        if spec is not self.spec and spec.name != self.spec.name:
+            raise ValueError(f"convex_mpc was built for {self.spec.name!r}, reset with {spec.name!r}")
+        self.kin = LegKinematics(self.spec)
+        self.scheduler = GaitScheduler(self.gait, t0=state.time)
+        self._tick = 0
+        self._forces = self._static_forces(np.ones(self.spec.n_legs, dtype=bool))
+        self._liftoff = state.foot_pos.copy()
+        self._was_stance = np.ones(self.spec.n_legs, dtype=bool)
+        self._ground_z = float(np.mean(state.foot_pos[:, 2] - self._foot_site_height()))
+        self._solver = None
+        self.stats.clear()
+
+    def act(self, state: RobotState, command: Command) -> JointCommand:
+        with Timer(self.stats.act_ms):
+            stance, progress = self.scheduler.phases(state.time)
+            self._track_liftoff(state, stance)
+            if self._tick % self.config.iterations == 0:
+                self._solve(state, command)
+            self._tick += 1
+            return self._leg_commands(state, command, stance, progress)
+
+    # ---- pieces ---------------------------------------------------------------------------------
+    def _foot_site_height(self) -> np.ndarray:
+        """Height of each foot site above the ground it stands on (sphere radius, or 0 for soles)."""
+        return np.zeros(self.spec.n_legs) if self.flat_feet else self.spec.foot_size[:, 0].copy()
+
+    def _track_liftoff(self, state: RobotState, stance: np.ndarray) -> None:
+        lifted = self._was_stance & ~stance
+        self._liftoff[lifted] = state.foot_pos[lifted]
+        if stance.any():
+            z = state.foot_pos[stance, 2] - self._foot_site_height()[stance]
+            self._ground_z = float(np.mean(z))
+        self._was_stance = stance
+
+    def _desired(self, state: RobotState, command: Command) -> tuple[float, np.ndarray]:
+        yaw = state.yaw
+        v_des = rot_z(yaw) @ np.array([command.vx, command.vy, 0.0])
+        return yaw, v_des
+
+    def _footholds(self, state: RobotState, command: Command) -> np.ndarray:
+        """Planned touch-down point (world) of every leg; stance legs keep their current one."""
+        spec, g = self.spec, self.scheduler.gait
+        yaw, v_des = self._desired(state, command)
+        left = self.scheduler.time_left(state.time)
+        stance, _ = self.scheduler.phases(state.time)
+        height = state.base_pos[2] - self._ground_z
+        out = state.foot_pos.copy()
+        for i in np.flatnonzero(~stance):
+            hip = predicted_hip(spec.hip_pos[i] * np.array([1.0, 1.0, 0.0]) + self._stance_offset(i), state.base_pos,
+                                yaw, v_des, command.yaw_rate, left[i], g.stance_s)
+            out[i, :2] = plan_foothold(hip, state.base_lin_vel_world, v_des, command.yaw_rate, height, g.stance_s,
+                                       self.config.footstep)
+            out[i, 2] = self._ground_z + self._foot_site_height()[i]
+        return out
+
+    def _stance_offset(self, leg: int) -> np.ndarray:
+        """Foot position under the hip at home, relative to the hip (base frame, xy): e.g. the
+        quadruped's thigh offset that puts the feet outside the hips."""
+        off = self.spec.foot_pos_home[leg] - self.spec.hip_pos[leg]
+        return np.array([off[0], off[1], 0.0])
+
+    def _static_forces(self, stance: np.ndarray) -> np.ndarray:
+        """Fallback plan: the weight shared by the stance feet, straight up."""
+        u = np.zeros((self.spec.n_legs, self.per_foot))
+        n = max(int(stance.sum()), 1)
+        u[stance, 2] = self.srb.params.mass * GRAVITY / n
+        return u
+
+    def _solve(self, state: RobotState, command: Command) -> None:
+        cfg, spec = self.config, self.spec
+        t0 = time.perf_counter()
+        rot = state.base_rot
+        com = state.base_pos + rot @ spec.com_offset_home
+        omega_w = rot @ state.base_ang_vel_body
+        v_com = state.base_lin_vel_world + np.cross(omega_w, rot @ spec.com_offset_home)
+        x0 = srb_state(rot, com, omega_w, v_com)
+        yaw, v_des = self._desired(state, command)
+        feet = self._footholds(state, command)
+        a_c, b_c = self.srb.linear_continuous(yaw, com, feet)
+        a_d, b_d = self.srb.discretize(a_c, b_c, cfg.mpc_dt)
+        n, h = N_STATE, cfg.horizon
+        # reference: commanded velocity and yaw rate from the current pose, height over the ground
+        x_ref = np.zeros((h, n))
+        steps = np.arange(1, h + 1) * cfg.mpc_dt
+        yaw_ref = yaw + command.yaw_rate * steps
+        x_ref[:, 2] = yaw_ref
+        x_ref[:, 3] = com[0] + v_des[0] * steps
+        x_ref[:, 4] = com[1] + v_des[1] * steps
+        x_ref[:, 5] = self._ground_z + spec.nominal_height + spec.com_offset_home[2]
+        x_ref[:, 8] = command.yaw_rate
+        c, s = np.cos(yaw_ref - yaw), np.sin(yaw_ref - yaw)
+        x_ref[:, 9] = c * v_des[0] - s * v_des[1]
+        x_ref[:, 10] = s * v_des[0] + c * v_des[1]
+        x_ref[:, 12] = -GRAVITY
+        # condensed prediction X = Aqp x0 + Bqp U
+        powers = [np.eye(n)]
+        for _ in range(h):
+            powers.append(a_d @ powers[-1])
+        a_qp = np.vstack(powers[1:])
+        m = b_d.shape[1]
+        b_qp = np.zeros((h * n, h * m))
+        blocks = [p @ b_d for p in powers[:h]]
+        for k in range(h):
+            for j in range(k + 1):
+                b_qp[k * n : (k + 1) * n, j * m : (j + 1) * m] = blocks[k - j]
+        lb = b_qp.T * self._weights
+        hess = 2.0 * (lb @ b_qp) + 2.0 * cfg.r_weight * np.eye(h * m)
+        grad = 2.0 * lb @ (a_qp @ x0 - x_ref.ravel())
+        # bounds: contact table from the gait
+        table = self.scheduler.contact_table(state.time, cfg.mpc_dt, h)
+        fz_max = cfg.fz_max * self.srb.params.mass * GRAVITY
+        lower = np.full((h, spec.n_legs, self._rows_per_foot), -np.inf)
+        upper = np.zeros((h, spec.n_legs, self._rows_per_foot))
+        lower[:, :, 4] = 0.0
+        upper[:, :, 4] = fz_max * table
+        self._osqp(hess, grad, lower.ravel(), upper.ravel(), table[0])
+        self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
+
+    def _osqp(self, hess: np.ndarray, grad: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+              stance_now: np.ndarray) -> None:
+        cfg = self.config
+        px = hess[self._triu]
+        if self._solver is None:
+            p = sparse.csc_matrix((px, self._triu), shape=hess.shape)
+            self._solver = osqp.OSQP()
+            self._solver.setup(p, grad, self._a_con, lower, upper, verbose=False, warm_starting=True,
+                               polishing=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
+        else:
+            self._solver.update(Px=px, q=grad, l=lower, u=upper)
+        res = self._solver.solve()
+        self.stats.solver_iterations.append(int(res.info.iter))
+        if res.info.status_val not in _OSQP_OK or not np.all(np.isfinite(res.x)):
+            self.stats.solver_failures += 1
+            self._forces = self._static_forces(stance_now)
+            return
+        self._forces = res.x[: self.srb.n_input].reshape(self.spec.n_legs, self.per_foot)
+
+    def _leg_commands(self, state: RobotState, command: Command, stance: np.ndarray,
+                      progress: np.ndarray) -> JointCommand:
+        spec, cfg, g = self.spec, self.config, self.scheduler.gait
+        self.kin.update(state)
+        tau = np.zeros(spec.n_joints)
+        footholds = self._footholds(state, command) if not stance.all() else state.foot_pos
+        for i, joints in enumerate(spec.leg_joint_slices):
+            if stance[i]:
+                tau[joints] = self.kin.stance_torque(i, self._forces[i])
+            else:
+                t = progress[i] * g.swing_s
+                p, v, _ = swing_point(self._liftoff[i], footholds[i], cfg.swing_height, g.swing_s, t)
+                tau[joints] = self.kin.swing_torque(i, state, p, v, cfg.swing)
+        zeros = np.zeros(spec.n_joints)
+        return JointCommand(state.q.copy(), zeros, zeros, zeros, tau)

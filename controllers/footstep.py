@@ -1,0 +1,45 @@
+"""Footstep planner: Raibert heuristic + capture-point velocity feedback + centrifugal term.
+
+Foothold (world xy) for a leg that touches down after `t_swing_left` and then stands for
+`t_stance`, as in the MIT Cheetah controllers (REFERENCES.md):
+
+    p = hip(t_touchdown) + t_stance/2 * v + k (v - v_des) + (z / (2 g)) v x w_des,
+
+with the hip position predicted from the commanded velocity and yaw rate, k = sqrt(z / g) (the
+capture-point gain) unless given, and the offset from the hip clamped to the leg's reach.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from locobench.controllers.srb import GRAVITY, rot_z
+
+
+@dataclass(frozen=True)
+class FootstepConfig:
+    feedback_gain: float | None = None  # s; None: capture point sqrt(z / g)
+    max_offset: float = 0.3  # m, foothold offset from the hip's touch-down position (xy), per axis
+
+
+def predicted_hip(hip_body: np.ndarray, base_pos: np.ndarray, yaw: float, v_des_world: np.ndarray,
+                  yaw_rate_des: float, t_swing_left: float, t_stance: float) -> np.ndarray:
+    """Where the hip (xy, world) will be at touch-down, moving at the commanded velocity, turned by
+    the commanded yaw rate up to the middle of the coming stance (MIT's yaw correction)."""
+    yaw_mid_stance = yaw + yaw_rate_des * (t_swing_left + 0.5 * t_stance)
+    return base_pos[:2] + v_des_world[:2] * t_swing_left + (rot_z(yaw_mid_stance) @ hip_body)[:2]
+
+
+def plan_foothold(hip_at_touchdown: np.ndarray, v_world: np.ndarray, v_des_world: np.ndarray,
+                  yaw_rate_des: float, height: float, t_stance: float,
+                  cfg: FootstepConfig = FootstepConfig()) -> np.ndarray:
+    """(x, y) foothold: hip + Raibert + velocity feedback + centrifugal, clamped around the hip."""
+    k = math.sqrt(height / GRAVITY) if cfg.feedback_gain is None else cfg.feedback_gain
+    v, vd = np.asarray(v_world[:2], float), np.asarray(v_des_world[:2], float)
+    raibert = 0.5 * t_stance * v
+    feedback = k * (v - vd)
+    centrifugal = 0.5 * height / GRAVITY * np.array([v[1] * yaw_rate_des, -v[0] * yaw_rate_des])
+    offset = np.clip(raibert + feedback + centrifugal, -cfg.max_offset, cfg.max_offset)
+    return np.asarray(hip_at_touchdown[:2], float) + offset

@@ -1,0 +1,129 @@
+"""Gait scheduler: which feet are on the ground when, for every model-based controller.
+
+A gait is a periodic contact pattern: each leg's stance starts at a phase offset (fraction of the
+cycle) and lasts `duty` of it. The scheduler turns time into contact flags, the phase within stance
+or swing, the time left in each, and the contact table over an MPC horizon. A gait switch waits for
+the current cycle to end, so no foot is lifted or dropped mid-phase.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A periodic contact pattern. offsets[i]: phase at which leg i's stance starts; duty: stance fraction."""
+
+    name: str
+    period: float  # s
+    offsets: tuple[float, ...]
+    duty: float
+
+    def __post_init__(self) -> None:
+        if not (self.period > 0 and math.isfinite(self.period)):
+            raise ValueError(f"gait {self.name!r}: period must be positive, got {self.period!r}")
+        if not 0 < self.duty <= 1:
+            raise ValueError(f"gait {self.name!r}: duty must be in (0, 1], got {self.duty!r}")
+
+    @property
+    def stance_s(self) -> float:
+        return self.duty * self.period
+
+    @property
+    def swing_s(self) -> float:
+        return (1.0 - self.duty) * self.period
+
+
+# Quadruped legs FL, FR, RL, RR (MIT Cheetah gaits, in fractions of the cycle); biped L, R.
+QUADRUPED_GAITS = {
+    "trot": Gait("trot", 0.5, (0.0, 0.5, 0.5, 0.0), 0.5),
+    "pace": Gait("pace", 0.5, (0.5, 0.0, 0.5, 0.0), 0.5),
+    "bound": Gait("bound", 0.4, (0.5, 0.5, 0.0, 0.0), 0.4),
+    "pronk": Gait("pronk", 0.4, (0.0, 0.0, 0.0, 0.0), 0.4),
+    "walk": Gait("walk", 1.0, (0.0, 0.5, 0.75, 0.25), 0.75),  # crawl: one foot in the air at a time
+    "stand": Gait("stand", 0.5, (0.0, 0.0, 0.0, 0.0), 1.0),
+}
+BIPED_GAITS = {
+    "walk": Gait("walk", 0.8, (0.0, 0.5), 0.6),  # 0.32 s single support, 0.08 s double support, twice a cycle
+    "stand": Gait("stand", 0.8, (0.0, 0.0), 1.0),
+}
+
+
+def gaits_for(n_legs: int) -> dict[str, Gait]:
+    if n_legs == 4:
+        return QUADRUPED_GAITS
+    if n_legs == 2:
+        return BIPED_GAITS
+    raise ValueError(f"no gaits defined for a robot with {n_legs} legs")
+
+
+def make_gait(name: str, n_legs: int, period: float | None = None, duty: float | None = None) -> Gait:
+    """A named gait for a robot with n_legs, optionally with another period or duty."""
+    table = gaits_for(n_legs)
+    if name not in table:
+        raise ValueError(f"unknown gait {name!r} for a {n_legs}-legged robot; expected one of: {', '.join(table)}")
+    gait = table[name]
+    return Gait(gait.name, period or gait.period, gait.offsets, duty or gait.duty)
+
+
+class GaitScheduler:
+    """Contact timing of one gait (and switches between gaits) over time."""
+
+    def __init__(self, gait: Gait, t0: float = 0.0):
+        self.gait = gait
+        self.cycle_start = t0
+        self._pending: Gait | None = None
+
+    def switch(self, gait: Gait) -> None:
+        """Change gait at the end of the current cycle."""
+        if len(gait.offsets) != len(self.gait.offsets):
+            raise ValueError(f"gait {gait.name!r} has {len(gait.offsets)} legs, the current one {len(self.gait.offsets)}")
+        self._pending = gait
+
+    def _advance(self, t: float) -> None:
+        while t >= self.cycle_start + self.gait.period:
+            self.cycle_start += self.gait.period
+            if self._pending is not None:
+                self.gait, self._pending = self._pending, None
+
+    def _leg_phase(self, gait: Gait, cycle_start: float, t: float) -> np.ndarray:
+        """Phase since each leg's stance start, in [0, 1)."""
+        return ((t - cycle_start) / gait.period - np.asarray(gait.offsets)) % 1.0
+
+    def contact(self, t: float) -> np.ndarray:
+        """(n_legs,) bool: planned stance at time t."""
+        self._advance(t)
+        return self._leg_phase(self.gait, self.cycle_start, t) < self.gait.duty
+
+    def phases(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(stance flags, progress in [0, 1) through the current stance or swing) at time t."""
+        self._advance(t)
+        g = self.gait
+        p = self._leg_phase(g, self.cycle_start, t)
+        stance = p < g.duty
+        progress = np.where(stance, p / g.duty, (p - g.duty) / max(1.0 - g.duty, 1e-9))
+        return stance, progress
+
+    def time_left(self, t: float) -> np.ndarray:
+        """(n_legs,) s until each leg's current stance or swing ends."""
+        stance, progress = self.phases(t)
+        g = self.gait
+        return np.where(stance, (1.0 - progress) * g.stance_s, (1.0 - progress) * g.swing_s)
+
+    def contact_table(self, t: float, dt: float, horizon: int) -> np.ndarray:
+        """(horizon, n_legs) bool: planned stance at t, t + dt, ... (a pending switch is honoured)."""
+        self._advance(t)
+        rows = np.empty((horizon, len(self.gait.offsets)), dtype=bool)
+        gait, start, pending = self.gait, self.cycle_start, self._pending
+        for k in range(horizon):
+            tk = t + k * dt
+            while tk >= start + gait.period:
+                start += gait.period
+                if pending is not None:
+                    gait, pending = pending, None
+            rows[k] = self._leg_phase(gait, start, tk) < gait.duty
+        return rows

@@ -1,0 +1,81 @@
+"""Leg control: ground forces and foot targets -> joint torques, with Jacobians from MuJoCo.
+
+The controller keeps its own MjData of the robot (no terrain), sets it from the RobotState and asks
+MuJoCo for foot Jacobians (`mj_jacSite`) and bias forces, so nothing here knows a link length.
+
+- stance legs: tau = -J^T w, where w is the ground-on-robot force (and moment, for flat feet);
+- swing legs:  tau = J^T (Kp (p_des - p) + Kd (v_des - v)) + bias (gravity and Coriolis of the leg).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from locobench.envs.robots import RobotSpec
+from locobench.envs.types import RobotState
+
+
+@dataclass(frozen=True)
+class SwingGains:
+    """Cartesian PD of a swing foot (N/m, N s/m) and, for flat feet, of its orientation."""
+
+    kp: tuple[float, float, float] = (700.0, 700.0, 150.0)
+    kd: tuple[float, float, float] = (7.0, 7.0, 7.0)
+    kp_rot: float = 30.0
+    kd_rot: float = 1.0
+
+
+class LegKinematics:
+    """Foot Jacobians and leg bias torques of one robot at a given state."""
+
+    def __init__(self, spec: RobotSpec):
+        self.spec = spec
+        self.model = spec.model
+        self.data = mujoco.MjData(self.model)
+        self.rows = 6 if spec.foot_type == "flat" else 3
+        self._jac = np.zeros((spec.n_legs, 6, self.model.nv))
+        self._dofs = [spec.dof_idx[s] for s in spec.leg_joint_slices]
+
+    def update(self, state: RobotState) -> None:
+        """Kinematics, Jacobians and bias forces at the state (one mj_forward, no contacts)."""
+        d, spec = self.data, self.spec
+        d.qpos[0:3], d.qpos[3:7] = state.base_pos, state.base_quat
+        d.qpos[spec.qpos_idx] = state.q
+        d.qvel[0:3] = state.base_lin_vel_world
+        d.qvel[3:6] = state.base_ang_vel_body
+        d.qvel[spec.dof_idx] = state.dq
+        mujoco.mj_forward(self.model, d)
+        for k, site in enumerate(spec.foot_site_ids):
+            mujoco.mj_jacSite(self.model, d, self._jac[k, :3], self._jac[k, 3:], site)
+
+    def leg_jacobian(self, leg: int) -> np.ndarray:
+        """(rows, joints of the leg): foot linear (and angular) velocity per joint velocity."""
+        return self._jac[leg, : self.rows][:, self._dofs[leg]]
+
+    def leg_bias(self, leg: int) -> np.ndarray:
+        """Gravity + Coriolis torques at the leg's joints (compensated for swing legs)."""
+        return self.data.qfrc_bias[self._dofs[leg]]
+
+    def stance_torque(self, leg: int, wrench: np.ndarray) -> np.ndarray:
+        """-J^T w: the joint torques that make the foot press with ground-on-robot wrench w."""
+        return -self.leg_jacobian(leg).T @ wrench[: self.rows]
+
+    def swing_torque(self, leg: int, state: RobotState, p_des: np.ndarray, v_des: np.ndarray,
+                     gains: SwingGains, rot_des: np.ndarray | None = None) -> np.ndarray:
+        """Cartesian PD toward (p_des, v_des) (world) plus the leg's bias torques; flat feet also
+        hold `rot_des` (default: level, at the base's heading)."""
+        force = np.asarray(gains.kp) * (p_des - state.foot_pos[leg]) + np.asarray(gains.kd) * (v_des - state.foot_vel[leg])
+        wrench = force
+        if self.rows == 6:
+            if rot_des is None:
+                yaw = np.arctan2(state.base_rot[1, 0], state.base_rot[0, 0])
+                c, s = np.cos(yaw), np.sin(yaw)
+                rot_des = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            rot = state.foot_rot[leg]
+            err = 0.5 * (np.cross(rot[:, 0], rot_des[:, 0]) + np.cross(rot[:, 1], rot_des[:, 1])
+                         + np.cross(rot[:, 2], rot_des[:, 2]))
+            omega = self._jac[leg, 3:] @ self.data.qvel
+            wrench = np.concatenate([force, gains.kp_rot * err - gains.kd_rot * omega])
+        return self.leg_jacobian(leg).T @ wrench + self.leg_bias(leg)

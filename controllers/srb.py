@@ -1,0 +1,126 @@
+"""Single-rigid-body (SRB) model of a legged robot: the model convex MPC, NMPC and iLQG share.
+
+State (13): roll, pitch, yaw (ZYX Euler), CoM position (world), angular velocity (world), CoM
+velocity (world), and gravity as a constant last state (so the dynamics are linear, not affine).
+Input per foot: the ground-on-robot force (3), plus a moment (3) for flat feet. Parameters — mass,
+body inertia, foot positions — come from the RobotSpec / compiled model, never from constants.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from locobench.envs.robots import RobotSpec
+from scipy.linalg import expm
+
+N_STATE = 13
+GRAVITY = 9.81
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[v]x with [v]x w = v x w."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rot_zyx(rpy: np.ndarray) -> np.ndarray:
+    """Body -> world rotation for ZYX Euler angles (roll, pitch, yaw)."""
+    r, p, y = rpy
+    cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    return rot_z(y) @ ry @ rx
+
+
+def rpy_from_rot(rot: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (roll, pitch, yaw) of a rotation matrix."""
+    return np.array([math.atan2(rot[2, 1], rot[2, 2]), math.asin(max(-1.0, min(1.0, -rot[2, 0]))),
+                     math.atan2(rot[1, 0], rot[0, 0])])
+
+
+def euler_rate_matrix(rpy: np.ndarray) -> np.ndarray:
+    """E with d(rpy)/dt = E @ omega_world (ZYX Euler angles)."""
+    _, p, y = rpy
+    cp, sp, cy, sy = math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([[cy / cp, sy / cp, 0.0], [-sy, cy, 0.0], [cy * sp / cp, sy * sp / cp, 1.0]])
+
+
+@dataclass(frozen=True)
+class RigidBodyParams:
+    """Mass (kg) and rotational inertia about the CoM in the base frame (kg m^2)."""
+
+    mass: float
+    inertia: np.ndarray
+
+    @classmethod
+    def from_spec(cls, spec: RobotSpec) -> RigidBodyParams:
+        """The whole robot lumped into its base at the home pose (legs included)."""
+        return cls(spec.total_mass, spec.composite_inertia_home.copy())
+
+
+class SingleRigidBody:
+    """SRB dynamics: nonlinear, and the yaw-linearised form of Di Carlo et al. (2018)."""
+
+    def __init__(self, params: RigidBodyParams, n_feet: int, wrench_feet: bool = False):
+        self.params = params
+        self.n_feet = n_feet
+        self.per_foot = 6 if wrench_feet else 3
+        self.n_input = n_feet * self.per_foot
+        self._inertia_inv = np.linalg.inv(params.inertia)
+
+    def dynamics(self, x: np.ndarray, u: np.ndarray, feet: np.ndarray) -> np.ndarray:
+        """Nonlinear dx/dt. feet: (n_feet, 3) world foot positions; u: stacked inputs."""
+        rpy, com, omega, vel = x[0:3], x[3:6], x[6:9], x[9:12]
+        rot = rot_zyx(rpy)
+        inertia_w = rot @ self.params.inertia @ rot.T
+        force, torque = np.zeros(3), np.zeros(3)
+        for i, w in enumerate(u.reshape(self.n_feet, self.per_foot)):
+            force += w[:3]
+            torque += np.cross(feet[i] - com, w[:3])
+            if self.per_foot == 6:
+                torque += w[3:]
+        dx = np.zeros(N_STATE)
+        dx[0:3] = euler_rate_matrix(rpy) @ omega
+        dx[3:6] = vel
+        dx[6:9] = np.linalg.solve(inertia_w, torque - np.cross(omega, inertia_w @ omega))
+        dx[9:12] = force / self.params.mass
+        dx[11] += x[12]  # gravity state (-g)
+        return dx
+
+    def linear_continuous(self, yaw: float, com: np.ndarray, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) of the yaw-linearised dynamics: roll and pitch small, omega x I omega dropped,
+        inertia rotated by yaw only (Di Carlo et al. 2018, eq. 16)."""
+        rz = rot_z(yaw)
+        inertia_inv_w = rz @ self._inertia_inv @ rz.T
+        a = np.zeros((N_STATE, N_STATE))
+        a[0:3, 6:9] = rz.T
+        a[3:6, 9:12] = np.eye(3)
+        a[11, 12] = 1.0
+        b = np.zeros((N_STATE, self.n_input))
+        for i in range(self.n_feet):
+            col = i * self.per_foot
+            b[6:9, col : col + 3] = inertia_inv_w @ skew(feet[i] - com)
+            b[9:12, col : col + 3] = np.eye(3) / self.params.mass
+            if self.per_foot == 6:
+                b[6:9, col + 3 : col + 6] = inertia_inv_w
+        return a, b
+
+    @staticmethod
+    def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Exact zero-order-hold discretisation by one matrix exponential."""
+        n, m = b.shape
+        block = np.zeros((n + m, n + m))
+        block[:n, :n], block[:n, n:] = a * dt, b * dt
+        e = expm(block)
+        return e[:n, :n], e[:n, n:]
+
+
+def srb_state(rot: np.ndarray, com: np.ndarray, omega_world: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """The 13-vector from a pose, angular velocity (world) and CoM velocity."""
+    return np.concatenate([rpy_from_rot(rot), com, omega_world, vel, [-GRAVITY]])

@@ -1,0 +1,37 @@
+"""Swing-foot trajectory: lift-off to touch-down with an apex, zero velocity at both ends.
+
+Horizontal: a smooth step s = 3u^2 - 2u^3 from start to end. Vertical: a smooth step up to the
+apex over the first half and down to the end height over the second, so the foot leaves and lands
+with zero vertical velocity (no stubbing, no impact from the plan itself).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _smooth(u: float) -> tuple[float, float, float]:
+    """s, ds/du, d2s/du2 of 3u^2 - 2u^3 on [0, 1]."""
+    u = min(1.0, max(0.0, u))
+    return 3 * u * u - 2 * u**3, 6 * u - 6 * u * u, 6 - 12 * u
+
+
+def swing_point(start: np.ndarray, end: np.ndarray, apex: float, duration: float,
+                t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(position, velocity, acceleration) at time t in [0, duration] of a swing from start to end
+    (world, 3-D) whose highest point is `apex` above the higher of the two."""
+    u = t / duration
+    s, ds, dds = _smooth(u)
+    pos = start + s * (end - start)
+    vel = ds / duration * (end - start)
+    acc = dds / duration**2 * (end - start)
+    top = max(start[2], end[2]) + apex
+    if u < 0.5:
+        z0, z1, w = start[2], top, 2 * u
+    else:
+        z0, z1, w = top, end[2], 2 * u - 1
+    sz, dsz, ddsz = _smooth(w)
+    pos[2] = z0 + sz * (z1 - z0)
+    vel[2] = dsz * 2 / duration * (z1 - z0)
+    acc[2] = ddsz * 4 / duration**2 * (z1 - z0)
+    return pos, vel, acc
