@@ -52,6 +52,15 @@ class ControllerStats:
         return out
 
 
+def summarise_stats(stats: ControllerStats | dict) -> dict[str, float | int | None]:
+    """The timing fields of a results record, from ControllerStats or from a plain dict with the
+    same keys ("act_ms", "solve_ms" lists, "solver_failures"), as a third-party controller may keep."""
+    if isinstance(stats, ControllerStats):
+        return stats.summary()
+    return ControllerStats(act_ms=list(stats.get("act_ms", [])), solve_ms=list(stats.get("solve_ms", [])),
+                           solver_failures=int(stats.get("solver_failures", 0))).summary()
+
+
 class Timer:
     """Context manager appending the elapsed wall time (ms) to a list."""
 

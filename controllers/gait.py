@@ -81,7 +81,8 @@ class GaitScheduler:
     def switch(self, gait: Gait) -> None:
         """Change gait at the end of the current cycle."""
         if len(gait.offsets) != len(self.gait.offsets):
-            raise ValueError(f"gait {gait.name!r} has {len(gait.offsets)} legs, the current one {len(self.gait.offsets)}")
+            raise ValueError(f"gait {gait.name!r} has {len(gait.offsets)} legs, "
+                             f"the current one {len(self.gait.offsets)}")
         self._pending = gait
 
     def _advance(self, t: float) -> None:

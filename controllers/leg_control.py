@@ -66,7 +66,8 @@ class LegKinematics:
                      gains: SwingGains, rot_des: np.ndarray | None = None) -> np.ndarray:
         """Cartesian PD toward (p_des, v_des) (world) plus the leg's bias torques; flat feet also
         hold `rot_des` (default: level, at the base's heading)."""
-        force = np.asarray(gains.kp) * (p_des - state.foot_pos[leg]) + np.asarray(gains.kd) * (v_des - state.foot_vel[leg])
+        force = (np.asarray(gains.kp) * (p_des - state.foot_pos[leg])
+                 + np.asarray(gains.kd) * (v_des - state.foot_vel[leg]))
         wrench = force
         if self.rows == 6:
             if rot_des is None:

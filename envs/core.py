@@ -28,7 +28,7 @@ from locobench.envs.rewards import RewardConfig, reward_terms, total_reward
 from locobench.envs.robots import RobotSpec, load_robot
 from locobench.envs.tasks import CommandConfig, CommandState, PushConfig, PushSchedule, ScheduledPush
 from locobench.envs.terrain import SEEDED_TERRAINS, Terrain, TerrainConfig, generate_terrain
-from locobench.envs.types import Command, JointCommand, RobotState
+from locobench.envs.types import Command, RobotState
 
 TASKS = ("flat", "push", "terrain")
 ACTION_MODES = ("position", "motor")
@@ -83,7 +83,18 @@ class EnvConfig:
             raise ValueError(f"max_episode_s must be positive, got {cfg.max_episode_s!r}")
         if not (math.isfinite(cfg.control_dt) and cfg.control_dt > 0):
             raise ValueError(f"control_dt must be positive, got {cfg.control_dt!r}")
-        return cfg
+        return replace(cfg, friction=_friction(cfg.friction))
+
+
+def _friction(value: object) -> float | tuple[float, float] | None:
+    """None, a friction coefficient, or a (low, high) range (a list is accepted), checked."""
+    if value is None:
+        return None
+    values = tuple(value) if isinstance(value, (list, tuple)) else (value,)
+    if len(values) not in (1, 2) or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0
+                                            for v in values) or values != tuple(sorted(values)):
+        raise ValueError(f"friction must be a positive number or a (low, high) range, got {value!r}")
+    return float(values[0]) if len(values) == 1 else (float(values[0]), float(values[1]))
 
 
 def _as(cls: type, value: object, default: object) -> object:
@@ -104,7 +115,6 @@ class ModelIndex:
     is_terrain: np.ndarray  # (ngeom,) bool
     foot_of_geom: np.ndarray  # (ngeom,) int, -1 if not a foot
     forbidden: np.ndarray  # (ngeom,) bool: robot geoms whose terrain contact is a fall
-    penalised: np.ndarray  # (ngeom,) bool: robot geoms other than feet (collision penalty)
     ground_geoms: np.ndarray  # terrain geoms at the ground friction (friction randomisation)
 
     def __post_init__(self) -> None:  # plain lists: per-contact lookups in the step loop are scalar
@@ -123,9 +133,8 @@ def _index(model: mujoco.MjModel, spec: RobotSpec, terrain: Terrain) -> ModelInd
     ok_bodies |= {int(geom_body[g]) for g in np.flatnonzero(foot >= 0)}
     robot = ~is_terrain
     forbidden = robot & ~np.isin(geom_body, list(ok_bodies))
-    penalised = robot & (foot < 0)
     ground = np.flatnonzero(is_terrain & np.isclose(model.geom_friction[:, 0], terrain.config.friction))
-    return ModelIndex(is_terrain, foot, forbidden, penalised, ground)
+    return ModelIndex(is_terrain, foot, forbidden, ground)
 
 
 @dataclass
@@ -150,7 +159,6 @@ class Slot:
         """Cache views into the model/data (each attribute access of the bindings builds a new array)."""
         m, d = self.model, self.data
         self.qpos, self.qvel, self.ctrl, self.actuator_force = d.qpos, d.qvel, d.ctrl, d.actuator_force
-        self.torso_rot = d.xmat[torso_id].reshape(3, 3)
         self.neg_kp, self.neg_kd = m.actuator_biasprm[:, 1], m.actuator_biasprm[:, 2]
         self.terrain_floor = self.terrain.floor_z if self.terrain.config.type == "flat" else None
 
@@ -169,7 +177,7 @@ class LocomotionCore:
         if self.n_substeps < 1 or abs(self.n_substeps * self.physics_dt - cfg.control_dt) > 1e-9:
             raise ValueError(f"control_dt {cfg.control_dt} must be a multiple of the physics step {self.physics_dt}")
         self.control_dt = self.n_substeps * self.physics_dt
-        self.max_steps = round(cfg.max_episode_s / self.control_dt)
+        self.max_steps = math.ceil(cfg.max_episode_s / self.control_dt - 1e-9)  # never short of max_episode_s
         nj, nf = spec.n_joints, spec.n_legs
         self.n_action = nj if cfg.action_mode == "position" else 5 * nj
         self.actor_dim = actor_size(nj, nj)
@@ -195,6 +203,7 @@ class LocomotionCore:
         self.qpos = np.zeros((n, spec.model.nq))
         self.qvel = np.zeros((n, spec.model.nv))
         self.rot = np.zeros((n, 3, 3))
+        self._rot_flat = self.rot.reshape(n, 9)  # views: mju_quat2Mat writes into self.rot
         self.tau = np.zeros((n, nj))
         self.foot_contact = np.zeros((n, nf), dtype=bool)
         self.n_forbidden = np.zeros(n, dtype=np.int64)
@@ -212,16 +221,23 @@ class LocomotionCore:
 
     # ---- models -------------------------------------------------------------------------------
     def _model_for(self, terrain_cfg: TerrainConfig, seed: int) -> tuple[mujoco.MjModel, Terrain, ModelIndex, tuple]:
-        """A private copy of the robot + terrain model (compiled once per terrain, then copied)."""
-        key = (terrain_cfg, seed if terrain_cfg.type in SEEDED_TERRAINS else 0)
-        if key not in self._compiled:
-            terrain = generate_terrain(terrain_cfg, key[1])
-            mjspec = self.spec.mjspec()
-            terrain.add_to_spec(mjspec)
-            model = mjspec.compile()
-            _install_motor_model(model, self.spec)
-            self._compiled[key] = (model, terrain, _index(model, self.spec, terrain))
-        model, terrain, index = self._compiled[key]
+        """A private robot + terrain model for one slot. Terrains that are the same for every seed
+        are compiled once and copied; seeded ones (rough, stepping stones) are compiled per episode
+        and not kept, so memory stays flat over any number of resets."""
+        seeded = terrain_cfg.type in SEEDED_TERRAINS
+        key = (terrain_cfg, seed if seeded else 0)
+        if key in self._compiled:
+            model, terrain, index = self._compiled[key]
+            return copy.copy(model), terrain, index, key
+        terrain = generate_terrain(terrain_cfg, key[1])
+        mjspec = self.spec.mjspec()
+        terrain.add_to_spec(mjspec)
+        model = mjspec.compile()
+        _install_motor_model(model, self.spec)
+        index = _index(model, self.spec, terrain)
+        if seeded:
+            return model, terrain, index, key
+        self._compiled[key] = (model, terrain, index)
         return copy.copy(model), terrain, index, key
 
     # ---- reset --------------------------------------------------------------------------------
@@ -241,6 +257,9 @@ class LocomotionCore:
         m, d = slot.model, slot.data
         slot.friction = self._set_friction(slot, rng)
         mujoco.mj_resetData(m, d)
+        # motor mode leaves the last command's gains in the model: start every episode holding home
+        slot.neg_kp[self._ai], slot.neg_kd[self._ai] = -self._kp, -self._kd
+        slot.ctrl[self._ai] = self._kp * spec.q_home
         d.qpos[:] = spec.home_qpos
         d.qpos[2] = spec.nominal_height + float(slot.terrain.height(0.0, 0.0, include_hidden=True))
         if cfg.init_joint_noise > 0:
@@ -267,16 +286,6 @@ class LocomotionCore:
         return mu
 
     # ---- step ---------------------------------------------------------------------------------
-    def joint_commands(self, actions: np.ndarray) -> tuple[np.ndarray, ...]:
-        """(q_des, dq_des, kp, kd, tau_ff), each (N, n_joints), from checked actions."""
-        n, nj = actions.shape[0], self.spec.n_joints
-        if self.config.action_mode == "position":
-            q_des = self.spec.q_home + self.spec.action_scale * np.clip(actions, -1.0, 1.0)
-            zeros = np.zeros((n, nj))
-            return q_des, zeros, np.broadcast_to(self._kp, (n, nj)), np.broadcast_to(self._kd, (n, nj)), zeros
-        parts = actions.reshape(n, 5, nj)
-        return tuple(parts[:, k] for k in range(5))
-
     def check_actions(self, actions: np.ndarray) -> np.ndarray:
         """(N, n_action) float64 actions; a wrong shape, NaN/inf or negative gain is named."""
         a = np.asarray(actions, dtype=np.float64)
@@ -322,7 +331,7 @@ class LocomotionCore:
             self._advance(slot)
             slot.pushes.advance(slot.step, slot.rng)
             self._gather_one(i)
-            self.command[i] = slot.command.update(slot.step * self.physics_dt, slot.torso_rot, slot.rng)
+            self.command[i] = slot.command.update(slot.step * self.physics_dt, self.rot[i], slot.rng)
         if active is None:
             self.episode_steps += 1
             self.last_action[:] = actions
@@ -350,7 +359,7 @@ class LocomotionCore:
             if self.config.measure_energy:
                 for _ in range(n):
                     mujoco.mj_step(m, d)
-                    slot.energy += abs(float(d.actuator_force[self._ai] @ d.qvel[self._vi])) * self.physics_dt
+                    slot.energy += float(np.abs(d.actuator_force[self._ai] * d.qvel[self._vi]).sum()) * self.physics_dt
             else:
                 mujoco.mj_step(m, d, n)
             slot.step += n
@@ -360,8 +369,9 @@ class LocomotionCore:
 
     def _apply_push(self, slot: Slot, push: ScheduledPush) -> None:
         if push.force is None:  # direction fixed in the heading frame at push start
-            rot = slot.data.xmat[self.spec.torso_id].reshape(3, 3)
-            ang = math.atan2(rot[1, 0], rot[0, 0]) + math.radians(push.dir_deg)
+            w, x, y, z = slot.qpos[3:7]
+            heading = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            ang = heading + math.radians(push.dir_deg)
             mag = self.spec.total_mass * push.dv / (push.n_steps * self.physics_dt)
             push.force = np.array([mag * math.cos(ang), mag * math.sin(ang), 0.0])
         slot.data.xfrc_applied[self.spec.torso_id, :3] = push.force
@@ -379,7 +389,7 @@ class LocomotionCore:
         d, idx = slot.data, slot.index
         self.qpos[i] = slot.qpos
         self.qvel[i] = slot.qvel
-        self.rot[i] = slot.torso_rot
+        mujoco.mju_quat2Mat(self._rot_flat[i], slot.qpos[3:7])  # xmat lags qpos by one mj_step
         self.tau[i] = slot.actuator_force[self._ai]
         flags = [False] * self.spec.n_legs
         forbidden = collisions = 0
@@ -482,9 +492,18 @@ class LocomotionCore:
 
     # ---- for model-based controllers ----------------------------------------------------------
     def robot_state(self, i: int = 0) -> RobotState:
-        """The true simulator state of env i, in the form controllers read."""
+        """The true simulator state of env i, in the form controllers read.
+
+        mj_step leaves positions-derived quantities (xmat, site positions, cvel) one integration
+        behind qpos/qvel, so kinematics and velocities are recomputed here (nothing that the next
+        mj_step reads is changed). Contact flags and forces are those that acted during the last
+        physics step, as a force sensor would report them.
+        """
         slot, spec = self.slots[i], self.spec
         m, d = slot.model, slot.data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
         rot = d.xmat[spec.torso_id].reshape(3, 3).copy()
         v_world = d.qvel[0:3].copy()
         sites = spec.foot_site_ids
@@ -559,9 +578,3 @@ def _install_motor_model(model: mujoco.MjModel, spec: RobotSpec) -> None:
     model.actuator_ctrllimited[a] = 0  # ctrl carries kp*q_des + kd*dq_des + tau_ff, not a torque
     model.actuator_forcelimited[a] = 1
     model.actuator_forcerange[a] = np.stack([-spec.torque_limit, spec.torque_limit], axis=1)
-
-
-def joint_command_from_action(core: LocomotionCore, action: np.ndarray, i: int = 0) -> JointCommand:
-    """The JointCommand an action of env i stands for (for logs and tests)."""
-    parts = core.joint_commands(core.check_actions(np.broadcast_to(action, (core.num_envs, core.n_action))))
-    return JointCommand(*(np.array(p[i]) for p in parts))

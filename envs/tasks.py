@@ -76,6 +76,14 @@ class PushConfig:
     duration_s: float = 0.1
 
     def __post_init__(self) -> None:
+        # accept what gym.make kwargs carry: a list of Push or of dicts of Push fields
+        pushes = tuple(Push(**p) if isinstance(p, dict) else p for p in self.pushes)
+        if not all(isinstance(p, Push) for p in pushes):
+            raise ValueError(f"PushConfig: pushes must be Push objects or dicts, got {self.pushes!r}")
+        object.__setattr__(self, "pushes", tuple(sorted(pushes, key=lambda p: p.start_s)))
+        for a, b in zip(self.pushes, self.pushes[1:], strict=False):
+            if b.start_s < a.start_s + a.duration_s:
+                raise ValueError(f"PushConfig: pushes overlap ({a} and {b}); give them one after the other")
         if self.random and not (0 < self.interval_s[0] <= self.interval_s[1]):
             raise ValueError(f"PushConfig: interval_s must be 0 < low <= high, got {self.interval_s}")
         if self.random and not (0 <= self.dv_range[0] <= self.dv_range[1]):

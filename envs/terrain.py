@@ -87,10 +87,16 @@ class TerrainConfig:
     def __post_init__(self) -> None:
         if self.type not in TERRAIN_TYPES:
             raise ValueError(f"unknown terrain type {self.type!r}; expected one of: {', '.join(TERRAIN_TYPES)}")
+        if isinstance(self.level, float) and self.level.is_integer():  # e.g. level=1.0 from a parsed string
+            object.__setattr__(self, "level", int(self.level))
+        if not isinstance(self.level, int) or isinstance(self.level, bool):
+            raise ValueError(f"level must be a whole number, got {self.level!r}")
         for field in fields(self):
             value = getattr(self, field.name)
             if field.name in ("type", "level") or value is None:
                 continue
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                raise ValueError(f"{field.name} must be a number, got {value!r}")
             if not math.isfinite(value):
                 raise ValueError(f"{field.name} must be finite, got {value!r}")
             if value < 0 or (value == 0 and field.name not in _ZERO_ALLOWED):

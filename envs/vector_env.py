@@ -8,6 +8,7 @@ first observation with reward 0.
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -39,12 +40,14 @@ class LocomotionVectorEnv(VectorEnv):
         self._started = False
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        """Seed s gives env i the seed s + i (gymnasium's convention); a list seeds each env."""
         n = self.num_envs
+        integral = isinstance(seed, numbers.Integral)
+        super().reset(seed=int(seed) if integral else None)
         if seed is None and not self._started:
             seeds = [int(s) for s in self.np_random.integers(2**63, size=n)]
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(n)]
+        elif integral:
+            seeds = [int(seed) + i for i in range(n)]
         elif seed is None:
             seeds = [None] * n
         else:

@@ -11,23 +11,20 @@ DEMO_SCENARIOS = ["flat:vx=0", "flat:vx=0.5", "push:dv=0.5,dir=90", "terrain:typ
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from locobench.controllers.registry import CONTROLLERS, parse_spec_string
+    from locobench.controllers.registry import CONTROLLERS, make_controller
+    from locobench.envs.core import EnvConfig
     from locobench.envs.robots import load_robot
     from locobench.eval.report import write_reports
     from locobench.eval.scenarios import parse_scenario
-    from locobench.eval.sweep import Job, run_sweep
+    from locobench.eval.sweep import Job, record_key, run_sweep
 
     controllers = list(CONTROLLERS) if args.controller == ["all"] else args.controller
-    for c in controllers:  # fail fast on a bad name, before any episode runs
-        name = parse_spec_string(c)[0]
-        if name not in CONTROLLERS:
-            from locobench.controllers.registry import make_controller
-
-            make_controller(c, args.robot[0])
-    for r in args.robot:
+    for r in args.robot:  # fail fast on any bad name, option or value, before an episode runs
         spec = load_robot(r)
+        for c in controllers:
+            make_controller(c, spec)
         for s in args.scenario:
-            parse_scenario(s, spec, quick=args.quick)
+            EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     jobs = [Job(r, c, s, args.seed + e, args.quick) for r in args.robot for c in controllers for s in args.scenario
@@ -35,7 +32,7 @@ def _eval(args: argparse.Namespace) -> int:
     out = Path(args.out)
     records = run_sweep(jobs, out, workers=args.workers, backend=args.backend, progress=not args.no_progress)
     keys = {j.key for j in jobs}
-    mine = [r for r in records if (r["robot"], r["controller"], r["scenario"], int(r["seed"])) in keys]
+    mine = [r for r in records if record_key(r) in keys]
     print(write_reports(mine, out))
     print(f"results: {out / 'results.jsonl'}  summary: {out / 'summary.md'}, {out / 'summary.csv'}")
     return 0
@@ -63,7 +60,7 @@ def _view(args: argparse.Namespace) -> int:
         frames: list = []
         record = run_episode(args.robot, args.controller, args.scenario, seed=args.seed, render_mode="rgb_array",
                              frames=frames)
-        imageio.mimsave(args.video, frames, fps=min(50, round(len(frames) / max(record["duration_s"], 1e-9))))
+        imageio.mimsave(args.video, frames, fps=50)  # run_episode renders every 0.02 s of sim time
         print(f"wrote {args.video} ({len(frames)} frames)")
     else:
         record = run_episode(args.robot, args.controller, args.scenario, seed=args.seed, render_mode="human")

@@ -8,7 +8,7 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 import numpy as np
-from locobench.controllers.base import Controller
+from locobench.controllers.base import Controller, ControllerStats, summarise_stats
 from locobench.controllers.registry import make_controller, parse_spec_string
 from locobench.envs.locomotion_env import LocomotionEnv
 from locobench.envs.robots import RobotSpec, load_robot
@@ -25,6 +25,19 @@ def locobench_version() -> str:
         return "unknown"
 
 
+def failed_record(robot: str, controller: str, scenario: str, seed: int, quick: bool, error: str) -> dict[str, Any]:
+    """The record of an episode that could not even start (every results.jsonl field present)."""
+    record: dict[str, Any] = {
+        "robot": robot, "controller": controller, "controller_options": {}, "scenario": scenario, "params": {},
+        "seed": seed, "success": False, "fell": False, "fall_time_s": None, "duration_s": 0.0, "distance_m": 0.0,
+        "vel_rmse": None, "yaw_rate_rmse": None, "cost_of_transport": None,
+        **summarise_stats(ControllerStats()),
+        "state_source": "true", "wall_s": 0.0, "locobench_version": locobench_version(), "quick": quick,
+        "error": error,
+    }
+    return record
+
+
 def run_episode(
     robot: str | RobotSpec,
     controller: str | Controller,
@@ -33,11 +46,13 @@ def run_episode(
     quick: bool = False,
     render_mode: str | None = None,
     frames: list | None = None,
+    frame_dt: float = 0.02,
 ) -> dict[str, Any]:
     """Run one episode and return its record (every field of DESIGN.md's results.jsonl).
 
     A controller or env error ends the episode as a failure with the error in `error`, so a sweep
-    keeps going; the controller's own solver failures are in `solver_failures`.
+    keeps going; the controller's own solver failures are in `solver_failures`. With `frames`, a
+    rendered frame is appended every `frame_dt` seconds of simulated time.
     """
     wall0 = time.perf_counter()
     spec = load_robot(robot)
@@ -55,7 +70,8 @@ def run_episode(
     start = state.base_pos.copy()
     ctrl.reset(spec, state)
     trace = EpisodeTrace()
-    fell, reached, error = False, False, None
+    fell, reached, timed_out, error = False, False, False, None
+    next_frame = 0.0
     goal_x = env.terrain.goal_x if scen.name == "terrain" else None
     try:
         while True:
@@ -65,8 +81,9 @@ def run_episode(
             state = env.robot_state()
             v = heading_velocity(state.base_rot, state.base_lin_vel_world)
             trace.add(state.time, command, v[:2], float(state.base_ang_vel_world[2]))
-            if frames is not None:
+            if frames is not None and state.time >= next_frame - 1e-9:
                 frames.append(env.render())
+                next_frame += frame_dt
             if terminated:
                 fell = True
                 break
@@ -74,6 +91,7 @@ def run_episode(
                 reached = True
                 break
             if truncated:
+                timed_out = True
                 break
     except Exception as exc:  # a crashing controller is a failed episode, not a lost sweep
         error = f"{type(exc).__name__}: {exc}"
@@ -83,7 +101,7 @@ def run_episode(
     vel_rmse, yaw_rmse = trace.tracking_rmse()
     distance = float(np.linalg.norm(state.base_pos[:2] - start[:2]))
     sim_t = env.time
-    success = not fell and error is None and (reached if scen.name == "terrain" else sim_t >= scen.duration_s - 1e-9)
+    success = not fell and error is None and (reached if scen.name == "terrain" else timed_out)
     record: dict[str, Any] = {
         "robot": spec.name,
         "controller": ctrl_text,
@@ -99,10 +117,11 @@ def run_episode(
         "vel_rmse": vel_rmse,
         "yaw_rate_rmse": yaw_rmse,
         "cost_of_transport": cost_of_transport(env.mechanical_energy, spec.total_mass, GRAVITY, distance),
-        **ctrl.stats.summary(),
+        **summarise_stats(ctrl.stats),
         "state_source": state.source,
         "wall_s": time.perf_counter() - wall0,
         "locobench_version": locobench_version(),
+        "quick": quick,
         "error": error,
     }
     if scen.name == "terrain":

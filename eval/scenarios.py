@@ -90,9 +90,11 @@ def _fill(name: str, given: dict[str, Any], defaults: dict[str, Any], required: 
     if unknown:
         raise ValueError(f"scenario {name!r}: unknown key(s) {unknown}; expected some of: {', '.join(defaults)}")
     p = {**defaults, **given}
-    for k, v in p.items():
-        if isinstance(v, float) and not math.isfinite(v):
-            raise ValueError(f"scenario {name!r}: {k} must be finite, got {v!r}")
+    for k, v in given.items():
+        if k == "type":
+            continue
+        if not isinstance(v, float) or not math.isfinite(v):
+            raise ValueError(f"scenario {name!r}: {k} must be a finite number, got {v!r}")
     missing = [k for k in required if p[k] is None]
     if missing:
         raise ValueError(f"scenario {name!r}: missing required key(s) {missing}")

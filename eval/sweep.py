@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from locobench.eval.runner import run_episode
+from locobench.eval.runner import failed_record, run_episode
 from tqdm import tqdm
 
 
@@ -28,12 +28,13 @@ class Job:
     quick: bool = False
 
     @property
-    def key(self) -> tuple[str, str, str, int]:
-        return (self.robot, self.controller, self.scenario, self.seed)
+    def key(self) -> tuple[str, str, str, int, bool]:
+        return (self.robot, self.controller, self.scenario, self.seed, self.quick)
 
 
-def record_key(record: dict[str, Any]) -> tuple[str, str, str, int]:
-    return (record["robot"], record["controller"], record["scenario"], int(record["seed"]))
+def record_key(record: dict[str, Any]) -> tuple[str, str, str, int, bool]:
+    return (record["robot"], record["controller"], record["scenario"], int(record["seed"]),
+            bool(record.get("quick", False)))
 
 
 def load_results(path: Path) -> list[dict[str, Any]]:
@@ -58,8 +59,14 @@ def _end_with_newline(path: Path) -> None:
 
 
 def _run(job: Job) -> dict[str, Any]:
+    """One episode; an exception outside the episode loop (e.g. building the controller) becomes a
+    failed record too, so one bad case never costs the sweep its other episodes."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    return run_episode(job.robot, job.controller, job.scenario, seed=job.seed, quick=job.quick)
+    try:
+        return run_episode(job.robot, job.controller, job.scenario, seed=job.seed, quick=job.quick)
+    except Exception as exc:
+        error = f"{type(exc).__name__}: {exc}"
+        return failed_record(job.robot, job.controller, job.scenario, job.seed, job.quick, error)
 
 
 def _results(jobs: list[Job], workers: int, backend: str) -> Iterator[dict[str, Any]]:

@@ -57,13 +57,22 @@ def test_make_from_another_project():
     assert out.stdout.strip() == "(45,)"
 
 
-def test_position_action_maps_to_home_offsets():
-    env = LocomotionEnv(robot="quadruped")
+def test_position_action_is_pd_around_home_with_default_gains():
+    """The torque a position action produces is kp (q_home + scale a - q) - kd dq, clipped."""
+    env = LocomotionEnv(robot="quadruped", control_dt=0.002)
     env.reset(seed=0)
+    spec, d = env.robot, env.data
     a = np.linspace(-1, 1, 12)
-    from locobench.envs.core import joint_command_from_action
+    q, dq = d.qpos[spec.qpos_idx].copy(), d.qvel[spec.dof_idx].copy()
+    env.step(a)
+    kp, kd = np.asarray(spec.kp), np.asarray(spec.kd)
+    want = np.clip(kp * (spec.q_home + spec.action_scale * a - q) - kd * dq, -spec.torque_limit, spec.torque_limit)
+    np.testing.assert_allclose(d.actuator_force[spec.actuator_idx], want, atol=1e-9)
 
-    cmd = joint_command_from_action(env.core, a)
-    np.testing.assert_allclose(cmd.q_des, env.robot.q_home + env.robot.action_scale * a)
-    np.testing.assert_allclose(cmd.kp, env.robot.kp)
-    assert not cmd.dq_des.any() and not cmd.tau_ff.any()
+    # out-of-range actions are clipped to [-1, 1]
+    clipped, unclipped = LocomotionEnv(robot="quadruped"), LocomotionEnv(robot="quadruped")
+    clipped.reset(seed=1)
+    unclipped.reset(seed=1)
+    clipped.step(np.full(12, 5.0))
+    unclipped.step(np.ones(12))
+    np.testing.assert_array_equal(clipped.data.qpos, unclipped.data.qpos)

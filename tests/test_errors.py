@@ -17,6 +17,11 @@ from locobench.eval.scenarios import parse_scenario
         ({"action_mode": "velocity"}, "velocity"),
         ({"control_dt": 0.003}, "0.003"),
         ({"warp_speed": 9}, "warp_speed"),
+        ({"friction": -1.0}, "friction"),
+        ({"friction": [1.2, 0.5]}, "friction"),
+        ({"push": {"pushes": [{"dv": 0.5, "start_s": 1.0}, {"dv": 0.5, "start_s": 1.05}]}}, "overlap"),
+        ({"terrain": {"type": "gaps", "level": 1.5}}, "level"),
+        ({"max_episode_s": 0.0}, "max_episode_s"),
     ],
 )
 def test_bad_env_options_are_named(kwargs, needle):
@@ -32,7 +37,8 @@ def test_bad_terrain_level_is_named():
 @pytest.mark.parametrize(
     "scenario,needle",
     [("dance", "dance"), ("flat:speed=1", "speed"), ("push:dir=90", "dv"), ("terrain:type=lava,level=1", "lava"),
-     ("terrain:type=slope", "deg"), ("flat:vx=nan", "vx"), ("flat:vx", "vx")],
+     ("terrain:type=slope", "deg"), ("flat:vx=nan", "vx"), ("flat:vx", "vx"), ("push:dv=abc", "dv"),
+     ("flat:vx=fast", "vx"), ("terrain:type=slope,deg=x", "deg")],
 )
 def test_bad_scenarios_are_named(scenario, needle):
     with pytest.raises(ValueError, match=needle):
@@ -75,3 +81,18 @@ def test_cli_reports_bad_values(tmp_path, capsys):
     assert main(["eval", "--robot", "biped", "--controller", "stand", "--scenario", "flat:vz=1", "--out",
                  str(tmp_path)]) == 2
     assert "vz" in capsys.readouterr().err
+
+
+def test_gym_make_kwargs_may_be_plain_dicts_and_lists():
+    env = LocomotionEnv(robot="quadruped", push={"pushes": [{"dv": 0.5, "start_s": 1.0}]}, friction=[0.5, 1.0],
+                        terrain={"type": "gaps", "level": 1.0})
+    env.reset(seed=0)
+    assert env.config.push.pushes[0].dv == 0.5 and env.config.friction == (0.5, 1.0)
+    assert env.config.terrain.level == 1
+
+
+def test_cli_rejects_bad_controller_options_before_running(tmp_path, capsys):
+    assert main(["eval", "--robot", "quadruped", "--controller", "stand:kp_scal=2", "--scenario", "flat",
+                 "--out", str(tmp_path)]) == 2
+    assert "kp_scal" in capsys.readouterr().err
+    assert not (tmp_path / "results.jsonl").exists()

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from locobench.envs import load_robot
 from locobench.eval.cli import main
@@ -106,3 +107,47 @@ def test_a_crashing_controller_is_a_recorded_failure():
 
     r = run_episode("quadruped", Broken(), "flat:vx=0,duration=1")
     assert r["success"] is False and "solver exploded" in r["error"]
+
+
+def test_success_when_the_control_period_does_not_divide_the_duration():
+    r = run_episode("quadruped", "stand:control_dt=0.046", "flat:vx=0,duration=1", seed=0)
+    assert r["success"] and r["duration_s"] >= 1.0
+
+
+def test_mechanical_energy_sums_each_joints_absolute_power():
+    from locobench.envs import LocomotionEnv
+
+    env = LocomotionEnv(robot="quadruped", action_mode="motor", control_dt=0.002, measure_energy=True)
+    env.reset(seed=0)
+    spec, d = env.robot, env.data
+    rng = np.random.default_rng(0)
+    expected = 0.0
+    for _ in range(100):
+        cmd = np.concatenate([spec.q_home + rng.uniform(-0.3, 0.3, 12), np.zeros(12), np.full(12, 30.0),
+                              np.full(12, 0.5), np.zeros(12)])
+        env.step(cmd)
+        expected += np.abs(d.actuator_force[spec.actuator_idx] * d.qvel[spec.dof_idx]).sum() * 0.002
+    assert env.mechanical_energy == pytest.approx(expected, rel=1e-12)
+    assert expected > 0
+
+
+def test_a_controller_with_plain_dict_stats_is_scored():
+    """DESIGN.md's protocol says `stats: dict`; the runner accepts that form too."""
+    from locobench.controllers import make_controller
+
+    class DictStats:
+        name, control_dt = "dict_stats", 0.02
+
+        def __init__(self):
+            self.inner = make_controller("stand", "quadruped")
+            self.stats = {"act_ms": [], "solve_ms": [], "solver_failures": 0}
+
+        def reset(self, spec, state):
+            self.inner.reset(spec, state)
+
+        def act(self, state, command):
+            self.stats["act_ms"].append(0.5)
+            return self.inner.act(state, command)
+
+    r = run_episode("quadruped", DictStats(), "flat:vx=0,duration=1")
+    assert r["success"] and r["act_ms_p95"] == pytest.approx(0.5) and r["solve_ms_p95"] is None

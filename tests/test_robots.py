@@ -71,3 +71,12 @@ def test_robot_spawns_on_the_terrain(ttype, height):
     env.reset(seed=0)
     assert env.base_height_above_terrain() == pytest.approx(env.robot.nominal_height, abs=1e-9)
     assert env.data.qpos[2] == pytest.approx(env.robot.nominal_height + height, abs=1e-6)
+
+
+def test_seeded_terrain_models_are_not_kept_between_episodes():
+    env = LocomotionEnv(robot="quadruped", task="terrain")  # rough: a new heightfield every episode
+    heights = set()
+    for seed in range(5):
+        env.reset(seed=seed)
+        heights.add(float(env.model.hfield_data.sum()))
+    assert len(heights) == 5 and env.core._compiled == {}

@@ -14,14 +14,15 @@ def test_stand_holds_height_and_place_for_10_s(robot):
     env = LocomotionEnv(robot=robot, action_mode="motor", control_dt=ctrl.control_dt, command={"vx": 0.0})
     env.reset(seed=0)
     ctrl.reset(env.robot, env.robot_state())
-    heights = []
+    heights, drifts = [], []
     while env.time < 10.0 - 1e-9:
         state = env.robot_state()
         terminated, _ = env.advance(ctrl.act(state, env.command))
         assert not terminated
         heights.append(env.data.qpos[2])
+        drifts.append(np.linalg.norm(env.data.qpos[:2]))
     err = np.abs(np.array(heights) - env.robot.nominal_height)
-    drift = np.linalg.norm(env.data.qpos[:2])
+    drift = max(drifts)
     assert err.max() < 0.02, f"base height off nominal by {err.max():.4f} m"
     assert drift < 0.05, f"drifted {drift:.4f} m"
     assert len(ctrl.stats.act_ms) == round(10.0 / ctrl.control_dt)

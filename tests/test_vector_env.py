@@ -7,10 +7,11 @@ from locobench.envs import LocomotionEnv
 from locobench.envs.vector_env import LocomotionVectorEnv
 
 
+@pytest.mark.parametrize("action_mode", ["position", "motor"])
 @pytest.mark.parametrize("env_id", ["locobench/QuadrupedPush-v0", "locobench/BipedPush-v0"])
-def test_make_vec_matches_single_envs(env_id):
+def test_make_vec_matches_single_envs(env_id, action_mode):
     n, steps, seed = 16, 150, 7
-    options = {"init_joint_noise": 0.05, "max_episode_s": 1.0}  # short episodes: autoresets happen
+    options = {"init_joint_noise": 0.05, "max_episode_s": 1.0, "action_mode": action_mode}  # autoresets happen
     vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **options)
     assert isinstance(vec.unwrapped, LocomotionVectorEnv)
     singles = [gym.make(env_id, **options).unwrapped for _ in range(n)]
@@ -20,8 +21,15 @@ def test_make_vec_matches_single_envs(env_id):
     rng = np.random.default_rng(0)
     done = np.zeros(n, dtype=bool)
     max_diff, resets = 0.0, 0
+    spec = singles[0].robot
     for _ in range(steps):
-        actions = rng.uniform(-0.5, 0.5, (n, vec.single_action_space.shape[0])).astype(np.float32)
+        if action_mode == "position":
+            actions = rng.uniform(-0.5, 0.5, (n, spec.n_joints))
+        else:  # random gains and torques per env: exercises the per-slot motor parameters
+            nj = spec.n_joints
+            actions = np.concatenate([spec.q_home + rng.uniform(-0.3, 0.3, (n, nj)), rng.uniform(-1, 1, (n, nj)),
+                                      rng.uniform(10, 80, (n, nj)), rng.uniform(0, 2, (n, nj)),
+                                      rng.uniform(-5, 5, (n, nj))], axis=1)
         obs_v, rew_v, term_v, trunc_v, _ = vec.step(actions)
         for i, env in enumerate(singles):
             if done[i]:  # gymnasium's next-step autoreset: this step resets env i
@@ -37,6 +45,14 @@ def test_make_vec_matches_single_envs(env_id):
     assert max_diff <= 1e-9
     assert resets >= n  # every env went through at least one autoreset
     vec.close()
+
+
+def test_vector_env_takes_a_list_of_seeds():
+    vec = gym.make_vec("locobench/BipedFlat-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                       init_joint_noise=0.05)
+    obs_list, _ = vec.reset(seed=[5, 6, 7])
+    obs_int, _ = vec.reset(seed=np.int64(5))
+    np.testing.assert_array_equal(obs_list, obs_int)
 
 
 def test_vector_env_spaces_and_shapes():
