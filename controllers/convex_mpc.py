@@ -17,18 +17,15 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import osqp
-import scipy.sparse as sparse
 from locobench.controllers.base import ControllerStats, Timer
 from locobench.controllers.footstep import FootstepConfig, plan_foothold, predicted_hip
 from locobench.controllers.gait import GaitScheduler, make_gait
 from locobench.controllers.leg_control import LegKinematics, SwingGains
+from locobench.controllers.mpc_qp import ForceQP, ForceQPConfig
 from locobench.controllers.srb import GRAVITY, N_STATE, RigidBodyParams, SingleRigidBody, rot_z, srb_state
 from locobench.controllers.swing import swing_point
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import Command, JointCommand, RobotState
-
-_OSQP_OK = (1, 2)  # solved, solved inaccurate
 
 
 @dataclass(frozen=True)
@@ -48,6 +45,7 @@ class ConvexMPCConfig:
     swing_height: float = 0.08  # m above the higher end of the swing
     footstep: FootstepConfig = field(default_factory=FootstepConfig)
     swing: SwingGains = field(default_factory=SwingGains)
+    qp_input_scale: float = 10.0  # N per QP unit: forces near 1 condition ADMM well (25 vs 125 iterations)
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
     max_iter: int = 4000
@@ -79,46 +77,17 @@ class ConvexMPC:
         self.per_foot = self.srb.per_foot
         default_gait = "trot" if spec.n_legs == 4 else "walk"
         self.gait = make_gait(cfg.gait or default_gait, spec.n_legs, period=cfg.gait_period)
-        self._build_qp_structure()
+        self._build_qp()
 
-    # ---- QP structure (fixed for the life of the controller) ----------------------------------
-    def _build_qp_structure(self) -> None:
+    def _build_qp(self) -> None:
         cfg, spec = self.config, self.spec
-        n_u = self.srb.n_input * cfg.horizon
-        self._n_u = n_u
-        rows_per_foot = 5 + (5 if self.flat_feet else 0)
-        self._rows_per_foot = rows_per_foot
-        rows, cols, vals = [], [], []
-        r = 0
-        half_len, half_wid = (spec.foot_size[0, 0], spec.foot_size[0, 1]) if self.flat_feet else (0.0, 0.0)
-        mu = cfg.mu
-        for k in range(cfg.horizon):
-            for i in range(spec.n_legs):
-                c = (k * spec.n_legs + i) * self.per_foot
-                # friction pyramid (<= 0) and the normal force (bounds set per solve)
-                for col_val in ([(c, 1.0), (c + 2, -mu)], [(c, -1.0), (c + 2, -mu)],
-                                [(c + 1, 1.0), (c + 2, -mu)], [(c + 1, -1.0), (c + 2, -mu)], [(c + 2, 1.0)]):
-                    for cc, v in col_val:
-                        rows.append(r)
-                        cols.append(cc)
-                        vals.append(v)
-                    r += 1
-                if self.flat_feet:  # centre of pressure inside the sole, bounded yaw moment
-                    for col_val in ([(c + 3, 1.0), (c + 2, -half_wid)], [(c + 3, -1.0), (c + 2, -half_wid)],
-                                    [(c + 4, 1.0), (c + 2, -half_len)], [(c + 4, -1.0), (c + 2, -half_len)],
-                                    [(c + 5, 1.0), (c + 2, -0.5 * mu * half_wid)]):
-                        for cc, v in col_val:
-                            rows.append(r)
-                            cols.append(cc)
-                            vals.append(v)
-                        r += 1
-        self._n_rows = r
-        self._a_con = sparse.csc_matrix((vals, (rows, cols)), shape=(r, n_u))
-        self._triu = np.triu_indices(n_u)
-        order = np.lexsort((self._triu[0], self._triu[1]))  # CSC order: by column, then row
-        self._triu = (self._triu[0][order], self._triu[1][order])
-        self._solver: osqp.OSQP | None = None
-        self._weights = np.tile(np.asarray(cfg.q_weights + (0.0,), dtype=np.float64), cfg.horizon)
+        half = spec.foot_size[0] if self.flat_feet else np.zeros(3)
+        qp_cfg = ForceQPConfig(horizon=cfg.horizon, n_feet=spec.n_legs, per_foot=self.per_foot, mu=cfg.mu,
+                               fz_max=cfg.fz_max * self.srb.params.mass * GRAVITY, sole_half_length=float(half[0]),
+                               sole_half_width=float(half[1]), r_weight=cfg.r_weight,
+                               input_scale=cfg.qp_input_scale, eps_abs=cfg.eps_abs,
+                               eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
+        self._qp = ForceQP(qp_cfg, np.asarray(cfg.q_weights + (0.0,), dtype=np.float64))
 
     # ---- Controller protocol ------------------------------------------------------------------
     def reset(self, spec: RobotSpec, state: RobotState) -> None:
@@ -131,7 +100,7 @@ class ConvexMPC:
         self._liftoff = state.foot_pos.copy()
         self._was_stance = np.ones(self.spec.n_legs, dtype=bool)
         self._ground_z = float(np.mean(state.foot_pos[:, 2] - self._foot_site_height()))
-        self._solver = None
+        self._build_qp()  # a fresh OSQP workspace per episode
         self.stats.clear()
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
@@ -216,48 +185,16 @@ class ConvexMPC:
         x_ref[:, 9] = c * v_des[0] - s * v_des[1]
         x_ref[:, 10] = s * v_des[0] + c * v_des[1]
         x_ref[:, 12] = -GRAVITY
-        # condensed prediction X = Aqp x0 + Bqp U
-        powers = [np.eye(n)]
-        for _ in range(h):
-            powers.append(a_d @ powers[-1])
-        a_qp = np.vstack(powers[1:])
-        m = b_d.shape[1]
-        b_qp = np.zeros((h * n, h * m))
-        blocks = [p @ b_d for p in powers[:h]]
-        for k in range(h):
-            for j in range(k + 1):
-                b_qp[k * n : (k + 1) * n, j * m : (j + 1) * m] = blocks[k - j]
-        lb = b_qp.T * self._weights
-        hess = 2.0 * (lb @ b_qp) + 2.0 * cfg.r_weight * np.eye(h * m)
-        grad = 2.0 * lb @ (a_qp @ x0 - x_ref.ravel())
-        # bounds: contact table from the gait
         table = self.scheduler.contact_table(state.time, cfg.mpc_dt, h)
-        fz_max = cfg.fz_max * self.srb.params.mass * GRAVITY
-        lower = np.full((h, spec.n_legs, self._rows_per_foot), -np.inf)
-        upper = np.zeros((h, spec.n_legs, self._rows_per_foot))
-        lower[:, :, 4] = 0.0
-        upper[:, :, 4] = fz_max * table
-        self._osqp(hess, grad, lower.ravel(), upper.ravel(), table[0])
-        self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
-
-    def _osqp(self, hess: np.ndarray, grad: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-              stance_now: np.ndarray) -> None:
-        cfg = self.config
-        px = hess[self._triu]
-        if self._solver is None:
-            p = sparse.csc_matrix((px, self._triu), shape=hess.shape)
-            self._solver = osqp.OSQP()
-            self._solver.setup(p, grad, self._a_con, lower, upper, verbose=False, warm_starting=True,
-                               polishing=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
-        else:
-            self._solver.update(Px=px, q=grad, l=lower, u=upper)
-        res = self._solver.solve()
-        self.stats.solver_iterations.append(int(res.info.iter))
-        if res.info.status_val not in _OSQP_OK or not np.all(np.isfinite(res.x)):
+        foot_yaw = np.array([np.arctan2(r[1, 0], r[0, 0]) for r in state.foot_rot])
+        result = self._qp.solve(a_d, b_d, x0, x_ref, table, foot_yaw)
+        self.stats.solver_iterations.append(result.iterations)
+        if result.ok:
+            self._forces = result.inputs
+        else:  # counted, and answered by the weight shared over the feet on the ground
             self.stats.solver_failures += 1
-            self._forces = self._static_forces(stance_now)
-            return
-        self._forces = res.x[: self.srb.n_input].reshape(self.spec.n_legs, self.per_foot)
+            self._forces = self._static_forces(table[0])
+        self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
 
     def _leg_commands(self, state: RobotState, command: Command, stance: np.ndarray,
                       progress: np.ndarray) -> JointCommand:

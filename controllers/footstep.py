@@ -41,5 +41,5 @@ def plan_foothold(hip_at_touchdown: np.ndarray, v_world: np.ndarray, v_des_world
     raibert = 0.5 * t_stance * v
     feedback = k * (v - vd)
     centrifugal = 0.5 * height / GRAVITY * np.array([v[1] * yaw_rate_des, -v[0] * yaw_rate_des])
-    offset = np.clip(raibert + feedback + centrifugal, -cfg.max_offset, cfg.max_offset)
+    offset = np.minimum(np.maximum(raibert + feedback + centrifugal, -cfg.max_offset), cfg.max_offset)
     return np.asarray(hip_at_touchdown[:2], float) + offset

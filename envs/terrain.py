@@ -185,6 +185,8 @@ class Terrain:
         Hidden pieces (the hidden step) are what a blind robot cannot know about, so they
         are reported only with include_hidden=True (e.g. for spawning or ground truth).
         """
+        if not len(self.boxes) and not len(self.ramps) and self.hfield is None:  # a bare floor
+            return np.full(np.broadcast(np.asarray(x), np.asarray(y)).shape, self.floor_z)
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         px, py = x[..., None], y[..., None]
         b = self.boxes if include_hidden else self.boxes[~self.box_hidden]

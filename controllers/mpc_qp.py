@@ -1,0 +1,175 @@
+"""The force QP of convex MPC, in sparse (multiple-shooting) form, solved with OSQP built once.
+
+Decision variables z = [x_1 .. x_N, u_0 .. u_{N-1}]: the predicted states and the inputs of every
+foot at every step (force, plus moment for flat feet). The dynamics are equality rows
+x_{k+1} - A x_k - B_k u_k = 0 (x_0 moves to the right-hand side). Feet the gait has in the air at
+step k have their B_k columns zeroed, so their forces cannot act and the cost drives them to zero:
+the bounds never change type, so OSQP never refactors for them. Per foot and step:
+
+    |fx|, |fy| <= mu fz,  0 <= fz <= fz_max,
+    flat feet:  |m_x'| <= (W/2) fz,  |m_y'| <= (L/2) fz  (centre of pressure in the sole; ' = sole frame),
+                |m_z| <= torsion_mu fz.
+
+The cost is diagonal and constant, so P never changes; each solve updates the matrix values (A, B,
+sole yaw), q (the reference) and the first dynamics bound (A x_0), and warm-starts from the previous
+solution shifted by one step. Compared with the condensed form this skips the condensing products
+and refactors a much sparser KKT system.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+
+_OSQP_OK = (1, 2)  # solved, solved inaccurate
+
+
+@dataclass(frozen=True)
+class ForceQPConfig:
+    horizon: int
+    n_feet: int
+    per_foot: int  # 3 (point feet) or 6 (flat feet: force + moment)
+    mu: float
+    fz_max: float  # N
+    sole_half_length: float = 0.0  # m (flat feet)
+    sole_half_width: float = 0.0
+    torsion_mu: float = 0.02  # m: |m_z| <= torsion_mu * fz
+    r_weight: float = 4e-5
+    input_scale: float = 1.0  # N per QP unit: inputs are solved for in u / input_scale (conditioning)
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
+    max_iter: int = 4000
+
+
+@dataclass
+class QPResult:
+    inputs: np.ndarray  # (n_feet, per_foot) of the first step
+    ok: bool
+    iterations: int
+
+
+class ForceQP:
+    """min sum_k |x_k - x_ref_k|^2_L + r |u_k|^2  s.t. dynamics and the per-foot force constraints."""
+
+    def __init__(self, cfg: ForceQPConfig, state_weights: np.ndarray):
+        self.cfg = cfg
+        self.n = n = len(state_weights)
+        self.m = m = cfg.n_feet * cfg.per_foot
+        h = cfg.horizon
+        self.nx, self.nu = h * n, h * m
+        self._weights = np.tile(state_weights, h)
+        s = cfg.input_scale
+        self._p = sparse.diags(np.concatenate([2.0 * self._weights, np.full(self.nu, 2.0 * cfg.r_weight * s * s)])).tocsc()
+        self._build_matrix()
+        self._solver: osqp.OSQP | None = None
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+
+    # ---- the constraint matrix: a fixed pattern whose values are gathered from a source vector ----
+    def _build_matrix(self) -> None:  # noqa: C901
+        """Each nonzero of A is src[index]: src = [1, -A_d (n*n), -B_k masked (N*n*m), const terms,
+        cos terms, sin terms] with the trigonometric ones scaled per solve by the sole yaw."""
+        cfg, n, m, h = self.cfg, self.n, self.m, self.cfg.horizon
+        rows, cols, src = [], [], []
+        off_a, off_b = 1, 1 + n * n
+        for k in range(h):  # dynamics rows k*n .. k*n+n-1
+            for i in range(n):
+                rows.append(k * n + i), cols.append(k * n + i), src.append(0)
+                if k > 0:
+                    for j in range(n):
+                        rows.append(k * n + i), cols.append((k - 1) * n + j), src.append(off_a + i * n + j)
+                for j in range(m):
+                    rows.append(k * n + i), cols.append(self.nx + k * m + j), src.append(off_b + (k * n + i) * m + j)
+        con_rows, con_cols, const, cos_c, sin_c, foot, lower, upper = self._force_rows()
+        self._con_const, self._con_cos, self._con_sin, self._con_foot = const, cos_c, sin_c, foot
+        off_c = off_b + h * n * m
+        self._src_len = off_c + len(const)
+        rows += list(self.nx + con_rows)
+        cols += list(self.nx + con_cols)
+        src += list(off_c + np.arange(len(const)))
+        rows, cols, src = np.array(rows), np.array(cols), np.array(src)
+        order = np.lexsort((rows, cols))  # CSC: by column, then row
+        self._a_rows, self._a_src = rows[order], src[order]
+        self._a_indptr = np.searchsorted(cols[order], np.arange(self.nx + self.nu + 1))
+        self._n_rows = self.nx + int(con_rows.max()) + 1
+        self._lower = np.concatenate([np.zeros(self.nx), lower])
+        self._upper = np.concatenate([np.zeros(self.nx), upper])
+
+    def _force_rows(self):
+        """Per foot and step: friction pyramid, normal-force bounds, and for flat feet the centre of
+        pressure and torsion rows. Columns index the inputs u (0 .. N*m-1)."""
+        cfg = self.cfg
+        mu, w, ln, mt = cfg.mu, cfg.sole_half_width, cfg.sole_half_length, cfg.torsion_mu
+        rows, cols, const, cos_c, sin_c, foot, lower, upper = [], [], [], [], [], [], [], []
+        row = 0
+
+        def add(terms, lo, hi, i):
+            nonlocal row
+            for col, k0, kc, ks in terms:
+                rows.append(row), cols.append(col), const.append(k0), cos_c.append(kc), sin_c.append(ks)
+                foot.append(i)
+            lower.append(lo)
+            upper.append(hi)
+            row += 1
+
+        for k in range(cfg.horizon):
+            for i in range(cfg.n_feet):
+                c = (k * cfg.n_feet + i) * cfg.per_foot
+                fx, fy, fz = c, c + 1, c + 2
+                for col, sign in ((fx, 1.0), (fx, -1.0), (fy, 1.0), (fy, -1.0)):
+                    add([(col, sign, 0.0, 0.0), (fz, -mu, 0.0, 0.0)], -np.inf, 0.0, i)
+                add([(fz, 1.0, 0.0, 0.0)], 0.0, cfg.fz_max / cfg.input_scale, i)
+                if cfg.per_foot == 6:
+                    mx, my, mz = c + 3, c + 4, c + 5
+                    for sign in (1.0, -1.0):  # sole-frame x moment: cos m_x + sin m_y
+                        add([(mx, 0.0, sign, 0.0), (my, 0.0, 0.0, sign), (fz, -w, 0.0, 0.0)], -np.inf, 0.0, i)
+                    for sign in (1.0, -1.0):  # sole-frame y moment: -sin m_x + cos m_y
+                        add([(mx, 0.0, 0.0, -sign), (my, 0.0, sign, 0.0), (fz, -ln, 0.0, 0.0)], -np.inf, 0.0, i)
+                    for sign in (1.0, -1.0):
+                        add([(mz, sign, 0.0, 0.0), (fz, -mt, 0.0, 0.0)], -np.inf, 0.0, i)
+        return (np.array(rows), np.array(cols), np.array(const), np.array(cos_c), np.array(sin_c),
+                np.array(foot), np.array(lower), np.array(upper))
+
+    def _values(self, a_d: np.ndarray, b_d: np.ndarray, contact: np.ndarray, foot_yaw: np.ndarray) -> np.ndarray:
+        cfg = self.cfg
+        mask = np.repeat(contact, cfg.per_foot, axis=1).astype(np.float64)  # (N, m)
+        c, s = np.cos(foot_yaw)[self._con_foot], np.sin(foot_yaw)[self._con_foot]
+        src = np.concatenate([
+            [1.0], -a_d.ravel(), -(b_d[None] * (mask * cfg.input_scale)[:, None, :]).ravel(),
+            self._con_const + self._con_cos * c + self._con_sin * s,
+        ])
+        return src[self._a_src]
+
+    def solve(self, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray,
+              contact: np.ndarray, foot_yaw: np.ndarray) -> QPResult:
+        """a_d, b_d: discrete dynamics; x_ref: (N, n); contact: (N, n_feet) bool; foot_yaw: (n_feet,)."""
+        cfg, n, m = self.cfg, self.n, self.m
+        ax = self._values(a_d, b_d, contact, foot_yaw)
+        q = np.concatenate([-2.0 * self._weights * x_ref.ravel(), np.zeros(self.nu)])
+        first = a_d @ x0
+        self._lower[:n] = first
+        self._upper[:n] = first
+        if self._solver is None:
+            a = sparse.csc_matrix((ax, self._a_rows, self._a_indptr), shape=(self._n_rows, self.nx + self.nu))
+            self._solver = osqp.OSQP()
+            self._solver.setup(self._p, q, a, self._lower, self._upper, verbose=False, warm_starting=True,
+                               polishing=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
+        else:
+            self._solver.update(Ax=ax, q=q, l=self._lower, u=self._upper)
+            if self._last is not None:
+                self._solver.warm_start(x=self._last[0], y=self._last[1])
+        res = self._solver.solve()
+        ok = res.info.status_val in _OSQP_OK and bool(np.all(np.isfinite(res.x)))
+        if not ok:
+            self._last = None
+            return QPResult(np.zeros((cfg.n_feet, cfg.per_foot)), False, int(res.info.iter))
+        self._last = (self._shifted(res.x, n, m), res.y.copy())
+        u0 = res.x[self.nx : self.nx + m].reshape(cfg.n_feet, cfg.per_foot) * cfg.input_scale
+        return QPResult(u0 * contact[0, :, None], True, int(res.info.iter))
+
+    def _shifted(self, z: np.ndarray, n: int, m: int) -> np.ndarray:
+        """The solution moved one step earlier (last step repeated): the next solve's warm start."""
+        x, u = z[: self.nx].reshape(-1, n), z[self.nx :].reshape(-1, m)
+        return np.concatenate([np.vstack([x[1:], x[-1:]]).ravel(), np.vstack([u[1:], u[-1:]]).ravel()])
