@@ -61,17 +61,17 @@ class ForceQP:
         h = cfg.horizon
         self.nx, self.nu = h * n, h * m
         self._weights = np.tile(state_weights, h)
-        s = cfg.input_scale
-        self._p = sparse.diags(np.concatenate([2.0 * self._weights, np.full(self.nu, 2.0 * cfg.r_weight * s * s)])).tocsc()
+        r = 2.0 * cfg.r_weight * cfg.input_scale**2  # the weight of the scaled inputs
+        self._p = sparse.diags(np.concatenate([2.0 * self._weights, np.full(self.nu, r)])).tocsc()
         self._build_matrix()
         self._solver: osqp.OSQP | None = None
         self._last: tuple[np.ndarray, np.ndarray] | None = None
 
     # ---- the constraint matrix: a fixed pattern whose values are gathered from a source vector ----
-    def _build_matrix(self) -> None:  # noqa: C901
-        """Each nonzero of A is src[index]: src = [1, -A_d (n*n), -B_k masked (N*n*m), const terms,
-        cos terms, sin terms] with the trigonometric ones scaled per solve by the sole yaw."""
-        cfg, n, m, h = self.cfg, self.n, self.m, self.cfg.horizon
+    def _build_matrix(self) -> None:
+        """Each nonzero of A is src[index]: src = [1, -A_d (n*n), -B_k masked (N*n*m), force-row
+        values], the force-row values being const + cos(yaw) c + sin(yaw) s per entry."""
+        n, m, h = self.n, self.m, self.cfg.horizon
         rows, cols, src = [], [], []
         off_a, off_b = 1, 1 + n * n
         for k in range(h):  # dynamics rows k*n .. k*n+n-1
