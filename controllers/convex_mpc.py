@@ -85,6 +85,7 @@ class ConvexMPC:
         qp_cfg = ForceQPConfig(horizon=cfg.horizon, n_feet=spec.n_legs, per_foot=self.per_foot, mu=cfg.mu,
                                fz_max=cfg.fz_max * self.srb.params.mass * GRAVITY, sole_half_length=float(half[0]),
                                sole_half_width=float(half[1]), r_weight=cfg.r_weight,
+                               weight=self.srb.params.mass * GRAVITY,
                                input_scale=cfg.qp_input_scale, eps_abs=cfg.eps_abs,
                                eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
         self._qp = ForceQP(qp_cfg, np.asarray(cfg.q_weights + (0.0,), dtype=np.float64))

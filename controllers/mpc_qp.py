@@ -10,7 +10,9 @@ the bounds never change type, so OSQP never refactors for them. Per foot and ste
     flat feet:  |m_x'| <= (W/2) fz,  |m_y'| <= (L/2) fz  (centre of pressure in the sole; ' = sole frame),
                 |m_z| <= torsion_mu fz.
 
-The cost is diagonal and constant, so P never changes; each solve updates the matrix values (A, B,
+The input cost is r |u - u_nom|^2 with u_nom the weight shared by the stance feet (a plain
+r |u|^2 would let the plan push early and drop the robot at the horizon's end). The cost is
+diagonal and constant, so P never changes; each solve updates the matrix values (A, B,
 sole yaw), q (the reference) and the first dynamics bound (A x_0), and warm-starts from the previous
 solution shifted by one step. Compared with the condensed form this skips the condensing products
 and refactors a much sparser KKT system.
@@ -37,7 +39,8 @@ class ForceQPConfig:
     sole_half_length: float = 0.0  # m (flat feet)
     sole_half_width: float = 0.0
     torsion_mu: float = 0.02  # m: |m_z| <= torsion_mu * fz
-    r_weight: float = 4e-5
+    r_weight: float = 4e-5  # on the deviation of each input from its nominal (the weight shared by the stance feet)
+    weight: float = 0.0  # N, m g: the nominal vertical force per step is weight / number of stance feet
     input_scale: float = 1.0  # N per QP unit: inputs are solved for in u / input_scale (conditioning)
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
@@ -147,7 +150,10 @@ class ForceQP:
         """a_d, b_d: discrete dynamics; x_ref: (N, n); contact: (N, n_feet) bool; foot_yaw: (n_feet,)."""
         cfg, n, m = self.cfg, self.n, self.m
         ax = self._values(a_d, b_d, contact, foot_yaw)
-        q = np.concatenate([-2.0 * self._weights * x_ref.ravel(), np.zeros(self.nu)])
+        nominal = np.zeros((cfg.horizon, cfg.n_feet, cfg.per_foot))
+        nominal[:, :, 2] = contact * (cfg.weight / np.maximum(contact.sum(axis=1, keepdims=True), 1))
+        r = 2.0 * cfg.r_weight * cfg.input_scale  # d/du' of r |s u' - u_nom|^2 at u' = 0, per unit of u_nom
+        q = np.concatenate([-2.0 * self._weights * x_ref.ravel(), -r * nominal.ravel()])
         first = a_d @ x0
         self._lower[:n] = first
         self._upper[:n] = first
@@ -160,7 +166,7 @@ class ForceQP:
             self._solver.update(Ax=ax, q=q, l=self._lower, u=self._upper)
             if self._last is not None:
                 self._solver.warm_start(x=self._last[0], y=self._last[1])
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)  # a failure is counted by the caller
         ok = res.info.status_val in _OSQP_OK and bool(np.all(np.isfinite(res.x)))
         if not ok:
             self._last = None
