@@ -43,6 +43,7 @@ class ConvexMPCConfig:
     q_weights: tuple[float, ...] = (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.2, 0.2, 0.1)
     r_weight: float = 4e-5  # per N^2 (and per (N m)^2 of foot moments)
     swing_height: float = 0.08  # m above the higher end of the swing
+    touchdown_depth: float = 0.01  # m: swing targets end this far below the ground, so feet land on time
     footstep: FootstepConfig = field(default_factory=FootstepConfig)
     swing: SwingGains = field(default_factory=SwingGains)
     qp_input_scale: float = 10.0  # N per QP unit: forces near 1 condition ADMM well (25 vs 125 iterations)
@@ -164,9 +165,10 @@ class ConvexMPC:
         cfg, spec = self.config, self.spec
         t0 = time.perf_counter()
         rot = state.base_rot
-        com = state.base_pos + rot @ spec.com_offset_home
+        self.kin.update(state)
+        com = self.kin.com()  # the whole robot's CoM now (legs included), not the home offset
         omega_w = rot @ state.base_ang_vel_body
-        v_com = state.base_lin_vel_world + np.cross(omega_w, rot @ spec.com_offset_home)
+        v_com = state.base_lin_vel_world + np.cross(omega_w, com - state.base_pos)
         x0 = srb_state(rot, com, omega_w, v_com)
         yaw, v_des = self._desired(state, command)
         feet = self._footholds(state, command)
@@ -208,7 +210,8 @@ class ConvexMPC:
                 tau[joints] = self.kin.stance_torque(i, self._forces[i])
             else:
                 t = progress[i] * g.swing_s
-                p, v, _ = swing_point(self._liftoff[i], footholds[i], cfg.swing_height, g.swing_s, t)
+                target = footholds[i] - np.array([0.0, 0.0, cfg.touchdown_depth])
+                p, v, _ = swing_point(self._liftoff[i], target, cfg.swing_height, g.swing_s, t)
                 tau[joints] = self.kin.swing_torque(i, state, p, v, cfg.swing)
         zeros = np.zeros(spec.n_joints)
         return JointCommand(state.q.copy(), zeros, zeros, zeros, tau)

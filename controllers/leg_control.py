@@ -3,7 +3,7 @@
 The controller keeps its own MjData of the robot (no terrain), sets it from the RobotState and asks
 MuJoCo for foot Jacobians (`mj_jacSite`) and bias forces, so nothing here knows a link length.
 
-- stance legs: tau = -J^T w, where w is the ground-on-robot force (and moment, for flat feet);
+- stance legs: tau = -J^T w + bias, where w is the ground-on-robot force (and moment, for flat feet);
 - swing legs:  tau = J^T (Kp (p_des - p) + Kd (v_des - v)) + bias (gravity and Coriolis of the leg).
 """
 
@@ -50,6 +50,10 @@ class LegKinematics:
         for k, site in enumerate(spec.foot_site_ids):
             mujoco.mj_jacSite(self.model, d, self._jac[k, :3], self._jac[k, 3:], site)
 
+    def com(self) -> np.ndarray:
+        """Whole-robot CoM (world) at the last update()."""
+        return self.data.subtree_com[self.spec.torso_id].copy()
+
     def leg_jacobian(self, leg: int) -> np.ndarray:
         """(rows, joints of the leg): foot linear (and angular) velocity per joint velocity."""
         return self._jac[leg, : self.rows][:, self._dofs[leg]]
@@ -59,8 +63,12 @@ class LegKinematics:
         return self.data.qfrc_bias[self._dofs[leg]]
 
     def stance_torque(self, leg: int, wrench: np.ndarray) -> np.ndarray:
-        """-J^T w: the joint torques that make the foot press with ground-on-robot wrench w."""
-        return -self.leg_jacobian(leg).T @ wrench[: self.rows]
+        """-J^T w + bias: the joint torques that make the foot press with ground-on-robot wrench w.
+
+        The bias (the leg links' own gravity and Coriolis torques) belongs here too: w carries the
+        whole robot, legs included, and the joint rows of the floating-base equations of motion are
+        tau = bias - J^T w (the same statics as the `stand` controller)."""
+        return -self.leg_jacobian(leg).T @ wrench[: self.rows] + self.leg_bias(leg)
 
     def swing_torque(self, leg: int, state: RobotState, p_des: np.ndarray, v_des: np.ndarray,
                      gains: SwingGains, rot_des: np.ndarray | None = None) -> np.ndarray:
