@@ -28,12 +28,23 @@ from locobench.envs.robots import RobotSpec
 from locobench.envs.types import Command, JointCommand, RobotState
 
 
+# Per-gait settings that differ from the gait table (found on the quadruped; options override them):
+# pacing on one side needs quick steps with the feet under the body, bounding no flight phase.
+GAIT_TUNING: dict[tuple[int, str], dict[str, float]] = {
+    (4, "pace"): {"period": 0.3, "stance_width": 0.3},
+    (4, "bound"): {"period": 0.3, "duty": 0.5},
+}
+
+
 @dataclass(frozen=True)
 class ConvexMPCConfig:
     """Defaults follow the Mini Cheetah (REFERENCES.md), scaled to the robot where it matters."""
 
     gait: str | None = None  # None: trot (quadruped), walk (biped)
     gait_period: float | None = None  # s; None: the gait's own
+    gait_duty: float | None = None  # stance fraction; None: the gait's own
+    start_stand_s: float = 0.2  # all feet down this long before the gait starts
+    stance_width: float | None = None  # scales the feet's lateral offset from the hips; None: per gait
     horizon: int = 10
     mpc_dt: float = 0.03  # s per MPC step
     control_dt: float = 0.002  # s per leg-control tick (act() call)
@@ -76,8 +87,11 @@ class ConvexMPC:
         self.flat_feet = spec.foot_type == "flat"
         self.srb = SingleRigidBody(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=self.flat_feet)
         self.per_foot = self.srb.per_foot
-        default_gait = "trot" if spec.n_legs == 4 else "walk"
-        self.gait = make_gait(cfg.gait or default_gait, spec.n_legs, period=cfg.gait_period)
+        gait = cfg.gait or ("trot" if spec.n_legs == 4 else "walk")
+        tuned = GAIT_TUNING.get((spec.n_legs, gait), {})
+        period = cfg.gait_period or tuned.get("period")
+        self.gait = make_gait(gait, spec.n_legs, period=period, duty=cfg.gait_duty or tuned.get("duty"))
+        self._stance_width = cfg.stance_width if cfg.stance_width is not None else tuned.get("stance_width", 1.0)
         self._build_qp()
 
     def _build_qp(self) -> None:
@@ -96,7 +110,10 @@ class ConvexMPC:
         if spec is not self.spec and spec.name != self.spec.name:
             raise ValueError(f"convex_mpc was built for {self.spec.name!r}, reset with {spec.name!r}")
         self.kin = LegKinematics(self.spec)
-        self.scheduler = GaitScheduler(self.gait, t0=state.time)
+        # start from a short all-feet-down phase, then the gait (lifting feet at t = 0 tips the robot)
+        stand = make_gait("stand", self.spec.n_legs, period=self.config.start_stand_s)
+        self.scheduler = GaitScheduler(stand, t0=state.time)
+        self.scheduler.switch(self.gait)
         self._tick = 0
         self._forces = self._static_forces(np.ones(self.spec.n_legs, dtype=bool))
         self._liftoff = state.foot_pos.copy()
@@ -152,7 +169,7 @@ class ConvexMPC:
         """Foot position under the hip at home, relative to the hip (base frame, xy): e.g. the
         quadruped's thigh offset that puts the feet outside the hips."""
         off = self.spec.foot_pos_home[leg] - self.spec.hip_pos[leg]
-        return np.array([off[0], off[1], 0.0])
+        return np.array([off[0], off[1] * self._stance_width, 0.0])
 
     def _static_forces(self, stance: np.ndarray) -> np.ndarray:
         """Fallback plan: the weight shared by the stance feet, straight up."""

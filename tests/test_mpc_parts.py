@@ -98,7 +98,8 @@ def test_foothold_formula_by_hand():
     want = np.array([0.2 + 0.125 * 0.6 + k * 0.1 + 0.5 * z / g * (0.1 * w),
                      0.1 + 0.125 * 0.1 + k * 0.1 - 0.5 * z / g * (0.6 * w)])
     np.testing.assert_allclose(got, want, atol=1e-12)
-    far = plan_foothold(np.zeros(2), np.array([5.0, 0, 0]), np.zeros(3), 0.0, z, t_stance, FootstepConfig(max_offset=0.3))
+    far = plan_foothold(np.zeros(2), np.array([5.0, 0, 0]), np.zeros(3), 0.0, z, t_stance,
+                        FootstepConfig(max_offset=0.3))
     np.testing.assert_allclose(far, [0.3, 0.0])
     # the hip moves with the command and turns by the yaw rate up to mid-stance
     hip = predicted_hip(np.array([0.19, 0.05, 0.0]), np.zeros(3), 0.0, np.array([0.5, 0, 0]), 1.0, 0.1, 0.2)
@@ -120,7 +121,8 @@ def test_swing_trajectory_ends_and_apex():
     assert top == pytest.approx(0.07 + apex, abs=1e-9)
     # velocity is the derivative of position
     t, h = 0.1, 1e-6
-    fd = (swing_point(start, end, apex, duration, t + h)[0] - swing_point(start, end, apex, duration, t - h)[0]) / (2 * h)
+    ahead, behind = swing_point(start, end, apex, duration, t + h)[0], swing_point(start, end, apex, duration, t - h)[0]
+    fd = (ahead - behind) / (2 * h)
     np.testing.assert_allclose(swing_point(start, end, apex, duration, t)[1], fd, atol=1e-6)
 
 
@@ -131,7 +133,8 @@ def test_force_qp_respects_friction_and_normal_bounds(robot):
     srb = SingleRigidBody(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=flat)
     mu, fz_max, half = 0.5, 1.5 * spec.total_mass * 9.81, spec.foot_size[0]
     cfg = ForceQPConfig(horizon=10, n_feet=spec.n_legs, per_foot=srb.per_foot, mu=mu, fz_max=fz_max,
-                        sole_half_length=float(half[0]) if flat else 0.0, sole_half_width=float(half[1]) if flat else 0.0,
+                        sole_half_length=float(half[0]) if flat else 0.0,
+                        sole_half_width=float(half[1]) if flat else 0.0,
                         input_scale=10.0, weight=spec.total_mass * 9.81)
     weights = np.array([0.25, 0.25, 10, 2, 2, 50, 0, 0, 0.3, 0.2, 0.2, 0.1, 0.0])
     qp = ForceQP(cfg, weights)
@@ -139,7 +142,7 @@ def test_force_qp_respects_friction_and_normal_bounds(robot):
     feet = np.c_[spec.foot_pos_home[:, :2], np.zeros(spec.n_legs)]
     a, b = srb.discretize(*srb.linear_continuous(0.0, com, feet), 0.03)
     rng = np.random.default_rng(1)
-    for trial in range(20):  # hard references: big sideways velocity changes call for large forces
+    for _ in range(20):  # hard references: big sideways velocity changes call for large forces
         x0 = np.r_[0, 0, 0, com, 0, 0, 0, rng.uniform(-1, 1, 3), -9.81]
         x_ref = np.tile(np.r_[0, 0, 0, com, 0, 0, 0, rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), 0, -9.81], (10, 1))
         contact = rng.random((10, spec.n_legs)) < 0.7
