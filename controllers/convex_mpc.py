@@ -14,7 +14,7 @@ follow a trajectory to a Raibert/capture-point foothold (controllers/footstep.py
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from locobench.controllers.base import ControllerStats, Timer
@@ -27,12 +27,16 @@ from locobench.controllers.swing import swing_point
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import Command, JointCommand, RobotState
 
-
 # Per-gait settings that differ from the gait table (found on the quadruped; options override them):
-# pacing on one side needs quick steps with the feet under the body, bounding no flight phase.
+# pacing on one side needs quick steps with the feet under the body, bounding no flight phase; the
+# quadruped's footsteps use MIT's 0.03 s velocity feedback (the capture-point gain, ~0.17 s here,
+# made the trot sway: vel RMSE 0.10 -> 0.07 m/s at 0.5 m/s); the biped keeps the capture point.
 GAIT_TUNING: dict[tuple[int, str], dict[str, float]] = {
-    (4, "pace"): {"period": 0.3, "stance_width": 0.3},
-    (4, "bound"): {"period": 0.3, "duty": 0.5},
+    (4, "trot"): {"feedback_gain": 0.03},
+    (4, "walk"): {"feedback_gain": 0.03},
+    (4, "pace"): {"period": 0.3, "stance_width": 0.3, "feedback_gain": 0.03},
+    (4, "bound"): {"period": 0.3, "duty": 0.5, "feedback_gain": 0.03},
+    (4, "pronk"): {"feedback_gain": 0.03},
 }
 
 
@@ -74,8 +78,6 @@ class ConvexMPC:
     def __init__(self, spec: RobotSpec, config: ConvexMPCConfig | None = None, **options):
         cfg = config or ConvexMPCConfig()
         if options:
-            from dataclasses import replace
-
             unknown = sorted(set(options) - set(ConvexMPCConfig.__dataclass_fields__))
             if unknown:
                 raise ValueError(f"convex_mpc: unknown option(s) {unknown}")
@@ -92,6 +94,8 @@ class ConvexMPC:
         period = cfg.gait_period or tuned.get("period")
         self.gait = make_gait(gait, spec.n_legs, period=period, duty=cfg.gait_duty or tuned.get("duty"))
         self._stance_width = cfg.stance_width if cfg.stance_width is not None else tuned.get("stance_width", 1.0)
+        self._footstep = (cfg.footstep if cfg.footstep.feedback_gain is not None or "feedback_gain" not in tuned
+                          else replace(cfg.footstep, feedback_gain=tuned["feedback_gain"]))
         self._build_qp()
 
     def _build_qp(self) -> None:
@@ -161,7 +165,7 @@ class ConvexMPC:
             hip = predicted_hip(spec.hip_pos[i] * np.array([1.0, 1.0, 0.0]) + self._stance_offset(i), state.base_pos,
                                 yaw, v_des, command.yaw_rate, left[i], g.stance_s)
             out[i, :2] = plan_foothold(hip, state.base_lin_vel_world, v_des, command.yaw_rate, height, g.stance_s,
-                                       self.config.footstep)
+                                       self._footstep)
             out[i, 2] = self._ground_z + self._foot_site_height()[i]
         return out
 
