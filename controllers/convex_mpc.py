@@ -193,8 +193,6 @@ class ConvexMPC:
         x0 = srb_state(rot, com, omega_w, v_com)
         yaw, v_des = self._desired(state, command)
         feet = self._footholds(state, command)
-        a_c, b_c = self.srb.linear_continuous(yaw, com, feet)
-        a_d, b_d = self.srb.discretize(a_c, b_c, cfg.mpc_dt)
         n, h = N_STATE, cfg.horizon
         # reference: commanded velocity and yaw rate from the current pose, height over the ground
         x_ref = np.zeros((h, n))
@@ -209,6 +207,13 @@ class ConvexMPC:
         x_ref[:, 9] = c * v_des[0] - s * v_des[1]
         x_ref[:, 10] = s * v_des[0] + c * v_des[1]
         x_ref[:, 12] = -GRAVITY
+        # one model per step, linearised along the reference: at speed the feet fall behind the CoM
+        # over the horizon, and moment arms frozen at the current CoM mis-predict the pitch torque
+        a_d, b_d = np.empty((h, n, n)), np.empty((h, n, self.srb.n_input))
+        for k in range(h):
+            com_k = com if k == 0 else x_ref[k - 1, 3:6]
+            yaw_k = yaw if k == 0 else x_ref[k - 1, 2]
+            a_d[k], b_d[k] = self.srb.discretize_exact(*self.srb.linear_continuous(yaw_k, com_k, feet), cfg.mpc_dt)
         table = self.scheduler.contact_table(state.time, cfg.mpc_dt, h)
         foot_yaw = np.array([np.arctan2(r[1, 0], r[0, 0]) for r in state.foot_rot])
         result = self._qp.solve(a_d, b_d, x0, x_ref, table, foot_yaw)

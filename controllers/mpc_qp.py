@@ -72,17 +72,17 @@ class ForceQP:
 
     # ---- the constraint matrix: a fixed pattern whose values are gathered from a source vector ----
     def _build_matrix(self) -> None:
-        """Each nonzero of A is src[index]: src = [1, -A_d (n*n), -B_k masked (N*n*m), force-row
+        """Each nonzero of A is src[index]: src = [1, -A_k (N*n*n), -B_k masked (N*n*m), force-row
         values], the force-row values being const + cos(yaw) c + sin(yaw) s per entry."""
         n, m, h = self.n, self.m, self.cfg.horizon
         rows, cols, src = [], [], []
-        off_a, off_b = 1, 1 + n * n
-        for k in range(h):  # dynamics rows k*n .. k*n+n-1
+        off_a, off_b = 1, 1 + h * n * n
+        for k in range(h):  # dynamics rows k*n .. k*n+n-1: x_{k+1} - A_k x_k - B_k u_k = 0
             for i in range(n):
                 rows.append(k * n + i), cols.append(k * n + i), src.append(0)
                 if k > 0:
                     for j in range(n):
-                        rows.append(k * n + i), cols.append((k - 1) * n + j), src.append(off_a + i * n + j)
+                        rows.append(k * n + i), cols.append((k - 1) * n + j), src.append(off_a + (k * n + i) * n + j)
                 for j in range(m):
                     rows.append(k * n + i), cols.append(self.nx + k * m + j), src.append(off_b + (k * n + i) * m + j)
         con_rows, con_cols, const, cos_c, sin_c, foot, lower, upper = self._force_rows()
@@ -140,21 +140,24 @@ class ForceQP:
         mask = np.repeat(contact, cfg.per_foot, axis=1).astype(np.float64)  # (N, m)
         c, s = np.cos(foot_yaw)[self._con_foot], np.sin(foot_yaw)[self._con_foot]
         src = np.concatenate([
-            [1.0], -a_d.ravel(), -(b_d[None] * (mask * cfg.input_scale)[:, None, :]).ravel(),
+            [1.0], -a_d.ravel(), -(b_d * (mask * cfg.input_scale)[:, None, :]).ravel(),
             self._con_const + self._con_cos * c + self._con_sin * s,
         ])
         return src[self._a_src]
 
     def solve(self, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray,
               contact: np.ndarray, foot_yaw: np.ndarray) -> QPResult:
-        """a_d, b_d: discrete dynamics; x_ref: (N, n); contact: (N, n_feet) bool; foot_yaw: (n_feet,)."""
-        cfg, n, m = self.cfg, self.n, self.m
+        """a_d, b_d: discrete dynamics, one (n, n) / (n, m) pair for all steps or (N, n, n) / (N, n, m)
+        per step; x_ref: (N, n); contact: (N, n_feet) bool; foot_yaw: (n_feet,)."""
+        cfg, n, m, h = self.cfg, self.n, self.m, self.cfg.horizon
+        a_d = np.broadcast_to(a_d, (h, n, n))
+        b_d = np.broadcast_to(b_d, (h, n, m))
         ax = self._values(a_d, b_d, contact, foot_yaw)
         nominal = np.zeros((cfg.horizon, cfg.n_feet, cfg.per_foot))
         nominal[:, :, 2] = contact * (cfg.weight / np.maximum(contact.sum(axis=1, keepdims=True), 1))
         r = 2.0 * cfg.r_weight * cfg.input_scale  # d/du' of r |s u' - u_nom|^2 at u' = 0, per unit of u_nom
         q = np.concatenate([-2.0 * self._weights * x_ref.ravel(), -r * nominal.ravel()])
-        first = a_d @ x0
+        first = a_d[0] @ x0
         self._lower[:n] = first
         self._upper[:n] = first
         if self._solver is None:

@@ -112,6 +112,16 @@ class SingleRigidBody:
         return a, b
 
     @staticmethod
+    def discretize_exact(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Zero-order hold for this model in closed form: A is nilpotent (A^3 = 0: omega -> angles,
+        v -> p, g -> v_z -> p_z) and A^2 B = 0, so exp(A dt) = I + A dt + A^2 dt^2/2 and
+        B_d = (I dt + A dt^2/2) B exactly, without a matrix exponential."""
+        a2 = a @ a
+        a_d = np.eye(len(a)) + a * dt + a2 * (dt * dt / 2)
+        b_d = (b * dt) + a @ b * (dt * dt / 2)
+        return a_d, b_d
+
+    @staticmethod
     def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Exact zero-order-hold discretisation by one matrix exponential."""
         n, m = b.shape
