@@ -55,8 +55,10 @@ class ConvexMPCConfig:
     mu: float = 0.6  # friction coefficient the plan assumes (below the ground's, for margin)
     fz_max: float = 1.5  # max normal force per foot, in units of m g
     # state weights: roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz
-    q_weights: tuple[float, ...] = (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.2, 0.2, 0.1)
-    r_weight: float = 4e-5  # per N^2 (and per (N m)^2 of foot moments)
+    # (Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5: measured mean speed at 1 m/s went
+    # from 0.83 to 0.89 m/s; r weights the deviation from the shared weight, not the force itself)
+    q_weights: tuple[float, ...] = (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1)
+    r_weight: float = 1e-5  # per N^2 (and per (N m)^2 of foot moments)
     swing_height: float = 0.08  # m above the higher end of the swing
     touchdown_depth: float = 0.01  # m: swing targets end this far below the ground, so feet land on time
     footstep: FootstepConfig = field(default_factory=FootstepConfig)
