@@ -83,7 +83,9 @@ class ConvexMPC:
             unknown = sorted(set(options) - set(ConvexMPCConfig.__dataclass_fields__))
             if unknown:
                 raise ValueError(f"convex_mpc: unknown option(s) {unknown}")
-            cfg = replace(cfg, **{k: (int(v) if k == "horizon" else v) for k, v in options.items()})
+            # option strings parse numbers as floats: whole-number fields get ints back
+            ints = {name for name, f in ConvexMPCConfig.__dataclass_fields__.items() if f.type == "int"}
+            cfg = replace(cfg, **{k: (int(v) if k in ints else v) for k, v in options.items()})
         self.config = cfg
         self.control_dt = cfg.control_dt
         self.spec = spec

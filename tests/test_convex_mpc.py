@@ -1,0 +1,43 @@
+"""convex_mpc end to end: walks, uses no robot constants, counts and survives solver failures."""
+
+import re
+
+import numpy as np
+import pytest
+from locobench.controllers import make_controller
+from locobench.envs import load_robot
+from locobench.eval.runner import run_episode
+
+
+def test_trots_at_half_a_metre_per_second():
+    r = run_episode("quadruped", "convex_mpc", "flat:vx=0.5,duration=6", seed=0)
+    assert r["success"] and r["vel_rmse"] < 0.12 and r["solver_failures"] == 0
+    assert r["distance_m"] > 2.0
+
+
+def test_heavier_copy_of_the_quadruped_still_trots(tmp_path):
+    """No robot constant in controller code: 20 % more mass in every body, spec and model alike."""
+    spec = load_robot("quadruped")
+    xml = re.sub(r'mass="([0-9.]+)"', lambda m: f'mass="{1.2 * float(m.group(1)):.6g}"', open(spec.mjcf).read())
+    path = tmp_path / "heavy_quadruped.xml"
+    path.write_text(xml)
+    heavy = spec.with_changes(name="heavy_quadruped", mjcf=str(path))
+    assert heavy.total_mass == pytest.approx(1.2 * spec.total_mass)
+    ctrl = make_controller("convex_mpc", heavy)
+    assert ctrl.srb.params.mass == pytest.approx(1.2 * spec.total_mass)
+    r = run_episode(heavy, ctrl, "flat:vx=0.5,duration=6", seed=0)
+    assert r["success"] and r["vel_rmse"] < 0.15 and r["distance_m"] > 2.0
+
+
+def test_solver_failures_are_counted_and_answered_with_the_static_plan():
+    ctrl = make_controller("convex_mpc", "quadruped", max_iter=1, gait="stand")  # OSQP cannot converge
+    r = run_episode("quadruped", ctrl, "flat:vx=0,duration=1", seed=0)
+    assert r["solver_failures"] == len(ctrl.stats.solve_ms) > 0
+    weight = ctrl.srb.params.mass * 9.81
+    np.testing.assert_allclose(ctrl._forces[:, 2], weight / 4)  # shared over the four stance feet
+    assert r["success"]  # standing on the fallback plan
+
+
+def test_unknown_option_is_named():
+    with pytest.raises(ValueError, match="horizn"):
+        make_controller("convex_mpc", "quadruped", horizn=5)
