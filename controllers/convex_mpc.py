@@ -49,6 +49,7 @@ class ConvexMPCConfig:
     gait_duty: float | None = None  # stance fraction; None: the gait's own
     start_stand_s: float = 0.2  # all feet down this long before the gait starts
     stance_width: float | None = None  # scales the feet's lateral offset from the hips; None: per gait
+    see_terrain: bool = True  # footholds at the terrain map's height (RobotState.terrain_height), if there is one
     horizon: int = 10
     mpc_dt: float = 0.03  # s per MPC step
     control_dt: float = 0.002  # s per leg-control tick (act() call)
@@ -159,7 +160,7 @@ class ConvexMPC:
 
     def _footholds(self, state: RobotState, command: Command) -> np.ndarray:
         """Planned touch-down point (world) of every leg; stance legs keep their current one."""
-        spec, g = self.spec, self.scheduler.gait
+        spec, cfg, g = self.spec, self.config, self.scheduler.gait
         yaw, v_des = self._desired(state, command)
         left = self.scheduler.time_left(state.time)
         stance, _ = self.scheduler.phases(state.time)
@@ -170,7 +171,9 @@ class ConvexMPC:
                                 yaw, v_des, command.yaw_rate, left[i], g.stance_s)
             out[i, :2] = plan_foothold(hip, state.base_lin_vel_world, v_des, command.yaw_rate, height, g.stance_s,
                                        self._footstep)
-            out[i, 2] = self._ground_z + self._foot_site_height()[i]
+            ground = (float(state.terrain_height(out[i, 0], out[i, 1])) if cfg.see_terrain and state.terrain_height
+                      else self._ground_z)
+            out[i, 2] = ground + self._foot_site_height()[i]
         return out
 
     def _stance_offset(self, leg: int) -> np.ndarray:

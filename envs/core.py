@@ -530,6 +530,7 @@ class LocomotionCore:
             foot_contact=contact,
             foot_force=force,
             foot_terrain_height=np.asarray(slot.terrain.height(foot_pos[:, 0], foot_pos[:, 1]), dtype=np.float64),
+            terrain_height=slot.terrain.height,
         )
 
     def _foot_forces(self, slot: Slot) -> tuple[np.ndarray, np.ndarray]:

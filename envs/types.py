@@ -6,6 +6,7 @@ They live in `envs/` because the env defines its own interface; controllers impo
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,6 +77,9 @@ class RobotState:
     foot_force: np.ndarray  # (n_feet, 3) world, summed over the foot's contacts
     foot_terrain_height: np.ndarray  # (n_feet,) known terrain height under each foot
     source: str = "true"  # "true" (simulator) or "estimated"
+    # height query of the known terrain (x, y -> z, broadcast; a hidden step is not in it), for
+    # controllers allowed to see terrain; None where no map is available
+    terrain_height: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
 
     @property
     def base_ang_vel_world(self) -> np.ndarray:
