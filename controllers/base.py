@@ -31,19 +31,22 @@ class ControllerStats:
 
     act_ms: list[float] = field(default_factory=list)
     solve_ms: list[float] = field(default_factory=list)
+    solve_tick_act_ms: list[float] = field(default_factory=list)  # act() calls that ran the solver
     solver_iterations: list[int] = field(default_factory=list)
     solver_failures: int = 0
 
     def clear(self) -> None:
         self.act_ms.clear()
         self.solve_ms.clear()
+        self.solve_tick_act_ms.clear()
         self.solver_iterations.clear()
         self.solver_failures = 0
 
     def summary(self) -> dict[str, float | int | None]:
         """Mean / p95 / max of the timings; None where nothing was measured (no solver)."""
         out: dict[str, float | int | None] = {"solver_failures": self.solver_failures}
-        for name, values in (("act_ms", self.act_ms), ("solve_ms", self.solve_ms)):
+        for name, values in (("act_ms", self.act_ms), ("solve_ms", self.solve_ms),
+                             ("solve_tick_act_ms", self.solve_tick_act_ms)):
             v = np.asarray(values)
             has = v.size > 0
             out[f"{name}_mean"] = float(v.mean()) if has else None

@@ -17,7 +17,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from locobench.controllers.base import ControllerStats, Timer
+from locobench.controllers.base import ControllerStats
 from locobench.controllers.footstep import FootstepConfig, plan_foothold, predicted_hip
 from locobench.controllers.gait import GaitScheduler, make_gait
 from locobench.controllers.leg_control import LegKinematics, SwingGains
@@ -132,13 +132,19 @@ class ConvexMPC:
         self.stats.clear()
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
-        with Timer(self.stats.act_ms):
-            stance, progress = self.scheduler.phases(state.time)
-            self._track_liftoff(state, stance)
-            if self._tick % self.config.iterations == 0:
-                self._solve(state, command)
-            self._tick += 1
-            return self._leg_commands(state, command, stance, progress)
+        t0 = time.perf_counter()
+        stance, progress = self.scheduler.phases(state.time)
+        self._track_liftoff(state, stance)
+        solving = self._tick % self.config.iterations == 0
+        if solving:
+            self._solve(state, command)
+        self._tick += 1
+        out = self._leg_commands(state, command, stance, progress)
+        ms = (time.perf_counter() - t0) * 1e3
+        self.stats.act_ms.append(ms)
+        if solving:
+            self.stats.solve_tick_act_ms.append(ms)
+        return out
 
     # ---- pieces ---------------------------------------------------------------------------------
     def _foot_site_height(self) -> np.ndarray:
@@ -191,7 +197,6 @@ class ConvexMPC:
 
     def _solve(self, state: RobotState, command: Command) -> None:
         cfg, spec = self.config, self.spec
-        t0 = time.perf_counter()
         rot = state.base_rot
         self.kin.update(state)
         com = self.kin.com()  # the whole robot's CoM now (legs included), not the home offset
@@ -223,14 +228,15 @@ class ConvexMPC:
             a_d[k], b_d[k] = self.srb.discretize_exact(*self.srb.linear_continuous(yaw_k, com_k, feet), cfg.mpc_dt)
         table = self.scheduler.contact_table(state.time, cfg.mpc_dt, h)
         foot_yaw = np.array([np.arctan2(r[1, 0], r[0, 0]) for r in state.foot_rot])
+        t_qp = time.perf_counter()
         result = self._qp.solve(a_d, b_d, x0, x_ref, table, foot_yaw)
+        self.stats.solve_ms.append((time.perf_counter() - t_qp) * 1e3)  # the QP: OSQP update + solve
         self.stats.solver_iterations.append(result.iterations)
         if result.ok:
             self._forces = result.inputs
         else:  # counted, and answered by the weight shared over the feet on the ground
             self.stats.solver_failures += 1
             self._forces = self._static_forces(table[0])
-        self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
 
     def _leg_commands(self, state: RobotState, command: Command, stance: np.ndarray,
                       progress: np.ndarray) -> JointCommand:

@@ -120,3 +120,45 @@ def bench_markdown(results: dict[str, dict[str, float]], num_envs: int) -> str:
             f"{r['loop_steps_per_s']:,.0f}/s ({r['loop_ratio']:.2f}x) |"
         )
     return "\n".join(lines)
+
+
+# (robot, controller, scenario) cases of the controller table
+CONTROLLER_CASES = (
+    ("quadruped", "convex_mpc", "flat:vx=0.5,duration=10"),
+    ("biped", "convex_mpc", "flat:vx=0.3,duration=10"),
+)
+
+
+def bench_controller(robot: str, controller: str, scenario: str, repeats: int = 3) -> dict[str, float]:
+    """Solve and act() timings and the real-time factor of the whole loop (physics + control),
+    median over `repeats` episodes of `scenario`."""
+    from locobench.controllers.registry import make_controller
+    from locobench.eval.runner import run_episode
+
+    runs = []
+    for seed in range(repeats):
+        ctrl = make_controller(controller, robot)
+        record = run_episode(robot, ctrl, scenario, seed=seed)
+        s = ctrl.stats
+        runs.append({
+            "solve_ms_median": float(np.median(s.solve_ms)) if s.solve_ms else float("nan"),
+            "solve_ms_p95": float(np.percentile(s.solve_ms, 95)) if s.solve_ms else float("nan"),
+            "tick_act_ms_p95": (float(np.percentile(s.solve_tick_act_ms, 95)) if s.solve_tick_act_ms
+                                else float("nan")),
+            "act_ms_p95": float(np.percentile(s.act_ms, 95)),
+            "real_time_factor": record["duration_s"] / record["wall_s"],
+            "success": float(record["success"]),
+        })
+    return {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
+
+
+def controller_markdown(results: list[tuple[str, str, str, dict[str, float]]]) -> str:
+    lines = [
+        "| robot | controller | scenario | QP solve median ms | QP solve p95 ms | act() p95 at solve ticks, ms | "
+        "act() p95 all ticks, ms | real-time factor (physics + control) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for robot, controller, scenario, r in results:
+        lines.append(f"| {robot} | {controller} | `{scenario}` | {r['solve_ms_median']:.2f} | {r['solve_ms_p95']:.2f} | "
+                     f"{r['tick_act_ms_p95']:.2f} | {r['act_ms_p95']:.2f} | {r['real_time_factor']:.1f} |")
+    return "\n".join(lines)

@@ -39,10 +39,24 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from locobench.eval.bench import bench_markdown, bench_robot
+    from locobench.eval.bench import (
+        CONTROLLER_CASES,
+        bench_controller,
+        bench_markdown,
+        bench_robot,
+        controller_markdown,
+    )
 
-    results = {r: bench_robot(r, num_envs=args.num_envs, repeats=args.repeats, scale=args.scale) for r in args.robot}
-    text = bench_markdown(results, args.num_envs)
+    parts = []
+    if "env" in args.what:
+        results = {r: bench_robot(r, num_envs=args.num_envs, repeats=args.repeats, scale=args.scale)
+                   for r in args.robot}
+        parts.append(bench_markdown(results, args.num_envs))
+    if "controllers" in args.what:
+        cases = [c for c in CONTROLLER_CASES if c[0] in args.robot]
+        parts.append(controller_markdown([(r, c, s, bench_controller(r, c, s, repeats=min(args.repeats, 3)))
+                                          for r, c, s in cases]))
+    text = "\n\n".join(parts)
     print(text)
     if args.out:
         Path(args.out).write_text(text + "\n")
@@ -90,6 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--num-envs", type=int, default=64)
     b.add_argument("--repeats", type=int, default=5)
     b.add_argument("--scale", type=float, default=1.0, help="work per timed block (smaller = quicker, noisier)")
+    b.add_argument("--what", nargs="+", choices=["env", "controllers"], default=["env", "controllers"])
     b.add_argument("--out", help="also write the markdown table here")
     b.set_defaults(func=_bench)
 
