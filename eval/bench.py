@@ -159,6 +159,7 @@ def controller_markdown(results: list[tuple[str, str, str, dict[str, float]]]) -
         "|---|---|---|---|---|---|---|---|",
     ]
     for robot, controller, scenario, r in results:
-        lines.append(f"| {robot} | {controller} | `{scenario}` | {r['solve_ms_median']:.2f} | {r['solve_ms_p95']:.2f} | "
-                     f"{r['tick_act_ms_p95']:.2f} | {r['act_ms_p95']:.2f} | {r['real_time_factor']:.1f} |")
+        lines.append(f"| {robot} | {controller} | `{scenario}` | {r['solve_ms_median']:.2f} | "
+                     f"{r['solve_ms_p95']:.2f} | {r['tick_act_ms_p95']:.2f} | {r['act_ms_p95']:.2f} | "
+                     f"{r['real_time_factor']:.1f} |")
     return "\n".join(lines)
