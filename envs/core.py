@@ -66,7 +66,7 @@ class EnvConfig:
     reward: RewardConfig | None = field(default_factory=RewardConfig)  # None: reward 0, not computed
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     privileged_obs: bool = False  # observations as {"policy": actor, "critic": privileged}
-    measure_energy: bool = False  # integrate |tau . dq| at every physics step (cost of transport)
+    measure_energy: bool = False  # integrate sum_j |tau_j dq_j| at every physics step (cost of transport)
 
     def resolved(self) -> EnvConfig:
         """The config with task defaults filled in and every value checked."""
