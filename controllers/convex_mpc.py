@@ -101,7 +101,6 @@ class ConvexMPC:
         self._stance_width = cfg.stance_width if cfg.stance_width is not None else tuned.get("stance_width", 1.0)
         self._footstep = (cfg.footstep if cfg.footstep.feedback_gain is not None or "feedback_gain" not in tuned
                           else replace(cfg.footstep, feedback_gain=tuned["feedback_gain"]))
-        self._build_qp()
 
     def _build_qp(self) -> None:
         cfg, spec = self.config, self.spec
@@ -135,11 +134,13 @@ class ConvexMPC:
         t0 = time.perf_counter()
         stance, progress = self.scheduler.phases(state.time)
         self._track_liftoff(state, stance)
+        self.kin.update(state)  # Jacobians, bias forces and the CoM, once per tick
+        footholds = self._footholds(state, command, stance)
         solving = self._tick % self.config.iterations == 0
         if solving:
-            self._solve(state, command)
+            self._solve(state, command, footholds)
         self._tick += 1
-        out = self._leg_commands(state, command, stance, progress)
+        out = self._leg_commands(state, stance, progress, footholds)
         ms = (time.perf_counter() - t0) * 1e3
         self.stats.act_ms.append(ms)
         if solving:
@@ -164,12 +165,11 @@ class ConvexMPC:
         v_des = rot_z(yaw) @ np.array([command.vx, command.vy, 0.0])
         return yaw, v_des
 
-    def _footholds(self, state: RobotState, command: Command) -> np.ndarray:
+    def _footholds(self, state: RobotState, command: Command, stance: np.ndarray) -> np.ndarray:
         """Planned touch-down point (world) of every leg; stance legs keep their current one."""
         spec, cfg, g = self.spec, self.config, self.scheduler.gait
         yaw, v_des = self._desired(state, command)
         left = self.scheduler.time_left(state.time)
-        stance, _ = self.scheduler.phases(state.time)
         height = state.base_pos[2] - self._ground_z
         out = state.foot_pos.copy()
         for i in np.flatnonzero(~stance):
@@ -195,16 +195,14 @@ class ConvexMPC:
         u[stance, 2] = self.srb.params.mass * GRAVITY / n
         return u
 
-    def _solve(self, state: RobotState, command: Command) -> None:
+    def _solve(self, state: RobotState, command: Command, feet: np.ndarray) -> None:
         cfg, spec = self.config, self.spec
         rot = state.base_rot
-        self.kin.update(state)
         com = self.kin.com()  # the whole robot's CoM now (legs included), not the home offset
         omega_w = rot @ state.base_ang_vel_body
         v_com = state.base_lin_vel_world + np.cross(omega_w, com - state.base_pos)
         x0 = srb_state(rot, com, omega_w, v_com)
         yaw, v_des = self._desired(state, command)
-        feet = self._footholds(state, command)
         n, h = N_STATE, cfg.horizon
         # reference: commanded velocity and yaw rate from the current pose, height over the ground
         x_ref = np.zeros((h, n))
@@ -238,12 +236,10 @@ class ConvexMPC:
             self.stats.solver_failures += 1
             self._forces = self._static_forces(table[0])
 
-    def _leg_commands(self, state: RobotState, command: Command, stance: np.ndarray,
-                      progress: np.ndarray) -> JointCommand:
+    def _leg_commands(self, state: RobotState, stance: np.ndarray, progress: np.ndarray,
+                      footholds: np.ndarray) -> JointCommand:
         spec, cfg, g = self.spec, self.config, self.scheduler.gait
-        self.kin.update(state)
         tau = np.zeros(spec.n_joints)
-        footholds = self._footholds(state, command) if not stance.all() else state.foot_pos
         for i, joints in enumerate(spec.leg_joint_slices):
             if stance[i]:
                 tau[joints] = self.kin.stance_torque(i, self._forces[i])
