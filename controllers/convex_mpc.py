@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from locobench.controllers.base import ControllerStats
 from locobench.controllers.footstep import FootstepConfig, plan_foothold, predicted_hip
-from locobench.controllers.gait import GaitScheduler, make_gait
+from locobench.controllers.gait import Gait, GaitScheduler, make_gait
 from locobench.controllers.leg_control import LegKinematics, SwingGains
 from locobench.controllers.mpc_qp import ForceQP, ForceQPConfig
 from locobench.controllers.srb import GRAVITY, N_STATE, RigidBodyParams, SingleRigidBody, rot_z, srb_state
@@ -32,7 +32,9 @@ from locobench.envs.types import Command, JointCommand, RobotState
 # quadruped's footsteps use MIT's 0.03 s velocity feedback (the capture-point gain, ~0.17 s here,
 # made the trot sway: vel RMSE 0.10 -> 0.07 m/s at 0.5 m/s); the biped keeps the capture point.
 GAIT_TUNING: dict[tuple[int, str], dict[str, float]] = {
-    (4, "trot"): {"feedback_gain": 0.03},
+    # trot above 0.5 m/s: quicker steps (0.5 s cycle up to 0.5 m/s, 0.35 s at 1 m/s) and integral
+    # action on velocity (1 m/s: vel RMSE 0.156 -> 0.09 m/s); below, both off (stairs at 0.4 m/s)
+    (4, "trot"): {"feedback_gain": 0.03, "period_per_speed": 0.3, "velocity_ki": 1.0},
     (4, "walk"): {"feedback_gain": 0.03},
     (4, "pace"): {"period": 0.3, "stance_width": 0.3, "feedback_gain": 0.03},
     (4, "bound"): {"period": 0.3, "duty": 0.5, "feedback_gain": 0.03},
@@ -62,6 +64,11 @@ class ConvexMPCConfig:
     r_weight: float = 1e-5  # per N^2 (and per (N m)^2 of foot moments)
     swing_height: float = 0.08  # m above the higher end of the swing
     touchdown_depth: float = 0.01  # m: swing targets end this far below the ground, so feet land on time
+    velocity_ki: float | None = None  # 1/s, integral gain on the heading-frame velocity error; None: per gait
+    velocity_integral_max: float = 0.3  # m/s, clamp of that correction
+    period_per_speed: float | None = None  # s per m/s: each cycle is this much shorter per commanded speed
+    min_gait_period: float = 0.3  # s
+    quick_steps_above: float = 0.5  # m/s: above it the period shortens and velocity integral action runs
     footstep: FootstepConfig = field(default_factory=FootstepConfig)
     swing: SwingGains = field(default_factory=SwingGains)
     qp_input_scale: float = 10.0  # N per QP unit: forces near 1 condition ADMM well (25 vs 125 iterations)
@@ -99,6 +106,9 @@ class ConvexMPC:
         period = cfg.gait_period or tuned.get("period")
         self.gait = make_gait(gait, spec.n_legs, period=period, duty=cfg.gait_duty or tuned.get("duty"))
         self._stance_width = cfg.stance_width if cfg.stance_width is not None else tuned.get("stance_width", 1.0)
+        self._velocity_ki = cfg.velocity_ki if cfg.velocity_ki is not None else tuned.get("velocity_ki", 0.0)
+        self._period_per_speed = (cfg.period_per_speed if cfg.period_per_speed is not None
+                                  else tuned.get("period_per_speed", 0.0))
         self._footstep = (cfg.footstep if cfg.footstep.feedback_gain is not None or "feedback_gain" not in tuned
                           else replace(cfg.footstep, feedback_gain=tuned["feedback_gain"]))
 
@@ -123,6 +133,8 @@ class ConvexMPC:
         self.scheduler = GaitScheduler(stand, t0=state.time)
         self.scheduler.switch(self.gait)
         self._tick = 0
+        self._v_integral = np.zeros(2)
+        self._queued_for: float | None = None
         self._forces = self._static_forces(np.ones(self.spec.n_legs, dtype=bool))
         self._liftoff = state.foot_pos.copy()
         self._was_stance = np.ones(self.spec.n_legs, dtype=bool)
@@ -132,12 +144,14 @@ class ConvexMPC:
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
         t0 = time.perf_counter()
+        self._adapt_period(state.time, command)
         stance, progress = self.scheduler.phases(state.time)
         self._track_liftoff(state, stance)
         self.kin.update(state)  # Jacobians, bias forces and the CoM, once per tick
         footholds = self._footholds(state, command, stance)
         solving = self._tick % self.config.iterations == 0
         if solving:
+            self._update_velocity_integral(state, command)
             self._solve(state, command, footholds)
         self._tick += 1
         out = self._leg_commands(state, stance, progress, footholds)
@@ -148,6 +162,20 @@ class ConvexMPC:
         return out
 
     # ---- pieces ---------------------------------------------------------------------------------
+    def _adapt_period(self, t: float, command: Command) -> None:
+        """Once per cycle, queue the next cycle's period for the commanded speed (quicker steps
+        when faster); the scheduler applies it when the current cycle ends."""
+        if not self._period_per_speed or self.scheduler.cycle_start == self._queued_for:
+            return
+        self.scheduler.contact(t)  # advance the cycle bookkeeping to t
+        if self.scheduler.cycle_start == self._queued_for or self.scheduler.gait.name != self.gait.name:
+            return
+        speed = float(np.hypot(command.vx, command.vy))
+        faster = max(0.0, speed - self.config.quick_steps_above)
+        period = max(self.config.min_gait_period, self.gait.period - self._period_per_speed * faster)
+        self.scheduler.switch(Gait(self.gait.name, period, self.gait.offsets, self.gait.duty))
+        self._queued_for = self.scheduler.cycle_start
+
     def _foot_site_height(self) -> np.ndarray:
         """Height of each foot site above the ground it stands on (sphere radius, or 0 for soles)."""
         return np.zeros(self.spec.n_legs) if self.flat_feet else self.spec.foot_size[:, 0].copy()
@@ -161,9 +189,24 @@ class ConvexMPC:
         self._was_stance = stance
 
     def _desired(self, state: RobotState, command: Command) -> tuple[float, np.ndarray]:
+        """Heading and the velocity the plan aims for (world): the command plus integral action on
+        the heading-frame velocity error (unmodelled drag makes a pure MPC trail the command)."""
         yaw = state.yaw
-        v_des = rot_z(yaw) @ np.array([command.vx, command.vy, 0.0])
-        return yaw, v_des
+        v_cmd = np.array([command.vx, command.vy])
+        return yaw, rot_z(yaw) @ np.array([*(v_cmd + self._v_integral), 0.0])
+
+    def _update_velocity_integral(self, state: RobotState, command: Command) -> None:
+        cfg = self.config
+        yaw = state.yaw
+        c, s = np.cos(yaw), np.sin(yaw)
+        v = state.base_lin_vel_world
+        v_heading = np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
+        err = np.array([command.vx, command.vy]) - v_heading
+        if np.hypot(command.vx, command.vy) <= cfg.quick_steps_above:  # a fast-trot aid only (below,
+            self._v_integral[:] = 0.0  # it cost the stairs climb its balance)
+            return
+        self._v_integral = np.clip(self._v_integral + self._velocity_ki * cfg.mpc_dt * err,
+                                   -cfg.velocity_integral_max, cfg.velocity_integral_max)
 
     def _footholds(self, state: RobotState, command: Command, stance: np.ndarray) -> np.ndarray:
         """Planned touch-down point (world) of every leg; stance legs keep their current one."""
