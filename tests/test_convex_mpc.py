@@ -41,3 +41,12 @@ def test_solver_failures_are_counted_and_answered_with_the_static_plan():
 def test_unknown_option_is_named():
     with pytest.raises(ValueError, match="horizn"):
         make_controller("convex_mpc", "quadruped", horizn=5)
+
+
+def test_trot_steps_quicker_above_half_a_metre_per_second():
+    slow, fast = make_controller("convex_mpc", "quadruped"), make_controller("convex_mpc", "quadruped")
+    run_episode("quadruped", slow, "flat:vx=0.4,duration=2", seed=0)
+    run_episode("quadruped", fast, "flat:vx=1.0,duration=2", seed=0)
+    assert slow.scheduler.gait.period == pytest.approx(0.5)
+    assert fast.scheduler.gait.period == pytest.approx(0.5 - 0.3 * 0.5)
+    assert not slow._v_integral.any() and fast._v_integral.any()
