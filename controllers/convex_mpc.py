@@ -39,6 +39,9 @@ GAIT_TUNING: dict[tuple[int, str], dict[str, float]] = {
     (4, "pace"): {"period": 0.3, "stance_width": 0.3, "feedback_gain": 0.03},
     (4, "bound"): {"period": 0.3, "duty": 0.5, "feedback_gain": 0.03},
     (4, "pronk"): {"feedback_gain": 0.03},
+    # biped walk: 0.6 s cycles and velocity integral action at every speed (0.3 m/s: vel RMSE
+    # 0.116 -> 0.089 m/s over 30 s, and the 0.3 m/s sideways push is survived)
+    (2, "walk"): {"period": 0.6, "velocity_ki": 0.5, "quick_steps_above": 0.0},
 }
 
 
@@ -68,7 +71,8 @@ class ConvexMPCConfig:
     velocity_integral_max: float = 0.3  # m/s, clamp of that correction
     period_per_speed: float | None = None  # s per m/s: each cycle is this much shorter per commanded speed
     min_gait_period: float = 0.3  # s
-    quick_steps_above: float = 0.5  # m/s: above it the period shortens and velocity integral action runs
+    quick_steps_above: float | None = None  # m/s: above it the period shortens and velocity integral
+    # action runs; None: per gait (0.5 unless tuned)
     footstep: FootstepConfig = field(default_factory=FootstepConfig)
     swing: SwingGains = field(default_factory=SwingGains)
     qp_input_scale: float = 10.0  # N per QP unit: forces near 1 condition ADMM well (25 vs 125 iterations)
@@ -109,6 +113,8 @@ class ConvexMPC:
         self._velocity_ki = cfg.velocity_ki if cfg.velocity_ki is not None else tuned.get("velocity_ki", 0.0)
         self._period_per_speed = (cfg.period_per_speed if cfg.period_per_speed is not None
                                   else tuned.get("period_per_speed", 0.0))
+        self._quick_above = (cfg.quick_steps_above if cfg.quick_steps_above is not None
+                             else tuned.get("quick_steps_above", 0.5))
         self._footstep = (cfg.footstep if cfg.footstep.feedback_gain is not None or "feedback_gain" not in tuned
                           else replace(cfg.footstep, feedback_gain=tuned["feedback_gain"]))
 
@@ -171,7 +177,7 @@ class ConvexMPC:
         if self.scheduler.cycle_start == self._queued_for or self.scheduler.gait.name != self.gait.name:
             return
         speed = float(np.hypot(command.vx, command.vy))
-        faster = max(0.0, speed - self.config.quick_steps_above)
+        faster = max(0.0, speed - self._quick_above)
         period = max(self.config.min_gait_period, self.gait.period - self._period_per_speed * faster)
         self.scheduler.switch(Gait(self.gait.name, period, self.gait.offsets, self.gait.duty))
         self._queued_for = self.scheduler.cycle_start
@@ -202,7 +208,7 @@ class ConvexMPC:
         v = state.base_lin_vel_world
         v_heading = np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
         err = np.array([command.vx, command.vy]) - v_heading
-        if np.hypot(command.vx, command.vy) <= cfg.quick_steps_above:  # a fast-trot aid only (below,
+        if np.hypot(command.vx, command.vy) <= self._quick_above:  # a fast-trot aid only (below,
             self._v_integral[:] = 0.0  # it cost the stairs climb its balance)
             return
         self._v_integral = np.clip(self._v_integral + self._velocity_ki * cfg.mpc_dt * err,
