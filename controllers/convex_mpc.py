@@ -167,6 +167,13 @@ class ConvexMPC:
             self.stats.solve_tick_act_ms.append(ms)
         return out
 
+    def set_gait(self, name: str) -> None:
+        """Switch gait while walking; the new one starts when the current cycle ends."""
+        tuned = GAIT_TUNING.get((self.spec.n_legs, name), {})
+        self.gait = make_gait(name, self.spec.n_legs, period=self.config.gait_period or tuned.get("period"),
+                              duty=self.config.gait_duty or tuned.get("duty"))
+        self.scheduler.switch(self.gait)
+
     # ---- pieces ---------------------------------------------------------------------------------
     def _adapt_period(self, t: float, command: Command) -> None:
         """Once per cycle, queue the next cycle's period for the commanded speed (quicker steps

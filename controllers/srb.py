@@ -93,6 +93,16 @@ class SingleRigidBody:
         dx[11] += x[12]  # gravity state (-g)
         return dx
 
+    def jacobians(self, x: np.ndarray, u: np.ndarray, feet: np.ndarray,
+                  eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+        """(df/dx, df/du) of the nonlinear dynamics at (x, u) by central differences: the full
+        derivatives NMPC and iLQG linearise with (cheap at 13 states; no small-angle assumption)."""
+        fx = np.stack([(self.dynamics(x + e, u, feet) - self.dynamics(x - e, u, feet)) / (2 * eps)
+                       for e in np.eye(N_STATE) * eps], axis=1)
+        fu = np.stack([(self.dynamics(x, u + e, feet) - self.dynamics(x, u - e, feet)) / (2 * eps)
+                       for e in np.eye(self.n_input) * eps], axis=1)
+        return fx, fu
+
     def linear_continuous(self, yaw: float, com: np.ndarray, feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(A, B) of the yaw-linearised dynamics: roll and pitch small, omega x I omega dropped,
         inertia rotated by yaw only (Di Carlo et al. 2018, eq. 16)."""

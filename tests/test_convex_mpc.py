@@ -50,3 +50,25 @@ def test_trot_steps_quicker_above_half_a_metre_per_second():
     assert slow.scheduler.gait.period == pytest.approx(0.5)
     assert fast.scheduler.gait.period == pytest.approx(0.5 - 0.3 * 0.5)
     assert not slow._v_integral.any() and fast._v_integral.any()
+
+
+def test_switching_gaits_while_walking():
+    from locobench.envs import CommandConfig, LocomotionEnv
+
+    spec = load_robot("quadruped")
+    ctrl = make_controller("convex_mpc", spec)
+    env = LocomotionEnv(robot=spec, action_mode="motor", control_dt=ctrl.control_dt,
+                        command=CommandConfig(vx=0.4, ramp_s=0.5), max_episode_s=6.0)
+    env.reset(seed=0)
+    ctrl.reset(spec, env.robot_state())
+    names = []
+    while env.time < 6.0 - 1e-9:
+        if abs(env.time - 2.0) < 1e-9:
+            ctrl.set_gait("walk")
+        if abs(env.time - 4.0) < 1e-9:
+            ctrl.set_gait("trot")
+        terminated, _ = env.advance(ctrl.act(env.robot_state(), env.command))
+        assert not terminated, f"fell at {env.time:.2f} s"
+        names.append(ctrl.scheduler.gait.name)
+    assert {"trot", "walk"} <= set(names) and names[-1] == "trot"
+    assert env.robot_state().base_pos[0] > 1.0

@@ -165,3 +165,18 @@ def test_force_qp_respects_friction_and_normal_bounds(robot):
     x_stand = np.r_[0, 0, 0, com, 0, 0, 0, 0, 0, 0, -9.81]
     res = qp.solve(a, b, x_stand, np.tile(x_stand, (10, 1)), np.ones((10, spec.n_legs), bool), np.zeros(spec.n_legs))
     assert res.inputs[:, 2].sum() == pytest.approx(spec.total_mass * 9.81, rel=0.05)
+
+
+def test_nonlinear_jacobians_reduce_to_the_linear_model_at_level_rest():
+    spec = load_robot("quadruped")
+    srb = SingleRigidBody(RigidBodyParams.from_spec(spec), 4)
+    x = np.r_[0, 0, 0.4, 0, 0, spec.nominal_height, 0, 0, 0, 0, 0, 0, -9.81]
+    feet = np.c_[spec.foot_pos_home[:, :2], np.zeros(4)]
+    fx, fu = srb.jacobians(x, np.zeros(12), feet)
+    a, b = srb.linear_continuous(0.4, x[3:6], feet)
+    np.testing.assert_allclose(fx, a, atol=1e-6)
+    np.testing.assert_allclose(fu, b, atol=1e-6)
+    # away from level rest the full model keeps terms the linear one drops (here: omega x I omega)
+    x2 = x.copy()
+    x2[6:9] = [0.5, 1.0, 0.3]
+    assert np.abs(srb.jacobians(x2, np.zeros(12), feet)[0] - a).max() > 1e-2
