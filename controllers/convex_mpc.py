@@ -38,7 +38,7 @@ GAIT_TUNING: dict[tuple[int, str], dict[str, float]] = {
     (4, "walk"): {"feedback_gain": 0.03},
     (4, "pace"): {"period": 0.3, "stance_width": 0.3, "feedback_gain": 0.03},
     (4, "bound"): {"period": 0.3, "duty": 0.5, "feedback_gain": 0.03},
-    (4, "pronk"): {"feedback_gain": 0.03},
+    (4, "pronk"): {"period": 0.3, "duty": 0.6, "feedback_gain": 0.03},  # 0.4 duty (flights of 0.24 s) fell
     # biped walk: 0.6 s cycles and velocity integral action at every speed (0.3 m/s: vel RMSE
     # 0.116 -> 0.089 m/s over 30 s, and the 0.3 m/s sideways push is survived)
     (2, "walk"): {"period": 0.6, "velocity_ki": 0.5, "quick_steps_above": 0.0},
