@@ -1,11 +1,12 @@
 """`convex_mpc`: Di Carlo et al. (2018), MIT Cheetah 3 convex MPC, on any RobotSpec.
 
 Every `iterations` leg-control ticks, a QP over the ground-reaction forces of the next `horizon`
-MPC steps is solved: yaw-linearised single-rigid-body dynamics (discretised exactly), condensed to
-the forces alone, with a friction pyramid and normal-force bounds per foot (zero for feet the gait
-has in the air). Flat feet (the biped) get a 6-D wrench each, with the centre of pressure kept inside
-the sole. OSQP's workspace is built once; each solve updates P, q and the bounds and warm-starts.
-A failed solve is counted and answered by a static weight distribution over the stance feet.
+MPC steps is solved (controllers/mpc_qp.py): yaw-linearised single-rigid-body dynamics, linearised
+at each step along the reference (the moment arms move with the CoM) and discretised exactly, with
+a friction pyramid and normal-force bounds per foot (no force for feet the gait has in the air).
+Flat feet (the biped) get a 6-D wrench each, with the centre of pressure kept inside the sole.
+OSQP's workspace is built once per episode and warm-started. A failed solve is counted and answered
+by a static weight distribution over the stance feet.
 
 Between solves the first force of the plan is applied through the legs (-J^T f) while swing feet
 follow a trajectory to a Raibert/capture-point foothold (controllers/footstep.py, swing.py).
@@ -105,18 +106,24 @@ class ConvexMPC:
         self.flat_feet = spec.foot_type == "flat"
         self.srb = SingleRigidBody(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=self.flat_feet)
         self.per_foot = self.srb.per_foot
-        gait = cfg.gait or ("trot" if spec.n_legs == 4 else "walk")
-        tuned = GAIT_TUNING.get((spec.n_legs, gait), {})
-        period = cfg.gait_period or tuned.get("period")
-        self.gait = make_gait(gait, spec.n_legs, period=period, duty=cfg.gait_duty or tuned.get("duty"))
-        self._stance_width = cfg.stance_width if cfg.stance_width is not None else tuned.get("stance_width", 1.0)
-        self._velocity_ki = cfg.velocity_ki if cfg.velocity_ki is not None else tuned.get("velocity_ki", 0.0)
-        self._period_per_speed = (cfg.period_per_speed if cfg.period_per_speed is not None
-                                  else tuned.get("period_per_speed", 0.0))
-        self._quick_above = (cfg.quick_steps_above if cfg.quick_steps_above is not None
-                             else tuned.get("quick_steps_above", 0.5))
-        self._footstep = (cfg.footstep if cfg.footstep.feedback_gain is not None or "feedback_gain" not in tuned
-                          else replace(cfg.footstep, feedback_gain=tuned["feedback_gain"]))
+        self._use_gait(cfg.gait or ("trot" if spec.n_legs == 4 else "walk"))
+
+    def _use_gait(self, name: str) -> None:
+        """The gait and its tuning (GAIT_TUNING), each setting overridden by the config where given."""
+        cfg, spec = self.config, self.spec
+        tuned = GAIT_TUNING.get((spec.n_legs, name), {})
+
+        def pick(value: float | None, key: str, default: float | None) -> float | None:
+            return value if value is not None else tuned.get(key, default)
+
+        self.gait = make_gait(name, spec.n_legs, period=pick(cfg.gait_period, "period", None),
+                              duty=pick(cfg.gait_duty, "duty", None))
+        self._stance_width = pick(cfg.stance_width, "stance_width", 1.0)
+        self._velocity_ki = pick(cfg.velocity_ki, "velocity_ki", 0.0)
+        self._period_per_speed = pick(cfg.period_per_speed, "period_per_speed", 0.0)
+        self._quick_above = pick(cfg.quick_steps_above, "quick_steps_above", 0.5)
+        gain = pick(cfg.footstep.feedback_gain, "feedback_gain", None)
+        self._footstep = replace(cfg.footstep, feedback_gain=gain)
 
     def _build_qp(self) -> None:
         cfg, spec = self.config, self.spec
@@ -168,11 +175,10 @@ class ConvexMPC:
         return out
 
     def set_gait(self, name: str) -> None:
-        """Switch gait while walking; the new one starts when the current cycle ends."""
-        tuned = GAIT_TUNING.get((self.spec.n_legs, name), {})
-        self.gait = make_gait(name, self.spec.n_legs, period=self.config.gait_period or tuned.get("period"),
-                              duty=self.config.gait_duty or tuned.get("duty"))
+        """Switch gait while walking (with that gait's tuning); it starts when the current cycle ends."""
+        self._use_gait(name)
         self.scheduler.switch(self.gait)
+        self._queued_for = None
 
     # ---- pieces ---------------------------------------------------------------------------------
     def _adapt_period(self, t: float, command: Command) -> None:
