@@ -62,6 +62,8 @@ class EnvConfig:
     terrain: TerrainConfig | None = None
     max_episode_s: float = 20.0
     friction: float | tuple[float, float] | None = None  # ground friction per episode (range: sampled)
+    added_mass: float | tuple[float, float] | None = None  # kg on the torso per episode (range: sampled)
+    motor_strength: float | tuple[float, float] | None = None  # scale of every motor's torque per episode
     init_joint_noise: float = 0.0  # rad, uniform noise on the home joint angles at reset
     reward: RewardConfig | None = field(default_factory=RewardConfig)  # None: reward 0, not computed
     observation: ObservationConfig = field(default_factory=ObservationConfig)
@@ -83,7 +85,9 @@ class EnvConfig:
             raise ValueError(f"max_episode_s must be positive, got {cfg.max_episode_s!r}")
         if not (math.isfinite(cfg.control_dt) and cfg.control_dt > 0):
             raise ValueError(f"control_dt must be positive, got {cfg.control_dt!r}")
-        return replace(cfg, friction=_friction(cfg.friction))
+        return replace(cfg, friction=_friction(cfg.friction),
+                       added_mass=_episode_value("added_mass", cfg.added_mass, allow_negative=True),
+                       motor_strength=_episode_value("motor_strength", cfg.motor_strength))
 
 
 def _friction(value: object) -> float | tuple[float, float] | None:
@@ -95,6 +99,25 @@ def _friction(value: object) -> float | tuple[float, float] | None:
                                             for v in values) or values != tuple(sorted(values)):
         raise ValueError(f"friction must be a positive number or a (low, high) range, got {value!r}")
     return float(values[0]) if len(values) == 1 else (float(values[0]), float(values[1]))
+
+
+def _episode_value(name: str, value: object, allow_negative: bool = False) -> float | tuple[float, float] | None:
+    """None, a number, or a (low, high) range sampled per episode (domain randomisation), checked."""
+    if value is None:
+        return None
+    values = tuple(value) if isinstance(value, (list, tuple)) else (value,)
+    ok = len(values) in (1, 2) and all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+    ok = ok and values == tuple(sorted(values)) and (allow_negative or min(values) > 0)
+    if not ok:
+        kind = "a number" if allow_negative else "a positive number"
+        raise ValueError(f"{name} must be {kind} or a (low, high) range, got {value!r}")
+    return float(values[0]) if len(values) == 1 else (float(values[0]), float(values[1]))
+
+
+def _draw(value: float | tuple[float, float] | None, default: float, rng: np.random.Generator) -> float:
+    if value is None:
+        return default
+    return float(rng.uniform(*value)) if isinstance(value, tuple) else float(value)
 
 
 def _as(cls: type, value: object, default: object) -> object:
@@ -154,6 +177,8 @@ class Slot:
     energy: float = 0.0  # J, integral of |tau . dq| (when measured)
     push_force: np.ndarray = field(default_factory=lambda: np.zeros(3))
     pushing: bool = False
+    total_mass: float = 0.0  # kg, this episode's (with any added torso mass)
+    motor_strength: float = 1.0
 
     def bind(self, torso_id: int) -> None:
         """Cache views into the model/data (each attribute access of the bindings builds a new array)."""
@@ -257,8 +282,15 @@ class LocomotionCore:
         m, d = slot.model, slot.data
         slot.friction = self._set_friction(slot, rng)
         mujoco.mj_resetData(m, d)
+        # domain randomisation: torso payload and motor strength (torque = strength * PD law)
+        added = _draw(cfg.added_mass, 0.0, rng)
+        m.body_mass[spec.torso_id] = spec.model.body_mass[spec.torso_id] + added
+        slot.total_mass = spec.total_mass + added
+        slot.motor_strength = _draw(cfg.motor_strength, 1.0, rng)
+        m.actuator_gainprm[self._ai, 0] = slot.motor_strength
         # motor mode leaves the last command's gains in the model: start every episode holding home
-        slot.neg_kp[self._ai], slot.neg_kd[self._ai] = -self._kp, -self._kd
+        slot.neg_kp[self._ai] = -self._kp * slot.motor_strength
+        slot.neg_kd[self._ai] = -self._kd * slot.motor_strength
         slot.ctrl[self._ai] = self._kp * spec.q_home
         d.qpos[:] = spec.home_qpos
         d.qpos[2] = spec.nominal_height + float(slot.terrain.height(0.0, 0.0, include_hidden=True))
@@ -325,8 +357,8 @@ class LocomotionCore:
         for i in envs:
             slot = self.slots[i]
             if motor:
-                slot.neg_kp[ai] = neg_kp[i]
-                slot.neg_kd[ai] = neg_kd[i]
+                slot.neg_kp[ai] = neg_kp[i] * slot.motor_strength
+                slot.neg_kd[ai] = neg_kd[i] * slot.motor_strength
             slot.ctrl[ai] = ctrl[i]
             self._advance(slot)
             slot.pushes.advance(slot.step, slot.rng)
@@ -372,7 +404,7 @@ class LocomotionCore:
             w, x, y, z = slot.qpos[3:7]
             heading = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
             ang = heading + math.radians(push.dir_deg)
-            mag = self.spec.total_mass * push.dv / (push.n_steps * self.physics_dt)
+            mag = slot.total_mass * push.dv / (push.n_steps * self.physics_dt)
             push.force = np.array([mag * math.cos(ang), mag * math.sin(ang), 0.0])
         slot.data.xfrc_applied[self.spec.torso_id, :3] = push.force
         slot.push_force, slot.pushing = push.force, True
@@ -487,8 +519,10 @@ class LocomotionCore:
         friction = np.array([slot.friction for slot in self.slots])
         push = np.array([slot.push_force for slot in self.slots]) / self._mg
         v_body = np.einsum("nji,nj->ni", self.rot, self.qvel[:, 0:3])
+        randomisation = np.array([[slot.total_mass / self.spec.total_mass - 1.0, slot.motor_strength]
+                                  for slot in self.slots])
         return privileged_obs(self.config.observation, v_body, self.foot_contact.astype(np.float64),
-                              friction, push, scan)
+                              friction, push, randomisation, scan)
 
     # ---- for model-based controllers ----------------------------------------------------------
     def robot_state(self, i: int = 0) -> RobotState:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from locobench.envs.types import Command, RobotState
 
 
 @dataclass(frozen=True)
@@ -34,8 +35,8 @@ def actor_size(n_joints: int, n_last: int) -> int:
 
 
 def privileged_size(n_feet: int, cfg: ObservationConfig) -> int:
-    """base lin vel 3, foot contacts, friction 1, push force 3, height scan."""
-    return 3 + n_feet + 1 + 3 + cfg.n_scan
+    """base lin vel 3, foot contacts, friction 1, push force 3, payload and motor strength 2, height scan."""
+    return 3 + n_feet + 1 + 3 + 2 + cfg.n_scan
 
 
 def actor_scales(cfg: ObservationConfig, n_joints: int, n_last: int) -> np.ndarray:
@@ -72,10 +73,25 @@ def privileged_obs(
     foot_contact: np.ndarray,
     friction: np.ndarray,
     push_force_rel: np.ndarray,
+    randomisation: np.ndarray,
     height_scan: np.ndarray,
 ) -> np.ndarray:
-    """What a critic may see and the actor may not (the real robot has no sensor for it)."""
+    """What a critic may see and the actor may not (the real robot has no sensor for it).
+    randomisation: (N, 2) added torso mass relative to the robot's, and motor strength."""
     obs = np.concatenate(
-        [lin_vel_body * cfg.lin_vel_scale, foot_contact, friction[:, None], push_force_rel, height_scan], axis=1
+        [lin_vel_body * cfg.lin_vel_scale, foot_contact, friction[:, None], push_force_rel, randomisation,
+         height_scan], axis=1,
     ).astype(np.float32)
     return np.clip(obs, -cfg.clip, cfg.clip, out=obs)
+
+
+def actor_obs_from_state(cfg: ObservationConfig, q_home: np.ndarray, state: RobotState, last_action: np.ndarray,
+                         command: Command) -> np.ndarray:
+    """The actor observation of one robot from its RobotState: what a policy deployed as a controller
+    (which sees RobotState and Command, not the env's observation) feeds its network. Same numbers
+    as the position-mode env's observation."""
+    n = len(q_home)
+    row = lambda v: np.asarray(v, dtype=np.float64)[None]  # noqa: E731
+    scales = actor_scales(cfg, n, len(last_action))
+    return actor_obs(cfg, scales, row(-state.base_rot[2, :]), row(state.base_ang_vel_body), row(state.q - q_home),
+                     row(state.dq), row(last_action), row(command.as_array()))[0]

@@ -76,3 +76,39 @@ def test_position_action_is_pd_around_home_with_default_gains():
     clipped.step(np.full(12, 5.0))
     unclipped.step(np.ones(12))
     np.testing.assert_array_equal(clipped.data.qpos, unclipped.data.qpos)
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "biped"])
+def test_actor_observation_from_robot_state_matches_the_env(robot):
+    """A policy run as a controller rebuilds the env's observation from RobotState exactly."""
+    from locobench.envs.observations import actor_obs_from_state
+
+    env = LocomotionEnv(robot=robot, task="push", init_joint_noise=0.05, command={"sample": True})
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        action = rng.uniform(-1, 1, 12)
+        obs, *_ = env.step(action)
+        rebuilt = actor_obs_from_state(env.config.observation, env.robot.q_home, env.robot_state(), action,
+                                       env.command)
+        np.testing.assert_allclose(rebuilt, obs, atol=1e-6)
+
+
+def test_domain_randomisation_of_payload_and_motor_strength():
+    env = LocomotionEnv(robot="quadruped", added_mass=(1.0, 2.0), motor_strength=(0.8, 0.9), privileged_obs=True,
+                        control_dt=0.002, push={"pushes": [{"dv": 0.5, "start_s": 0.0, "duration_s": 0.01}]})
+    spec = env.robot
+    for seed in range(3):
+        env.reset(seed=seed)
+        slot = env.core.slots[0]
+        added = env.model.body_mass[spec.torso_id] - spec.model.body_mass[spec.torso_id]
+        assert 1.0 <= added <= 2.0 and slot.total_mass == pytest.approx(spec.total_mass + added)
+        assert 0.8 <= slot.motor_strength <= 0.9
+        q, dq = env.data.qpos[spec.qpos_idx].copy(), env.data.qvel[spec.dof_idx].copy()
+        obs, *_ = env.step(np.full(12, 0.3))
+        pd = np.asarray(spec.kp) * (spec.q_home + spec.action_scale * 0.3 - q) - np.asarray(spec.kd) * dq
+        want = np.clip(slot.motor_strength * pd, -spec.torque_limit, spec.torque_limit)
+        np.testing.assert_allclose(env.data.actuator_force[spec.actuator_idx], want, atol=1e-9)
+        assert np.linalg.norm(slot.push_force) == pytest.approx(slot.total_mass * 0.5 / 0.01)  # the heavier robot
+        n = env.config.observation.n_scan
+        np.testing.assert_allclose(obs["critic"][-n - 2:-n], [added / spec.total_mass, slot.motor_strength], rtol=1e-6)

@@ -22,6 +22,8 @@ from locobench.eval.scenarios import parse_scenario
         ({"push": {"pushes": [{"dv": 0.5, "start_s": 1.0}, {"dv": 0.5, "start_s": 1.05}]}}, "overlap"),
         ({"terrain": {"type": "gaps", "level": 1.5}}, "level"),
         ({"max_episode_s": 0.0}, "max_episode_s"),
+        ({"motor_strength": -1.0}, "motor_strength"),
+        ({"added_mass": [2.0, 1.0]}, "added_mass"),
     ],
 )
 def test_bad_env_options_are_named(kwargs, needle):
