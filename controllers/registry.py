@@ -7,6 +7,7 @@ from typing import Any
 
 from locobench.controllers.base import Controller, limit_blas_threads
 from locobench.controllers.convex_mpc import ConvexMPC
+from locobench.controllers.ppo import PPOController
 from locobench.controllers.stand import StandController
 from locobench.envs.robots import RobotSpec, load_robot
 
@@ -14,8 +15,9 @@ from locobench.envs.robots import RobotSpec, load_robot
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "stand": lambda spec, **options: StandController(**options),
     "convex_mpc": lambda spec, **options: ConvexMPC(spec, **options),
+    "ppo": lambda spec, policy=None: PPOController(spec, policy),
 }
-PLANNED = ("lip_dcm", "nmpc", "ilqg", "ppo")
+PLANNED = ("lip_dcm", "nmpc", "ilqg")
 
 
 def parse_spec_string(text: str) -> tuple[str, dict[str, Any]]:

@@ -19,6 +19,16 @@ def _eval(args: argparse.Namespace) -> int:
     from locobench.eval.sweep import Job, record_key, run_sweep
 
     controllers = list(CONTROLLERS) if args.controller == ["all"] else args.controller
+    if args.controller == ["all"]:  # every controller that can be built for every robot given
+        usable = []
+        for c in controllers:
+            try:
+                for r in args.robot:
+                    make_controller(c, r)
+                usable.append(c)
+            except FileNotFoundError as exc:  # e.g. ppo before a policy ships
+                print(f"skipping {c}: {exc}", file=sys.stderr)
+        controllers = usable
     for r in args.robot:  # fail fast on any bad name, option or value, before an episode runs
         spec = load_robot(r)
         for c in controllers:

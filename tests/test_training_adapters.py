@@ -5,6 +5,7 @@ import pytest
 import torch
 from locobench.envs import EnvConfig
 from locobench.training.batched import BatchedTask
+from locobench.training.config import PPOConfig, rsl_rl_train_config
 from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
 from locobench.training.sb3_env import LocomotionSB3VecEnv
 
@@ -44,14 +45,8 @@ def test_sb3_terminal_observation_and_timeout_flag():
 
 
 def rsl_rl_config(num_steps: int = 8) -> dict:
-    return {
-        "num_steps_per_env": num_steps, "save_interval": 10,
-        "obs_groups": {"actor": ["policy"], "critic": ["policy", "critic"]},
-        "algorithm": {"class_name": "PPO", "num_learning_epochs": 1, "num_mini_batches": 2},
-        "actor": {"class_name": "MLPModel", "hidden_dims": [32, 32], "activation": "elu", "obs_normalization": True,
-                  "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0}},
-        "critic": {"class_name": "MLPModel", "hidden_dims": [32, 32], "activation": "elu", "obs_normalization": True},
-    }
+    """The package's runner config, shrunk to test size."""
+    return rsl_rl_train_config(PPOConfig(steps_per_env=num_steps, hidden=(32, 32), epochs=1, minibatches=2))
 
 
 def test_rsl_rl_runner_trains_on_the_batched_env():

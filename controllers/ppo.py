@@ -1,0 +1,113 @@
+"""`ppo`: a trained policy as a controller, and the policy checkpoint format training writes.
+
+The format is framework-neutral, so a policy from stable-baselines3 or rsl-rl runs the same way: an
+MLP (Linear + activation layers) from the normalised actor observation to the mean position action,
+with the observation normalisation and the facts needed to run it. It loads with
+`torch.load(weights_only=True)`: tensors, numbers, strings, lists and dicts only, no pickled code.
+"""
+
+from __future__ import annotations
+
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from locobench.controllers.base import ControllerStats, Timer
+from locobench.envs.observations import ObservationConfig, actor_obs_from_state
+from locobench.envs.robots import RobotSpec
+from locobench.envs.types import Command, JointCommand, RobotState
+from torch import nn
+
+POLICY_FORMAT = "locobench-policy-v1"
+ACTIVATIONS = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh}
+
+
+class PolicyNetwork(nn.Module):
+    """(obs - mean) / scale -> MLP -> mean action: the deterministic policy."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: list[int], activation: str = "elu"):
+        super().__init__()
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"unknown activation {activation!r}; expected one of: {', '.join(ACTIVATIONS)}")
+        dims = [obs_dim, *hidden, act_dim]
+        layers: list[nn.Module] = []
+        for k in range(len(dims) - 1):
+            layers.append(nn.Linear(dims[k], dims[k + 1]))
+            if k < len(dims) - 2:
+                layers.append(ACTIVATIONS[activation]())
+        self.mlp = nn.Sequential(*layers)
+        self.register_buffer("obs_mean", torch.zeros(obs_dim))
+        self.register_buffer("obs_scale", torch.ones(obs_dim))
+        self.hidden, self.activation = list(hidden), activation
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.mlp((obs - self.obs_mean) / self.obs_scale)
+
+    def linear_layers(self) -> list[nn.Linear]:
+        return [m for m in self.mlp if isinstance(m, nn.Linear)]
+
+
+def save_policy(path: str | Path, network: PolicyNetwork, meta: dict[str, Any]) -> None:
+    """Write a policy checkpoint. meta: robot, control_dt, framework, steps, ... (plain values)."""
+    torch.save({"format": POLICY_FORMAT, "state_dict": network.state_dict(), "hidden": network.hidden,
+                "activation": network.activation, "obs_dim": network.linear_layers()[0].in_features,
+                "act_dim": network.linear_layers()[-1].out_features, "meta": meta}, path)
+
+
+def load_policy(path: str | Path) -> tuple[PolicyNetwork, dict[str, Any]]:
+    """Read a policy checkpoint (safe: weights_only=True)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no policy checkpoint at {path}")
+    data = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(data, dict) or data.get("format") != POLICY_FORMAT:
+        raise ValueError(f"{path} is not a {POLICY_FORMAT} checkpoint")
+    network = PolicyNetwork(data["obs_dim"], data["act_dim"], data["hidden"], data["activation"])
+    network.load_state_dict(data["state_dict"])
+    network.eval()
+    return network, data["meta"]
+
+
+def shipped_policy(spec: RobotSpec) -> Path:
+    """Where the policy that `ppo` loads by default for this robot ships (assets/policies/)."""
+    return Path(str(files("locobench.assets"))) / "policies" / f"{spec.name}.pt"
+
+
+class PPOController:
+    """Runs a policy at its training control rate; position actions become the JointCommand
+    q_des = q_home + scale * a with the robot's default gains (what the env does in position mode)."""
+
+    name = "ppo"
+
+    def __init__(self, spec: RobotSpec, policy: str | Path | None = None):
+        path = Path(policy) if policy is not None else shipped_policy(spec)
+        if policy is None and not path.exists():
+            raise FileNotFoundError(f"no shipped policy for {spec.name!r} at {path}; train one with "
+                                    f"`locobench train --robot {spec.name} ...` and pass ppo:policy=PATH")
+        self.network, self.meta = load_policy(path)
+        if self.network.linear_layers()[-1].out_features != spec.n_joints:
+            raise ValueError(f"policy {path} outputs {self.network.linear_layers()[-1].out_features} actions, "
+                             f"robot {spec.name!r} has {spec.n_joints} joints")
+        self.spec = spec
+        self.control_dt = float(self.meta.get("control_dt", 0.02))
+        self.obs_config = ObservationConfig(**self.meta.get("observation", {}))
+        self.stats = ControllerStats()
+        torch.set_num_threads(1)
+
+    def reset(self, spec: RobotSpec, state: RobotState) -> None:
+        self.last_action = np.zeros(self.spec.n_joints)
+        self.stats.clear()
+
+    def act(self, state: RobotState, command: Command) -> JointCommand:
+        with Timer(self.stats.act_ms):
+            obs = actor_obs_from_state(self.obs_config, self.spec.q_home, state, self.last_action, command)
+            with torch.no_grad():
+                action = self.network(torch.as_tensor(obs, dtype=torch.float32)[None])[0].numpy().astype(np.float64)
+            self.last_action = action  # unclipped, as the env's observation holds it in training
+            spec = self.spec
+            zeros = np.zeros(spec.n_joints)
+            q_des = spec.q_home + spec.action_scale * np.clip(action, -1.0, 1.0)
+            return JointCommand(q_des, zeros, np.asarray(spec.kp, float),
+                                np.asarray(spec.kd, float), zeros)

@@ -1,0 +1,86 @@
+"""The policy checkpoint format and the `ppo` controller: exported policies act like the trained ones."""
+
+import numpy as np
+import pytest
+import torch
+from locobench.controllers import make_controller
+from locobench.controllers.ppo import PolicyNetwork, load_policy, save_policy
+from locobench.envs import EnvConfig, LocomotionEnv
+from locobench.eval.runner import run_episode
+from locobench.training.export import from_rsl_rl, from_sb3
+
+
+def test_checkpoint_round_trip_is_safe_and_exact(tmp_path):
+    torch.manual_seed(0)
+    net = PolicyNetwork(45, 12, [16, 8], "elu")
+    net.obs_mean.uniform_(-1, 1)
+    path = tmp_path / "p.pt"
+    save_policy(path, net, {"robot": "quadruped", "control_dt": 0.02})
+    loaded, meta = load_policy(path)
+    obs = torch.randn(5, 45)
+    assert torch.equal(loaded(obs), net(obs)) and meta["control_dt"] == 0.02
+    torch.save({"format": "other"}, tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match="not a locobench-policy-v1"):
+        load_policy(tmp_path / "bad.pt")
+
+
+def test_sb3_policy_exports_and_runs_as_a_controller(tmp_path):
+    from locobench.training.sb3_env import LocomotionSB3VecEnv
+    from stable_baselines3 import PPO
+
+    venv = LocomotionSB3VecEnv(EnvConfig(robot="quadruped", max_episode_s=0.5), num_envs=4, seed=0)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu",
+                policy_kwargs={"net_arch": [32, 32], "activation_fn": torch.nn.ELU})
+    model.learn(64)
+    net = from_sb3(model)
+    obs = venv.reset()
+    want, _ = model.predict(obs, deterministic=True)  # SB3 clips to the action space
+    got = np.clip(net(torch.as_tensor(obs)).detach().numpy(), -1, 1)
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    path = tmp_path / "sb3.pt"
+    save_policy(path, net, {"robot": "quadruped", "control_dt": 0.02, "framework": "sb3"})
+    r = run_episode("quadruped", make_controller("ppo", "quadruped", policy=str(path)), "flat:vx=0,duration=1")
+    assert r["error"] is None and r["act_ms_p95"] > 0
+
+
+def test_rsl_rl_policy_exports_with_its_normalisation():
+    from locobench.training.config import PPOConfig, rsl_rl_train_config
+    from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
+    from rsl_rl.runners import OnPolicyRunner
+
+    torch.manual_seed(0)
+    env = LocomotionRslRlVecEnv(EnvConfig(robot="biped", max_episode_s=0.2), num_envs=4, seed=0)
+    cfg = rsl_rl_train_config(PPOConfig(steps_per_env=8, hidden=(32, 32), epochs=1, minibatches=2))
+    runner = OnPolicyRunner(env, cfg, log_dir=None, device="cpu")
+    runner.learn(2)
+    actor = runner.alg.actor
+    actor.eval()
+    obs = env.get_observations()
+    with torch.no_grad():
+        want = actor(obs)
+        got = from_rsl_rl(actor)(obs["policy"])
+    torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-5)
+
+
+def test_controller_observation_matches_the_env_it_was_trained_in(tmp_path):
+    """Driving the env with the controller's commands equals driving it with the policy's actions."""
+    torch.manual_seed(1)
+    net = PolicyNetwork(45, 12, [16], "tanh")
+    path = tmp_path / "p.pt"
+    save_policy(path, net, {"robot": "biped", "control_dt": 0.02})
+    ctrl = make_controller("ppo", "biped", policy=str(path))
+    env = LocomotionEnv(robot="biped", command={"vx": 0.2})
+    obs, _ = env.reset(seed=0)
+    ctrl.reset(env.robot, env.robot_state())
+    for _ in range(20):
+        cmd = ctrl.act(env.robot_state(), env.command)
+        with torch.no_grad():
+            action = net(torch.as_tensor(obs)[None])[0].numpy().astype(np.float64)
+        np.testing.assert_allclose(cmd.q_des, env.robot.q_home + env.robot.action_scale * np.clip(action, -1, 1),
+                                   atol=1e-5)
+        obs, *_ = env.step(action)
+
+
+def test_missing_shipped_policy_is_a_clear_error():
+    with pytest.raises(FileNotFoundError, match="locobench train"):
+        make_controller("ppo", "quadruped")
