@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from pathlib import Path
@@ -92,6 +93,19 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from locobench.training.config import PPOConfig
+    from locobench.training.train import TrainConfig, train
+
+    cfg = TrainConfig(robot=args.robot, framework=args.framework, task=args.task, steps=args.steps, seed=args.seed,
+                      ppo=PPOConfig(num_envs=args.num_envs))
+    summary = train(cfg, Path(args.out), resume=Path(args.resume) if args.resume else None,
+                    evaluate=not args.no_eval)
+    print(json.dumps({k: summary[k] for k in ("policy", "iterations", "env_steps", "wall_s", "evaluation")
+                      if k in summary}, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="locobench", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -117,6 +131,18 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--what", nargs="+", choices=["env", "controllers"], default=["env", "controllers"])
     b.add_argument("--out", help="also write the markdown table here")
     b.set_defaults(func=_bench)
+
+    t = sub.add_parser("train", help="PPO on the batched env (stable-baselines3 or rsl-rl-lib); writes policy.pt")
+    t.add_argument("--robot", default="quadruped")
+    t.add_argument("--framework", choices=["sb3", "rsl_rl"], default="rsl_rl")
+    t.add_argument("--task", choices=["flat", "rough"], default="flat")
+    t.add_argument("--steps", type=int, default=10_000_000, help="environment steps, all envs together")
+    t.add_argument("--num-envs", type=int, default=64)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", default="runs/train")
+    t.add_argument("--resume", help="a checkpoint of the same framework (rsl-rl model_N.pt or SB3 .zip)")
+    t.add_argument("--no-eval", action="store_true", help="skip the short evaluation at the end")
+    t.set_defaults(func=_train)
 
     v = sub.add_parser("view", help="watch one episode in the MuJoCo viewer, or write a video")
     v.add_argument("--robot", default="quadruped")

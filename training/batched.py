@@ -7,6 +7,7 @@ bootstrap a time-out). This wraps LocomotionCore that way, once, for both adapte
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -35,6 +36,7 @@ class BatchedTask:
         self.num_envs = num_envs
         self.returns = np.zeros(num_envs)
         self.lengths = np.zeros(num_envs, dtype=np.int64)
+        self.on_step: Callable[[int], None] | None = None  # called with the env steps taken (progress bars)
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
@@ -67,4 +69,6 @@ class BatchedTask:
             core.derive()
             obs = core.observations()
         self.obs = obs
+        if self.on_step is not None:
+            self.on_step(self.num_envs)
         return BatchStep(obs, reward, fell, truncated, final, finished)

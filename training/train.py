@@ -1,0 +1,182 @@
+"""`locobench train`: PPO on the batched env with stable-baselines3 or rsl-rl-lib.
+
+Writes into OUT: the framework's checkpoints (resumable), TensorBoard logs, `policy.pt` (the
+framework-neutral checkpoint the `ppo` controller loads) and `train.json` (config, steps, wall time,
+final evaluation).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from locobench.controllers.ppo import ACTIVATIONS, save_policy
+from locobench.envs.core import EnvConfig
+from locobench.envs.robots import load_robot
+from locobench.envs.tasks import CommandConfig, PushConfig
+from locobench.envs.terrain import TerrainConfig
+from locobench.training.config import PPOConfig, rsl_rl_train_config
+from tqdm import tqdm
+
+FRAMEWORKS = ("sb3", "rsl_rl")
+TASKS = ("flat", "rough")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    robot: str
+    framework: str = "rsl_rl"
+    task: str = "flat"
+    steps: int = 10_000_000  # environment steps (all envs together)
+    seed: int = 0
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+
+    def __post_init__(self) -> None:
+        if self.framework not in FRAMEWORKS:
+            raise ValueError(f"unknown framework {self.framework!r}; expected one of: {', '.join(FRAMEWORKS)}")
+        if self.task not in TASKS:
+            raise ValueError(f"unknown training task {self.task!r}; expected one of: {', '.join(TASKS)}")
+        if self.steps < 1:
+            raise ValueError(f"steps must be >= 1, got {self.steps}")
+        load_robot(self.robot)
+
+
+def training_env(robot: str, task: str) -> EnvConfig:
+    """The training distribution: sampled commands, random pushes through the benchmark's push
+    mechanism, and domain randomisation of friction, torso payload (+-8 % of the mass) and motor
+    strength (legged_gym's ranges, REFERENCES.md)."""
+    spec = load_robot(robot)
+    mass = spec.total_mass
+    terrain = (TerrainConfig(type="rough", level=1, patch_start=0.5, patch_length=6.0, width=6.0) if task == "rough"
+               else TerrainConfig(type="flat"))
+    return EnvConfig(
+        robot=robot, task="push", control_dt=0.02, max_episode_s=20.0,
+        command=CommandConfig(sample=True, resample_s=10.0),
+        push=PushConfig(random=True, interval_s=(4.0, 8.0), dv_range=(0.1, 0.5), duration_s=0.1),
+        terrain=terrain, friction=(0.5, 1.25), added_mass=(-0.08 * mass, 0.08 * mass), motor_strength=(0.9, 1.1),
+        init_joint_noise=0.05,
+    )
+
+
+class _Progress:
+    """A tqdm bar over environment steps, advanced by the adapters' step hook."""
+
+    def __init__(self, total: int, initial: int = 0):
+        self.bar = tqdm(total=total, initial=initial, unit="step", desc="training", unit_scale=True)
+
+    def __call__(self, n: int) -> None:
+        self.bar.update(n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def train(cfg: TrainConfig, out: Path, resume: Path | None = None, evaluate: bool = True) -> dict[str, Any]:
+    """Train, export policy.pt, evaluate it briefly; returns (and writes) the run's summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(1)
+    env_cfg = training_env(cfg.robot, cfg.task)
+    per_iteration = cfg.ppo.num_envs * cfg.ppo.steps_per_env
+    iterations = max(1, math.ceil(cfg.steps / per_iteration))
+    t0 = time.perf_counter()
+    if cfg.framework == "rsl_rl":
+        network, done_iterations, metrics = _train_rsl_rl(cfg, env_cfg, out, resume, iterations)
+    else:
+        network, done_iterations, metrics = _train_sb3(cfg, env_cfg, out, resume, iterations)
+    wall = time.perf_counter() - t0
+    meta = {"robot": cfg.robot, "framework": cfg.framework, "task": cfg.task, "control_dt": env_cfg.control_dt,
+            "iterations": done_iterations, "env_steps": done_iterations * per_iteration, "seed": cfg.seed,
+            "wall_s": wall, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "metrics": metrics}
+    save_policy(out / "policy.pt", network, meta)
+    summary: dict[str, Any] = {**meta, "config": _jsonable(asdict(cfg)), "policy": str(out / "policy.pt")}
+    if evaluate:
+        summary["evaluation"] = _evaluate(cfg.robot, out / "policy.pt")
+    (out / "train.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | None,
+                  iterations: int) -> tuple[Any, int, dict[str, float]]:
+    from locobench.training.export import from_rsl_rl
+    from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
+    from rsl_rl.runners import OnPolicyRunner
+
+    env = LocomotionRslRlVecEnv(env_cfg, cfg.ppo.num_envs, seed=cfg.seed)
+    runner = OnPolicyRunner(env, rsl_rl_train_config(cfg.ppo), log_dir=str(out / "logs"), device="cpu")
+    start = 0
+    if resume is not None:
+        runner.load(str(resume))
+        start = runner.current_learning_iteration
+    per_iteration = cfg.ppo.num_envs * cfg.ppo.steps_per_env
+    progress = _Progress((start + iterations) * per_iteration, start * per_iteration)
+    env.task.on_step = progress
+    try:
+        runner.learn(iterations)
+    finally:
+        progress.close()
+    actor = runner.alg.actor
+    actor.eval()
+    metrics = {"action_std": float(runner.alg.get_policy().output_std.detach().mean())}
+    return from_rsl_rl(actor, cfg.ppo.activation), runner.current_learning_iteration + 1, metrics
+
+
+def _train_sb3(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | None,
+               iterations: int) -> tuple[Any, int, dict[str, float]]:
+    from locobench.training.export import from_sb3
+    from locobench.training.sb3_env import LocomotionSB3VecEnv
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    p = cfg.ppo
+    venv = LocomotionSB3VecEnv(env_cfg, p.num_envs, seed=cfg.seed)
+    if resume is not None:
+        model = PPO.load(str(resume), env=venv, device="cpu")
+    else:
+        activation = ACTIVATIONS[p.activation]
+        batch = p.num_envs * p.steps_per_env // p.minibatches
+        model = PPO("MlpPolicy", venv, n_steps=p.steps_per_env, batch_size=batch,
+                    n_epochs=p.epochs, learning_rate=p.learning_rate, gamma=p.gamma, gae_lambda=p.lam,
+                    clip_range=p.clip, ent_coef=p.entropy_coef, target_kl=2 * p.desired_kl, seed=cfg.seed,
+                    tensorboard_log=str(out / "logs"), device="cpu",
+                    policy_kwargs={"net_arch": list(p.hidden), "activation_fn": activation})
+    per_iteration = p.num_envs * p.steps_per_env
+    start = model.num_timesteps // per_iteration
+    progress = _Progress((start + iterations) * per_iteration, start * per_iteration)
+    venv.task.on_step = progress
+    checkpoints = CheckpointCallback(save_freq=max(1, p.save_interval * p.steps_per_env), save_path=str(out / "logs"),
+                                     name_prefix="model")
+    try:
+        model.learn(total_timesteps=iterations * per_iteration, reset_num_timesteps=resume is None,
+                    callback=checkpoints)
+    finally:
+        progress.close()
+    model.save(str(out / "logs" / f"model_{model.num_timesteps}_steps"))
+    metrics = {"action_std": float(torch.exp(model.policy.log_std.detach()).mean())}
+    return from_sb3(model, p.activation), model.num_timesteps // per_iteration, metrics
+
+
+def _evaluate(robot: str, policy: Path) -> dict[str, Any]:
+    """A short look at the policy on the benchmark's flat walk (the full table is `locobench eval`)."""
+    from locobench.controllers.ppo import PPOController
+    from locobench.eval.runner import run_episode
+
+    spec = load_robot(robot)
+    scenario = "flat:vx=0.3,duration=10" if spec.n_legs == 2 else "flat:vx=0.5,duration=10"
+    record = run_episode(spec, PPOController(spec, policy), scenario, seed=0)
+    return {k: record[k] for k in ("scenario", "success", "fell", "duration_s", "vel_rmse", "distance_m")}
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, tuple | list):
+        return [_jsonable(v) for v in value]
+    return value
