@@ -40,3 +40,47 @@ def test_rsl_rl_resume_continues_from_the_saved_iteration(tmp_path):
 def test_train_rejects_bad_values(tmp_path, capsys):
     assert main(["train", "--robot", "hexapod", "--out", str(tmp_path)]) == 2
     assert "hexapod" in capsys.readouterr().err
+
+
+def _first_rsl_rl_losses(seed: int) -> dict:
+    from locobench.training.config import PPOConfig, rsl_rl_train_config
+    from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
+    from locobench.training.train import training_env
+    from rsl_rl.runners import OnPolicyRunner
+
+    torch.manual_seed(seed)
+    env = LocomotionRslRlVecEnv(training_env("quadruped", "flat"), num_envs=8, seed=seed)
+    runner = OnPolicyRunner(env, rsl_rl_train_config(PPOConfig(steps_per_env=8, hidden=(32, 32))), log_dir=None)
+    losses = {}
+    update = runner.alg.update
+
+    def recording_update(*args, **kwargs):
+        out = update(*args, **kwargs)
+        losses.update({k: float(v) for k, v in out.items()})
+        return out
+
+    runner.alg.update = recording_update
+    runner.learn(1)
+    return losses
+
+
+def test_one_seed_gives_identical_first_iterations():
+    first, second = _first_rsl_rl_losses(3), _first_rsl_rl_losses(3)
+    assert first and first == second
+    assert _first_rsl_rl_losses(4) != first
+
+
+def test_one_seed_gives_identical_first_sb3_iterations(tmp_path):
+    from locobench.training.sb3_env import LocomotionSB3VecEnv
+    from locobench.training.train import training_env
+    from stable_baselines3 import PPO
+
+    def losses(seed: int) -> dict:
+        venv = LocomotionSB3VecEnv(training_env("biped", "flat"), num_envs=8, seed=seed)
+        model = PPO("MlpPolicy", venv, n_steps=8, batch_size=32, n_epochs=2, seed=seed, device="cpu",
+                    policy_kwargs={"net_arch": [32, 32]})
+        model.learn(64)
+        return {k: v for k, v in model.logger.name_to_value.items() if k.startswith("train/")}
+
+    first = losses(5)
+    assert first and first == losses(5)
