@@ -1,4 +1,4 @@
-"""The `locobench` command: eval (the benchmark table), bench (performance figures), view."""
+"""The `locobench` command: eval (the benchmark table), train (PPO), bench (performance figures), view."""
 
 from __future__ import annotations
 
@@ -19,21 +19,20 @@ def _eval(args: argparse.Namespace) -> int:
     from locobench.eval.scenarios import parse_scenario
     from locobench.eval.sweep import Job, record_key, run_sweep
 
-    controllers = list(CONTROLLERS) if args.controller == ["all"] else args.controller
-    if args.controller == ["all"]:  # every controller that can be built for every robot given
-        usable = []
-        for c in controllers:
-            try:
-                for r in args.robot:
-                    make_controller(c, r)
-                usable.append(c)
-            except FileNotFoundError as exc:  # e.g. ppo before a policy ships
-                print(f"skipping {c}: {exc}", file=sys.stderr)
-        controllers = usable
-    for r in args.robot:  # fail fast on any bad name, option or value, before an episode runs
+    everything = args.controller == ["all"]
+    controllers = []
+    for c in list(CONTROLLERS) if everything else args.controller:  # fail fast on a bad name or option
+        try:
+            for r in args.robot:
+                make_controller(c, r)
+        except FileNotFoundError as exc:  # "all" skips what cannot be built yet (ppo before a policy ships)
+            if not everything:
+                raise
+            print(f"skipping {c}: {exc}", file=sys.stderr)
+            continue
+        controllers.append(c)
+    for r in args.robot:  # ... and on a bad scenario value, before an episode runs
         spec = load_robot(r)
-        for c in controllers:
-            make_controller(c, spec)
         for s in args.scenario:
             EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
     if args.episodes < 1:
