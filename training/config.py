@@ -20,7 +20,9 @@ class PPOConfig:
     minibatches: int = 4
     gamma: float = 0.99
     lam: float = 0.95
-    init_std: float = 1.0
+    # initial action std: with 1.0 (x the 0.5 rad action scale) random episodes end within 0.5 s;
+    # with 0.5 the quadruped learns to stay up within ~300 rsl-rl iterations (measured)
+    init_std: float = 0.5
     save_interval: int = 50
 
 
