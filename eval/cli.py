@@ -20,24 +20,24 @@ def _eval(args: argparse.Namespace) -> int:
     from locobench.eval.sweep import Job, record_key, run_sweep
 
     everything = args.controller == ["all"]
-    controllers = []
-    for c in list(CONTROLLERS) if everything else args.controller:  # fail fast on a bad name or option
-        try:
-            for r in args.robot:
+    pairs = []  # (robot, controller) to run; fail fast on a bad name or option
+    for r in args.robot:
+        for c in list(CONTROLLERS) if everything else args.controller:
+            try:
                 make_controller(c, r)
-        except FileNotFoundError as exc:  # "all" skips what cannot be built yet (ppo before a policy ships)
-            if not everything:
-                raise
-            print(f"skipping {c}: {exc}", file=sys.stderr)
-            continue
-        controllers.append(c)
+            except FileNotFoundError as exc:  # "all" skips what cannot be built (ppo without a policy)
+                if not everything:
+                    raise
+                print(f"skipping {c} on {r}: {exc}", file=sys.stderr)
+                continue
+            pairs.append((r, c))
     for r in args.robot:  # ... and on a bad scenario value, before an episode runs
         spec = load_robot(r)
         for s in args.scenario:
             EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    jobs = [Job(r, c, s, args.seed + e, args.quick) for r in args.robot for c in controllers for s in args.scenario
+    jobs = [Job(r, c, s, args.seed + e, args.quick) for r, c in pairs for s in args.scenario
             for e in range(args.episodes)]
     out = Path(args.out)
     records = run_sweep(jobs, out, workers=args.workers, backend=args.backend, progress=not args.no_progress)

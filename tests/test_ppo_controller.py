@@ -82,5 +82,8 @@ def test_controller_observation_matches_the_env_it_was_trained_in(tmp_path):
 
 
 def test_missing_shipped_policy_is_a_clear_error():
+    from locobench.envs import load_robot
+
+    unknown = load_robot("quadruped").with_changes(name="no_policy_quadruped")
     with pytest.raises(FileNotFoundError, match="locobench train"):
-        make_controller("ppo", "quadruped")
+        make_controller("ppo", unknown)
