@@ -87,3 +87,16 @@ def test_missing_shipped_policy_is_a_clear_error():
     unknown = load_robot("quadruped").with_changes(name="no_policy_quadruped")
     with pytest.raises(FileNotFoundError, match="locobench train"):
         make_controller("ppo", unknown)
+
+
+def test_policy_card_lists_how_it_was_made_and_every_result():
+    from locobench.training.card import policy_card
+
+    summary = {"robot": "quadruped", "framework": "rsl_rl", "env_steps": 1536, "iterations": 1, "seed": 0,
+               "wall_s": 90.0, "machine": "x86_64, 2 cores", "task": "flat", "metrics": {"action_std": 0.4},
+               "control_dt": 0.02}
+    records = [{"scenario": "flat:vx=0.5", "success": True, "vel_rmse": 0.12, "fall_time_s": None},
+               {"scenario": "push:dv=0.5,dir=90", "success": False, "vel_rmse": None, "fall_time_s": 3.4}]
+    card = policy_card(summary, records, "locobench train --robot quadruped")
+    assert "1,536" in card and "1.5 min on x86_64, 2 cores" in card and "`locobench train --robot quadruped`" in card
+    assert "| `flat:vx=0.5` | yes | 0.120 | – |" in card and "| `push:dv=0.5,dir=90` | no | – | 3.40 |" in card
