@@ -100,3 +100,22 @@ def test_policy_card_lists_how_it_was_made_and_every_result():
     card = policy_card(summary, records, "locobench train --robot quadruped")
     assert "1,536" in card and "1.5 min on x86_64, 2 cores" in card and "`locobench train --robot quadruped`" in card
     assert "| `flat:vx=0.5` | yes | 0.120 | – |" in card and "| `push:dv=0.5,dir=90` | no | – | 3.40 |" in card
+
+
+def test_rsl_rl_checkpoint_file_exports_like_the_live_actor(tmp_path):
+    from locobench.training.config import PPOConfig, rsl_rl_train_config
+    from locobench.training.export import from_rsl_rl_checkpoint
+    from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
+    from rsl_rl.runners import OnPolicyRunner
+
+    torch.manual_seed(0)
+    env = LocomotionRslRlVecEnv(EnvConfig(robot="quadruped", max_episode_s=0.2), num_envs=4, seed=0)
+    cfg = rsl_rl_train_config(PPOConfig(steps_per_env=8, hidden=(32, 16), epochs=1, minibatches=2))
+    runner = OnPolicyRunner(env, cfg, log_dir=None, device="cpu")
+    runner.learn(2)
+    runner.save(str(tmp_path / "model_1.pt"))
+    obs = env.get_observations()
+    runner.alg.actor.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(from_rsl_rl_checkpoint(str(tmp_path / "model_1.pt"))(obs["policy"]),
+                                   runner.alg.actor(obs), atol=1e-5, rtol=1e-5)

@@ -38,3 +38,20 @@ def from_rsl_rl(actor, activation: str = "elu") -> PolicyNetwork:
             network.obs_mean.copy_(normalizer._mean.squeeze(0))
             network.obs_scale.copy_(normalizer._std.squeeze(0) + normalizer.eps)
     return network
+
+
+def from_rsl_rl_checkpoint(path: str, activation: str = "elu", eps: float = 1e-2) -> PolicyNetwork:
+    """A policy from an rsl-rl checkpoint file (model_N.pt) without rebuilding its runner: the actor's
+    `mlp.*` linear layers and its EmpiricalNormalization buffers (eps as rsl-rl's default)."""
+    state = torch.load(path, map_location="cpu", weights_only=True)["actor_state_dict"]
+    weights = sorted((int(k.split(".")[1]), k) for k in state if k.startswith("mlp.") and k.endswith(".weight"))
+    dims = [state[weights[0][1]].shape[1]] + [state[k].shape[0] for _, k in weights]
+    network = PolicyNetwork(dims[0], dims[-1], dims[1:-1], activation)
+    with torch.no_grad():
+        for layer, (index, key) in zip(network.linear_layers(), weights, strict=True):
+            layer.weight.copy_(state[key])
+            layer.bias.copy_(state[f"mlp.{index}.bias"])
+        if "obs_normalizer._mean" in state:
+            network.obs_mean.copy_(state["obs_normalizer._mean"].squeeze(0))
+            network.obs_scale.copy_(state["obs_normalizer._std"].squeeze(0) + eps)
+    return network
