@@ -163,3 +163,65 @@ def controller_markdown(results: list[tuple[str, str, str, dict[str, float]]]) -
                      f"{r['solve_ms_p95']:.2f} | {r['tick_act_ms_p95']:.2f} | {r['act_ms_p95']:.2f} | "
                      f"{r['real_time_factor']:.1f} |")
     return "\n".join(lines)
+
+
+def bench_training(robot: str, framework: str, num_envs: int = 64, iterations: int = 4) -> dict[str, float]:
+    """Collection throughput while training (wall time of learn() minus the PPO updates) against the
+    batched env stepped alone with zero actions, in the same process."""
+    import torch
+    from locobench.training.config import PPOConfig, rsl_rl_train_config
+    from locobench.training.train import training_env
+
+    torch.set_num_threads(1)
+    ppo = PPOConfig(num_envs=num_envs)
+    env_cfg = training_env(robot, "flat")
+    updates: list[float] = []
+
+    def timed(update):
+        def run(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return update(*args, **kwargs)
+            finally:
+                updates.append(time.perf_counter() - t0)
+        return run
+
+    if framework == "rsl_rl":
+        from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
+        from rsl_rl.runners import OnPolicyRunner
+
+        env = LocomotionRslRlVecEnv(env_cfg, num_envs, seed=0)
+        runner = OnPolicyRunner(env, rsl_rl_train_config(ppo), log_dir=None, device="cpu")
+        runner.alg.update = timed(runner.alg.update)
+        task, learn = env.task, lambda: runner.learn(iterations)
+    else:
+        from locobench.training.sb3_env import LocomotionSB3VecEnv
+        from stable_baselines3 import PPO
+
+        venv = LocomotionSB3VecEnv(env_cfg, num_envs, seed=0)
+        model = PPO("MlpPolicy", venv, n_steps=ppo.steps_per_env, batch_size=num_envs * ppo.steps_per_env // 4,
+                    n_epochs=ppo.epochs, device="cpu", seed=0,
+                    policy_kwargs={"net_arch": list(ppo.hidden), "activation_fn": torch.nn.ELU})
+        model.train = timed(model.train)
+        task, learn = venv.task, lambda: model.learn(iterations * num_envs * ppo.steps_per_env)
+    t0 = time.perf_counter()
+    learn()
+    total = time.perf_counter() - t0
+    steps = iterations * num_envs * ppo.steps_per_env
+    collection = steps / (total - sum(updates))
+    zero = np.zeros((num_envs, task.core.n_action))
+    t0 = time.perf_counter()
+    for _ in range(ppo.steps_per_env * 2):
+        task.step(zero)
+    alone = ppo.steps_per_env * 2 * num_envs / (time.perf_counter() - t0)
+    return {"collection_steps_per_s": collection, "env_steps_per_s": alone, "fraction": collection / alone,
+            "overall_steps_per_s": steps / total}
+
+
+def training_markdown(results: list[tuple[str, str, dict[str, float]]], num_envs: int) -> str:
+    lines = [f"| robot | framework | collection env steps/s while training (N={num_envs}) | batched env alone | "
+             "fraction (target >= 0.60) | overall incl. PPO updates |", "|---|---|---|---|---|---|"]
+    for robot, framework, r in results:
+        lines.append(f"| {robot} | {framework} | {r['collection_steps_per_s']:,.0f} | {r['env_steps_per_s']:,.0f} | "
+                     f"{r['fraction']:.2f} | {r['overall_steps_per_s']:,.0f} |")
+    return "\n".join(lines)

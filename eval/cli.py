@@ -54,7 +54,9 @@ def _bench(args: argparse.Namespace) -> int:
         bench_controller,
         bench_markdown,
         bench_robot,
+        bench_training,
         controller_markdown,
+        training_markdown,
     )
 
     parts = []
@@ -66,6 +68,9 @@ def _bench(args: argparse.Namespace) -> int:
         cases = [c for c in CONTROLLER_CASES if c[0] in args.robot]
         parts.append(controller_markdown([(r, c, s, bench_controller(r, c, s, repeats=min(args.repeats, 3)))
                                           for r, c, s in cases]))
+    if "training" in args.what:
+        runs = [(r, f, bench_training(r, f, num_envs=args.num_envs)) for r in args.robot for f in ("rsl_rl", "sb3")]
+        parts.append(training_markdown(runs, args.num_envs))
     text = "\n\n".join(parts)
     print(text)
     if args.out:
@@ -127,7 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--num-envs", type=int, default=64)
     b.add_argument("--repeats", type=int, default=5)
     b.add_argument("--scale", type=float, default=1.0, help="work per timed block (smaller = quicker, noisier)")
-    b.add_argument("--what", nargs="+", choices=["env", "controllers"], default=["env", "controllers"])
+    b.add_argument("--what", nargs="+", choices=["env", "controllers", "training"],
+                   default=["env", "controllers", "training"])
     b.add_argument("--out", help="also write the markdown table here")
     b.set_defaults(func=_bench)
 
