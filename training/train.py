@@ -94,7 +94,8 @@ def train(cfg: TrainConfig, out: Path, resume: Path | None = None, evaluate: boo
     wall = time.perf_counter() - t0
     meta = {"robot": cfg.robot, "framework": cfg.framework, "task": cfg.task, "control_dt": env_cfg.control_dt,
             "iterations": done_iterations, "env_steps": done_iterations * per_iteration, "seed": cfg.seed,
-            "wall_s": wall, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "metrics": metrics}
+            "wall_s": wall, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "metrics": metrics,
+            "observation": _jsonable(asdict(env_cfg.observation))}  # the ppo controller rebuilds the same obs
     save_policy(out / "policy.pt", network, meta)
     summary: dict[str, Any] = {**meta, "config": _jsonable(asdict(cfg)), "policy": str(out / "policy.pt")}
     if evaluate:
