@@ -85,20 +85,9 @@ class EnvConfig:
             raise ValueError(f"max_episode_s must be positive, got {cfg.max_episode_s!r}")
         if not (math.isfinite(cfg.control_dt) and cfg.control_dt > 0):
             raise ValueError(f"control_dt must be positive, got {cfg.control_dt!r}")
-        return replace(cfg, friction=_friction(cfg.friction),
+        return replace(cfg, friction=_episode_value("friction", cfg.friction),
                        added_mass=_episode_value("added_mass", cfg.added_mass, allow_negative=True),
                        motor_strength=_episode_value("motor_strength", cfg.motor_strength))
-
-
-def _friction(value: object) -> float | tuple[float, float] | None:
-    """None, a friction coefficient, or a (low, high) range (a list is accepted), checked."""
-    if value is None:
-        return None
-    values = tuple(value) if isinstance(value, (list, tuple)) else (value,)
-    if len(values) not in (1, 2) or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0
-                                            for v in values) or values != tuple(sorted(values)):
-        raise ValueError(f"friction must be a positive number or a (low, high) range, got {value!r}")
-    return float(values[0]) if len(values) == 1 else (float(values[0]), float(values[1]))
 
 
 def _episode_value(name: str, value: object, allow_negative: bool = False) -> float | tuple[float, float] | None:
@@ -310,10 +299,9 @@ class LocomotionCore:
         self.dq_prev[i] = self.qvel[i, self._vi]
 
     def _set_friction(self, slot: Slot, rng: np.random.Generator) -> float:
-        value = self.config.friction
-        if value is None:
+        if self.config.friction is None:
             return slot.terrain.config.friction
-        mu = float(rng.uniform(*value)) if isinstance(value, tuple) else float(value)
+        mu = _draw(self.config.friction, slot.terrain.config.friction, rng)
         slot.model.geom_friction[slot.index.ground_geoms, 0] = mu
         return mu
 
