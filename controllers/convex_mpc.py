@@ -186,7 +186,7 @@ class ConvexMPC:
         when faster); the scheduler applies it when the current cycle ends."""
         if not self._period_per_speed or self.scheduler.cycle_start == self._queued_for:
             return
-        self.scheduler.contact(t)  # advance the cycle bookkeeping to t
+        self.scheduler.advance(t)
         if self.scheduler.cycle_start == self._queued_for or self.scheduler.gait.name != self.gait.name:
             return
         speed = float(np.hypot(command.vx, command.vy))

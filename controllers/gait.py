@@ -85,11 +85,18 @@ class GaitScheduler:
                              f"the current one {len(self.gait.offsets)}")
         self._pending = gait
 
-    def _advance(self, t: float) -> None:
-        while t >= self.cycle_start + self.gait.period:
-            self.cycle_start += self.gait.period
-            if self._pending is not None:
-                self.gait, self._pending = self._pending, None
+    @staticmethod
+    def _roll(gait: Gait, start: float, pending: Gait | None, t: float) -> tuple[Gait, float, Gait | None]:
+        """The cycle in force at time t: whole cycles passed, a pending switch taken at the first end."""
+        while t >= start + gait.period:
+            start += gait.period
+            if pending is not None:
+                gait, pending = pending, None
+        return gait, start, pending
+
+    def advance(self, t: float) -> None:
+        """Move the cycle bookkeeping to time t (every query does this itself)."""
+        self.gait, self.cycle_start, self._pending = self._roll(self.gait, self.cycle_start, self._pending, t)
 
     def _leg_phase(self, gait: Gait, cycle_start: float, t: float) -> np.ndarray:
         """Phase since each leg's stance start, in [0, 1)."""
@@ -97,12 +104,12 @@ class GaitScheduler:
 
     def contact(self, t: float) -> np.ndarray:
         """(n_legs,) bool: planned stance at time t."""
-        self._advance(t)
+        self.advance(t)
         return self._leg_phase(self.gait, self.cycle_start, t) < self.gait.duty
 
     def phases(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(stance flags, progress in [0, 1) through the current stance or swing) at time t."""
-        self._advance(t)
+        self.advance(t)
         g = self.gait
         p = self._leg_phase(g, self.cycle_start, t)
         stance = p < g.duty
@@ -117,14 +124,11 @@ class GaitScheduler:
 
     def contact_table(self, t: float, dt: float, horizon: int) -> np.ndarray:
         """(horizon, n_legs) bool: planned stance at t, t + dt, ... (a pending switch is honoured)."""
-        self._advance(t)
+        self.advance(t)
         rows = np.empty((horizon, len(self.gait.offsets)), dtype=bool)
         gait, start, pending = self.gait, self.cycle_start, self._pending
-        for k in range(horizon):
+        for k in range(horizon):  # look ahead without changing the scheduler
             tk = t + k * dt
-            while tk >= start + gait.period:
-                start += gait.period
-                if pending is not None:
-                    gait, pending = pending, None
+            gait, start, pending = self._roll(gait, start, pending, tk)
             rows[k] = self._leg_phase(gait, start, tk) < gait.duty
         return rows
