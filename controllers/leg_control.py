@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from locobench.controllers.srb import rotation_error
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import RobotState
 
@@ -54,6 +55,11 @@ class LegKinematics:
         """Whole-robot CoM (world) at the last update()."""
         return self.data.subtree_com[self.spec.torso_id].copy()
 
+    def com_velocity(self) -> np.ndarray:
+        """Whole-robot CoM velocity (world) at the last update(), swinging legs included."""
+        mujoco.mj_subtreeVel(self.model, self.data)
+        return self.data.subtree_linvel[self.spec.torso_id].copy()
+
     def leg_jacobian(self, leg: int) -> np.ndarray:
         """(rows, joints of the leg): foot linear (and angular) velocity per joint velocity."""
         return self._jac[leg, : self.rows][:, self._dofs[leg]]
@@ -83,8 +89,7 @@ class LegKinematics:
                 c, s = np.cos(yaw), np.sin(yaw)
                 rot_des = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
             rot = state.foot_rot[leg]
-            err = 0.5 * (np.cross(rot[:, 0], rot_des[:, 0]) + np.cross(rot[:, 1], rot_des[:, 1])
-                         + np.cross(rot[:, 2], rot_des[:, 2]))
+            err = rotation_error(rot, rot_des)
             omega = self._jac[leg, 3:] @ self.data.qvel
             wrench = np.concatenate([force, gains.kp_rot * err - gains.kd_rot * omega])
         return self.leg_jacobian(leg).T @ wrench + self.leg_bias(leg)

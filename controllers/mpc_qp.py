@@ -54,6 +54,44 @@ class QPResult:
     iterations: int
 
 
+def foot_constraint_rows(cfg: ForceQPConfig, n_steps: int):
+    """Per foot and step: friction pyramid, normal-force bounds, and for flat feet the centre of
+    pressure and torsion rows, on inputs ordered [step][foot][per_foot] (columns 0 .. n_steps*m-1).
+
+    Each entry is const + cos(yaw) c + sin(yaw) s of its foot's sole yaw (soles rotate the CoP
+    rows). Returns rows, cols, const, cos, sin, foot of each entry, and each row's lower, upper."""
+    mu, w, ln, mt = cfg.mu, cfg.sole_half_width, cfg.sole_half_length, cfg.torsion_mu
+    rows, cols, const, cos_c, sin_c, foot, lower, upper = [], [], [], [], [], [], [], []
+    row = 0
+
+    def add(terms, lo, hi, i):
+        nonlocal row
+        for col, k0, kc, ks in terms:
+            rows.append(row), cols.append(col), const.append(k0), cos_c.append(kc), sin_c.append(ks)
+            foot.append(i)
+        lower.append(lo)
+        upper.append(hi)
+        row += 1
+
+    for k in range(n_steps):
+        for i in range(cfg.n_feet):
+            c = (k * cfg.n_feet + i) * cfg.per_foot
+            fx, fy, fz = c, c + 1, c + 2
+            for col, sign in ((fx, 1.0), (fx, -1.0), (fy, 1.0), (fy, -1.0)):
+                add([(col, sign, 0.0, 0.0), (fz, -mu, 0.0, 0.0)], -np.inf, 0.0, i)
+            add([(fz, 1.0, 0.0, 0.0)], 0.0, cfg.fz_max / cfg.input_scale, i)
+            if cfg.per_foot == 6:
+                mx, my, mz = c + 3, c + 4, c + 5
+                for sign in (1.0, -1.0):  # sole-frame x moment: cos m_x + sin m_y
+                    add([(mx, 0.0, sign, 0.0), (my, 0.0, 0.0, sign), (fz, -w, 0.0, 0.0)], -np.inf, 0.0, i)
+                for sign in (1.0, -1.0):  # sole-frame y moment: -sin m_x + cos m_y
+                    add([(mx, 0.0, 0.0, -sign), (my, 0.0, sign, 0.0), (fz, -ln, 0.0, 0.0)], -np.inf, 0.0, i)
+                for sign in (1.0, -1.0):
+                    add([(mz, sign, 0.0, 0.0), (fz, -mt, 0.0, 0.0)], -np.inf, 0.0, i)
+    return (np.array(rows), np.array(cols), np.array(const), np.array(cos_c), np.array(sin_c),
+            np.array(foot), np.array(lower), np.array(upper))
+
+
 class ForceQP:
     """min sum_k |x_k - x_ref_k|^2_L + r |u_k|^2  s.t. dynamics and the per-foot force constraints."""
 
@@ -85,7 +123,7 @@ class ForceQP:
                         rows.append(k * n + i), cols.append((k - 1) * n + j), src.append(off_a + (k * n + i) * n + j)
                 for j in range(m):
                     rows.append(k * n + i), cols.append(self.nx + k * m + j), src.append(off_b + (k * n + i) * m + j)
-        con_rows, con_cols, const, cos_c, sin_c, foot, lower, upper = self._force_rows()
+        con_rows, con_cols, const, cos_c, sin_c, foot, lower, upper = foot_constraint_rows(self.cfg, h)
         self._con_const, self._con_cos, self._con_sin, self._con_foot = const, cos_c, sin_c, foot
         off_c = off_b + h * n * m
         self._src_len = off_c + len(const)
@@ -99,41 +137,6 @@ class ForceQP:
         self._n_rows = self.nx + int(con_rows.max()) + 1
         self._lower = np.concatenate([np.zeros(self.nx), lower])
         self._upper = np.concatenate([np.zeros(self.nx), upper])
-
-    def _force_rows(self):
-        """Per foot and step: friction pyramid, normal-force bounds, and for flat feet the centre of
-        pressure and torsion rows. Columns index the inputs u (0 .. N*m-1)."""
-        cfg = self.cfg
-        mu, w, ln, mt = cfg.mu, cfg.sole_half_width, cfg.sole_half_length, cfg.torsion_mu
-        rows, cols, const, cos_c, sin_c, foot, lower, upper = [], [], [], [], [], [], [], []
-        row = 0
-
-        def add(terms, lo, hi, i):
-            nonlocal row
-            for col, k0, kc, ks in terms:
-                rows.append(row), cols.append(col), const.append(k0), cos_c.append(kc), sin_c.append(ks)
-                foot.append(i)
-            lower.append(lo)
-            upper.append(hi)
-            row += 1
-
-        for k in range(cfg.horizon):
-            for i in range(cfg.n_feet):
-                c = (k * cfg.n_feet + i) * cfg.per_foot
-                fx, fy, fz = c, c + 1, c + 2
-                for col, sign in ((fx, 1.0), (fx, -1.0), (fy, 1.0), (fy, -1.0)):
-                    add([(col, sign, 0.0, 0.0), (fz, -mu, 0.0, 0.0)], -np.inf, 0.0, i)
-                add([(fz, 1.0, 0.0, 0.0)], 0.0, cfg.fz_max / cfg.input_scale, i)
-                if cfg.per_foot == 6:
-                    mx, my, mz = c + 3, c + 4, c + 5
-                    for sign in (1.0, -1.0):  # sole-frame x moment: cos m_x + sin m_y
-                        add([(mx, 0.0, sign, 0.0), (my, 0.0, 0.0, sign), (fz, -w, 0.0, 0.0)], -np.inf, 0.0, i)
-                    for sign in (1.0, -1.0):  # sole-frame y moment: -sin m_x + cos m_y
-                        add([(mx, 0.0, 0.0, -sign), (my, 0.0, sign, 0.0), (fz, -ln, 0.0, 0.0)], -np.inf, 0.0, i)
-                    for sign in (1.0, -1.0):
-                        add([(mz, sign, 0.0, 0.0), (fz, -mt, 0.0, 0.0)], -np.inf, 0.0, i)
-        return (np.array(rows), np.array(cols), np.array(const), np.array(cos_c), np.array(sin_c),
-                np.array(foot), np.array(lower), np.array(upper))
 
     def _values(self, a_d: np.ndarray, b_d: np.ndarray, contact: np.ndarray, foot_yaw: np.ndarray) -> np.ndarray:
         cfg = self.cfg

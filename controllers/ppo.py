@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 from locobench.controllers.base import ControllerStats, Timer
+from locobench.envs.gait_clock import GaitClock
 from locobench.envs.observations import ObservationConfig, actor_obs_from_state
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import Command, JointCommand, RobotState
@@ -93,6 +94,8 @@ class PPOController:
         self.spec = spec
         self.control_dt = float(self.meta.get("control_dt", 0.02))
         self.obs_config = ObservationConfig(**self.meta.get("observation", {}))
+        clock = self.meta.get("gait_clock")
+        self.gait_clock = None if clock is None else GaitClock(clock["period"], tuple(clock["offsets"]), clock["duty"])
         self.stats = ControllerStats()
         torch.set_num_threads(1)
 
@@ -102,7 +105,8 @@ class PPOController:
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
         with Timer(self.stats.act_ms):
-            obs = actor_obs_from_state(self.obs_config, self.spec.q_home, state, self.last_action, command)
+            obs = actor_obs_from_state(self.obs_config, self.spec.q_home, state, self.last_action, command,
+                                       self.gait_clock)
             with torch.no_grad():
                 action = self.network(torch.as_tensor(obs, dtype=torch.float32)[None])[0].numpy().astype(np.float64)
             self.last_action = action  # unclipped, as the env's observation holds it in training

@@ -7,6 +7,7 @@ from typing import Any
 
 from locobench.controllers.base import Controller, limit_blas_threads
 from locobench.controllers.convex_mpc import ConvexMPC
+from locobench.controllers.lip_dcm import make_lip_dcm
 from locobench.controllers.ppo import PPOController
 from locobench.controllers.stand import StandController
 from locobench.envs.robots import RobotSpec, load_robot
@@ -15,9 +16,10 @@ from locobench.envs.robots import RobotSpec, load_robot
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "stand": lambda spec, **options: StandController(**options),
     "convex_mpc": lambda spec, **options: ConvexMPC(spec, **options),
+    "lip_dcm": lambda spec, **options: make_lip_dcm(spec, **options),
     "ppo": lambda spec, policy=None: PPOController(spec, policy),
 }
-PLANNED = ("lip_dcm", "nmpc", "ilqg")
+PLANNED = ("nmpc", "ilqg")
 
 
 def parse_spec_string(text: str) -> tuple[str, dict[str, Any]]:

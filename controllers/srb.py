@@ -38,6 +38,12 @@ def rot_zyx(rpy: np.ndarray) -> np.ndarray:
     return rot_z(y) @ ry @ rx
 
 
+def rotation_error(rot: np.ndarray, rot_des: np.ndarray) -> np.ndarray:
+    """World-frame rotation vector from rot to rot_des for small errors (0.5 sum_i r_i x r_des_i)."""
+    return 0.5 * (np.cross(rot[:, 0], rot_des[:, 0]) + np.cross(rot[:, 1], rot_des[:, 1])
+                  + np.cross(rot[:, 2], rot_des[:, 2]))
+
+
 def rpy_from_rot(rot: np.ndarray) -> np.ndarray:
     """ZYX Euler angles (roll, pitch, yaw) of a rotation matrix."""
     return np.array([math.atan2(rot[2, 1], rot[2, 2]), math.asin(max(-1.0, min(1.0, -rot[2, 0]))),

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
+from locobench.envs.gait_clock import GaitClock
 from locobench.envs.observations import (
     ObservationConfig,
     actor_obs,
@@ -69,6 +70,8 @@ class EnvConfig:
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     privileged_obs: bool = False  # observations as {"policy": actor, "critic": privileged}
     measure_energy: bool = False  # integrate sum_j |tau_j dq_j| at every physics step (cost of transport)
+    gait_clock: GaitClock | None = None  # a contact schedule the actor sees (sin, cos of phase) and is rewarded for
+    physics_dt: float | None = None  # None: the robot model's timestep (0.002 s); training may use a coarser one
 
     def resolved(self) -> EnvConfig:
         """The config with task defaults filled in and every value checked."""
@@ -78,6 +81,7 @@ class EnvConfig:
             command=_as(CommandConfig, self.command, command),
             push=_as(PushConfig, self.push, push),
             terrain=_as(TerrainConfig, self.terrain, terrain),
+            gait_clock=_as(GaitClock, self.gait_clock, None),
         )
         if cfg.action_mode not in ACTION_MODES:
             raise ValueError(f"unknown action_mode {cfg.action_mode!r}; expected one of: {', '.join(ACTION_MODES)}")
@@ -85,6 +89,8 @@ class EnvConfig:
             raise ValueError(f"max_episode_s must be positive, got {cfg.max_episode_s!r}")
         if not (math.isfinite(cfg.control_dt) and cfg.control_dt > 0):
             raise ValueError(f"control_dt must be positive, got {cfg.control_dt!r}")
+        if cfg.physics_dt is not None and not (math.isfinite(cfg.physics_dt) and cfg.physics_dt > 0):
+            raise ValueError(f"physics_dt must be positive, got {cfg.physics_dt!r}")
         return replace(cfg, friction=_episode_value("friction", cfg.friction),
                        added_mass=_episode_value("added_mass", cfg.added_mass, allow_negative=True),
                        motor_strength=_episode_value("motor_strength", cfg.motor_strength))
@@ -186,7 +192,7 @@ class LocomotionCore:
         self.config = cfg = config.resolved()
         self.spec = spec = load_robot(cfg.robot)
         self.num_envs = n = num_envs
-        self.physics_dt = float(spec.model.opt.timestep)
+        self.physics_dt = float(cfg.physics_dt or spec.model.opt.timestep)
         self.n_substeps = round(cfg.control_dt / self.physics_dt)
         if self.n_substeps < 1 or abs(self.n_substeps * self.physics_dt - cfg.control_dt) > 1e-9:
             raise ValueError(f"control_dt {cfg.control_dt} must be a multiple of the physics step {self.physics_dt}")
@@ -194,7 +200,10 @@ class LocomotionCore:
         self.max_steps = math.ceil(cfg.max_episode_s / self.control_dt - 1e-9)  # never short of max_episode_s
         nj, nf = spec.n_joints, spec.n_legs
         self.n_action = nj if cfg.action_mode == "position" else 5 * nj
-        self.actor_dim = actor_size(nj, nj)
+        clock = cfg.gait_clock
+        if clock is not None and len(clock.offsets) != nf:
+            raise ValueError(f"gait_clock has {len(clock.offsets)} offsets, robot {spec.name!r} has {nf} legs")
+        self.actor_dim = actor_size(nj, nj, clock is not None)
         self.privileged_dim = privileged_size(nf, cfg.observation)
         self._mg = spec.total_mass * float(np.linalg.norm(spec.model.opt.gravity))
         self._scan = cfg.observation.scan_points()
@@ -230,7 +239,9 @@ class LocomotionCore:
         self.dq_prev = np.zeros((n, nj))
         self.air_time = np.zeros((n, nf))
         self.episode_steps = np.zeros(n, dtype=np.int64)
-        self._obs_scales = actor_scales(cfg.observation, nj, nj)
+        self.foot_z = np.zeros((n, nf))  # foot site heights (world), one physics step behind qpos
+        self._foot_sites = list(spec.foot_site_ids)
+        self._obs_scales = actor_scales(cfg.observation, nj, nj, clock is not None)
         self.reward_terms = np.zeros((n, 0))  # (N, n_terms) of the last step; names: rewards.term_dict
 
     # ---- models -------------------------------------------------------------------------------
@@ -247,6 +258,7 @@ class LocomotionCore:
         mjspec = self.spec.mjspec()
         terrain.add_to_spec(mjspec)
         model = mjspec.compile()
+        model.opt.timestep = self.physics_dt
         _install_motor_model(model, self.spec)
         index = _index(model, self.spec, terrain)
         if seeded:
@@ -423,6 +435,7 @@ class LocomotionCore:
                     collisions += 1
                     forbidden += idx.forbidden_list[robot]
         self.foot_contact[i] = flags
+        self.foot_z[i] = d.site_xpos[self._foot_sites, 2]
         self.n_forbidden[i], self.n_collisions[i] = forbidden, collisions
         floor = slot.terrain_floor
         self.base_terrain_height[i] = (floor if floor is not None
@@ -473,12 +486,16 @@ class LocomotionCore:
             self.air_time[stepped] += dt
         air_at_touchdown = self.air_time * touchdown
         self.air_time *= ~self.foot_contact
+        clock = self.config.gait_clock
+        desired = None if clock is None else clock.desired_contact(self.episode_steps * dt)
         self.reward_terms = reward_terms(
             self.config.reward, lin_vel_heading=self.v_heading, ang_vel_body=self.w_body,
             yaw_rate=self.yaw_rate, gravity_body=self.gravity_body, command=self.command,
             tau_rel=self.tau / self.spec.torque_limit, dq=self.qvel[:, self._vi], dq_prev=self.dq_prev,
             action=self.last_action, action_prev=self.prev_action, air_time_at_touchdown=air_at_touchdown,
             touchdown=touchdown, n_collisions=self.n_collisions, fell=fell, dt=dt,
+            foot_contact=self.foot_contact, desired_contact=desired,
+            foot_clearance=self.foot_z - self.base_terrain_height[:, None],
         )
         return total_reward(self.config.reward, self._reward_weights, self.reward_terms, dt)
 
@@ -490,8 +507,10 @@ class LocomotionCore:
         else:  # motor mode: the applied torques, normalised, stand in for the 60-number command
             last = self.tau / self.spec.torque_limit
         q_rel = self.qpos[:, self._qi] - self.spec.q_home
+        clock = self.config.gait_clock
         obs = actor_obs(self.config.observation, self._obs_scales, self.gravity_body, self.w_body, q_rel,
-                        self.qvel[:, self._vi], last, self.command)
+                        self.qvel[:, self._vi], last, self.command,
+                        None if clock is None else clock.features(self.episode_steps * self.control_dt))
         if not self.config.privileged_obs:
             return obs
         return {"policy": obs, "critic": self.privileged()}

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from locobench.envs.gait_clock import GaitClock
 from locobench.envs.types import Command, RobotState
 
 
@@ -29,9 +30,9 @@ class ObservationConfig:
         return np.stack([gx.ravel(), gy.ravel()], axis=1)
 
 
-def actor_size(n_joints: int, n_last: int) -> int:
-    """projected gravity 3, ang vel 3, q 12, dq 12, last action, command 3."""
-    return 3 + 3 + 2 * n_joints + n_last + 3
+def actor_size(n_joints: int, n_last: int, clock: bool = False) -> int:
+    """projected gravity 3, ang vel 3, q 12, dq 12, last action, command 3 (and gait clock sin, cos 2)."""
+    return 3 + 3 + 2 * n_joints + n_last + 3 + 2 * clock
 
 
 def privileged_size(n_feet: int, cfg: ObservationConfig) -> int:
@@ -39,11 +40,11 @@ def privileged_size(n_feet: int, cfg: ObservationConfig) -> int:
     return 3 + n_feet + 1 + 3 + 2 + cfg.n_scan
 
 
-def actor_scales(cfg: ObservationConfig, n_joints: int, n_last: int) -> np.ndarray:
+def actor_scales(cfg: ObservationConfig, n_joints: int, n_last: int, clock: bool = False) -> np.ndarray:
     """Per-entry scale of the actor observation, in actor_obs() order."""
     return np.concatenate([
         np.ones(3), np.full(3, cfg.ang_vel_scale), np.ones(n_joints), np.full(n_joints, cfg.dof_vel_scale),
-        np.ones(n_last), [cfg.lin_vel_scale, cfg.lin_vel_scale, cfg.ang_vel_scale],
+        np.ones(n_last), [cfg.lin_vel_scale, cfg.lin_vel_scale, cfg.ang_vel_scale], np.ones(2 * clock),
     ])
 
 
@@ -56,11 +57,14 @@ def actor_obs(
     dq: np.ndarray,
     last: np.ndarray,
     command: np.ndarray,
+    clock: np.ndarray | None = None,
 ) -> np.ndarray:
     """Proprioceptive observation (N, actor_size): projected gravity, base angular velocity,
-    joint positions relative to home, joint velocities, last action, command; scaled and clipped.
+    joint positions relative to home, joint velocities, last action, command, and the gait clock's
+    (sin, cos) when there is one; scaled and clipped.
     One concatenate and a few whole-array ufuncs: on small batches numpy's per-call cost dominates."""
-    obs = np.concatenate([gravity_body, ang_vel_body, q_rel, dq, last, command], axis=1)
+    parts = [gravity_body, ang_vel_body, q_rel, dq, last, command] + ([] if clock is None else [clock])
+    obs = np.concatenate(parts, axis=1)
     obs *= scales
     np.minimum(obs, cfg.clip, out=obs)
     np.maximum(obs, -cfg.clip, out=obs)
@@ -86,12 +90,13 @@ def privileged_obs(
 
 
 def actor_obs_from_state(cfg: ObservationConfig, q_home: np.ndarray, state: RobotState, last_action: np.ndarray,
-                         command: Command) -> np.ndarray:
+                         command: Command, clock: GaitClock | None = None) -> np.ndarray:
     """The actor observation of one robot from its RobotState: what a policy deployed as a controller
     (which sees RobotState and Command, not the env's observation) feeds its network. Same numbers
-    as the position-mode env's observation."""
+    as the position-mode env's observation (the clock's phase is read off state.time)."""
     n = len(q_home)
     row = lambda v: np.asarray(v, dtype=np.float64)[None]  # noqa: E731
-    scales = actor_scales(cfg, n, len(last_action))
+    scales = actor_scales(cfg, n, len(last_action), clock is not None)
     return actor_obs(cfg, scales, row(-state.base_rot[2, :]), row(state.base_ang_vel_body), row(state.q - q_home),
-                     row(state.dq), row(last_action), row(command.as_array()))[0]
+                     row(state.dq), row(last_action), row(command.as_array()),
+                     None if clock is None else clock.features(np.array([state.time])))[0]

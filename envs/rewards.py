@@ -13,7 +13,7 @@ import numpy as np
 # Terms that are a row-wise sum of squares, in the order reward_terms() stacks them.
 SQUARED_TERMS = ("tracking_lin_vel", "tracking_ang_vel", "lin_vel_z", "ang_vel_xy", "orientation", "torques",
                  "dof_acc", "action_rate")
-OTHER_TERMS = ("feet_air_time", "collision", "termination")
+OTHER_TERMS = ("feet_air_time", "collision", "termination", "gait_contact", "feet_clearance")
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,9 @@ class RewardConfig:
     feet_air_time: float = 1.0  # sum (air_time - target) at touch-down, when commanded to move
     collision: float = -1.0  # contacts of non-foot bodies with the terrain
     termination: float = 0.0  # on a fall
+    gait_contact: float = 0.0  # fraction of feet whose contact matches the env's gait clock (needs one)
+    feet_clearance: float = 0.0  # mean over the clock's swing feet of min(height / clearance_target, 1)
+    clearance_target: float = 0.08  # m, foot site above the terrain under the base
     tracking_sigma: float = 0.25
     air_time_target: float = 0.5
     only_positive: bool = True
@@ -56,6 +59,9 @@ def reward_terms(
     n_collisions: np.ndarray,
     fell: np.ndarray,
     dt: float,
+    foot_contact: np.ndarray | None = None,
+    desired_contact: np.ndarray | None = None,
+    foot_clearance: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N, n_terms) unweighted terms, columns in SQUARED_TERMS + OTHER_TERMS order.
 
@@ -85,6 +91,13 @@ def reward_terms(
     terms[:, k] = np.add.reduce((air_time_at_touchdown - cfg.air_time_target) * touchdown, axis=1) * moving
     terms[:, k + 1] = n_collisions
     terms[:, k + 2] = fell
+    if desired_contact is None:
+        terms[:, k + 3 :] = 0.0
+    else:
+        terms[:, k + 3] = np.mean(foot_contact == desired_contact, axis=1)
+        swing = ~desired_contact
+        lifted = np.minimum(np.maximum(foot_clearance, 0.0) / cfg.clearance_target, 1.0)
+        terms[:, k + 4] = np.sum(lifted * swing, axis=1) / np.maximum(np.sum(swing, axis=1), 1)
     return terms
 
 

@@ -10,10 +10,14 @@ from dataclasses import dataclass
 class PPOConfig:
     num_envs: int = 64
     steps_per_env: int = 24  # rollout length per env and update
-    hidden: tuple[int, ...] = (512, 256, 128)
+    # legged_gym's (512, 256, 128) spends as long in the update as in collection on one core
+    hidden: tuple[int, ...] = (256, 128, 128)
     activation: str = "elu"
-    learning_rate: float = 1e-3
-    desired_kl: float = 0.01  # adaptive learning rate
+    learning_rate: float = 3e-4
+    # rsl-rl's "adaptive" schedule (KL 0.01, legged_gym's) drove the rate to its 1e-5 floor within
+    # a few iterations at 64-128 envs (measured: 1e-5 for 500 iterations, no walking); fixed it is
+    schedule: str = "fixed"
+    desired_kl: float = 0.01  # used by the adaptive schedule; SB3 stops an update's epochs at 2x it
     clip: float = 0.2
     entropy_coef: float = 0.01
     epochs: int = 5
@@ -36,7 +40,7 @@ def rsl_rl_train_config(ppo: PPOConfig) -> dict:
         "obs_groups": {"actor": ["policy"], "critic": ["policy", "critic"]},
         "algorithm": {"class_name": "PPO", "num_learning_epochs": ppo.epochs, "num_mini_batches": ppo.minibatches,
                       "clip_param": ppo.clip, "gamma": ppo.gamma, "lam": ppo.lam, "entropy_coef": ppo.entropy_coef,
-                      "learning_rate": ppo.learning_rate, "desired_kl": ppo.desired_kl, "schedule": "adaptive"},
+                      "learning_rate": ppo.learning_rate, "desired_kl": ppo.desired_kl, "schedule": ppo.schedule},
         "actor": {**mlp, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": ppo.init_std}},
         "critic": dict(mlp),
     }

@@ -12,13 +12,15 @@ import math
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import torch
 from locobench.controllers.ppo import ACTIVATIONS, save_policy
 from locobench.envs.core import EnvConfig
+from locobench.envs.gait_clock import GaitClock
+from locobench.envs.rewards import RewardConfig
 from locobench.envs.robots import load_robot
 from locobench.envs.tasks import CommandConfig, PushConfig
 from locobench.envs.terrain import TerrainConfig
@@ -48,20 +50,45 @@ class TrainConfig:
         load_robot(self.robot)
 
 
+@dataclass(frozen=True)
+class RobotTraining:
+    """Per-robot choices of the training distribution."""
+
+    gait: str  # the controllers' gait (controllers/gait.py) whose schedule the gait clock follows
+    command_ranges: tuple[tuple[float, float], ...]  # vx, vy, yaw rate: about the benchmark's commands
+    clearance: float  # m, swing height target of the foot site
+
+
+ROBOT_TRAINING = {
+    4: RobotTraining("trot", ((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), 0.08),
+    2: RobotTraining("walk", ((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), 0.10),
+}
+TRAINING_PHYSICS_DT = 0.004  # s; evaluation always runs the benchmark's 0.002 s (MuJoCo Playground trains at 0.004)
+TRAINING_REWARD = RewardConfig(feet_air_time=0.0, gait_contact=0.6, feet_clearance=0.3)
+
+
 def training_env(robot: str, task: str) -> EnvConfig:
-    """The training distribution: sampled commands, random pushes through the benchmark's push
-    mechanism, and domain randomisation of friction, torso payload (+-8 % of the mass) and motor
-    strength (legged_gym's ranges, REFERENCES.md)."""
+    """The training distribution: sampled commands, a gait clock, random pushes through the
+    benchmark's push mechanism, and domain randomisation of friction, torso payload (+-8 % of the
+    mass) and motor strength (legged_gym's ranges, REFERENCES.md).
+
+    The gait clock (envs/gait_clock.py) and the coarser physics step are what make stepping
+    learnable in tens of minutes on two CPU cores; the policy runs at the same 50 Hz either way."""
+    from locobench.controllers.gait import gaits_for
+
     spec = load_robot(robot)
     mass = spec.total_mass
+    choice = ROBOT_TRAINING[spec.n_legs]
+    gait = gaits_for(spec.n_legs)[choice.gait]
     terrain = (TerrainConfig(type="rough", level=1, patch_start=0.5, patch_length=6.0, width=6.0) if task == "rough"
                else TerrainConfig(type="flat"))
     return EnvConfig(
-        robot=robot, task="push", control_dt=0.02, max_episode_s=20.0,
-        command=CommandConfig(sample=True, resample_s=10.0),
+        robot=robot, task="push", control_dt=0.02, physics_dt=TRAINING_PHYSICS_DT, max_episode_s=20.0,
+        command=CommandConfig(sample=True, resample_s=5.0, ranges=choice.command_ranges, ramp_s=0.5),
         push=PushConfig(random=True, interval_s=(4.0, 8.0), dv_range=(0.1, 0.5), duration_s=0.1),
         terrain=terrain, friction=(0.5, 1.25), added_mass=(-0.08 * mass, 0.08 * mass), motor_strength=(0.9, 1.1),
-        init_joint_noise=0.05,
+        init_joint_noise=0.05, gait_clock=GaitClock(gait.period, gait.offsets, gait.duty),
+        reward=replace(TRAINING_REWARD, clearance_target=choice.clearance),
     )
 
 
@@ -95,7 +122,8 @@ def train(cfg: TrainConfig, out: Path, resume: Path | None = None, evaluate: boo
     meta = {"robot": cfg.robot, "framework": cfg.framework, "task": cfg.task, "control_dt": env_cfg.control_dt,
             "iterations": done_iterations, "env_steps": done_iterations * per_iteration, "seed": cfg.seed,
             "wall_s": wall, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "metrics": metrics,
-            "observation": _jsonable(asdict(env_cfg.observation))}  # the ppo controller rebuilds the same obs
+            "observation": _jsonable(asdict(env_cfg.observation)),
+            "gait_clock": None if env_cfg.gait_clock is None else _jsonable(asdict(env_cfg.gait_clock))}  # the ppo controller rebuilds the same obs
     save_policy(out / "policy.pt", network, meta)
     summary: dict[str, Any] = {**meta, "config": _jsonable(asdict(cfg)), "policy": str(out / "policy.pt")}
     if evaluate:

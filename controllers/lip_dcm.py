@@ -1,0 +1,294 @@
+"""`lip_dcm` on the biped: DCM walking with online step adjustment (Khadiv / Englsberger style).
+
+Each step starts when a foot touches down; that foot is the support u0 and the other one swings
+after a short double support. Every tick:
+
+1. the measured DCM xi = c + c'/w gives, through the step-adjustment QP (controllers/lip.py),
+   where the swing foot lands and when the step ends, so that the DCM ends the step at the nominal
+   offset from the new foot; a push moves the footstep in the push direction;
+2. the ZMP stays at the support foot, nudged toward the DCM error (ankle strategy) inside the sole;
+   the LIP turns it into the CoM acceleration w^2 (c - p);
+3. the whole-body layer: height PD and torso-orientation PD give the net wrench about the CoM, the
+   wrench QP (controllers/wrench_qp.py) spreads it over the stance soles (CoP inside each sole), and
+   the legs apply it with -J^T w + bias; the swing foot follows controllers/swing.py with
+   Cartesian PD + gravity compensation.
+
+The quadruped's `lip_dcm` is the two-stage scheme of controllers/lip_zmp.py; `make_lip_dcm` picks
+by the number of legs.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from locobench.controllers.base import ControllerStats
+from locobench.controllers.leg_control import LegKinematics, SwingGains
+from locobench.controllers.lip import StepAdjustment, StepAdjustmentConfig, dcm, lip_omega, nominal_dcm_offset
+from locobench.controllers.mpc_qp import ForceQPConfig
+from locobench.controllers.srb import GRAVITY, rot_z
+from locobench.controllers.swing import swing_point
+from locobench.controllers.wrench_qp import WrenchQP, torso_moment
+from locobench.envs.robots import RobotSpec
+from locobench.envs.types import Command, JointCommand, RobotState
+
+LEFT, RIGHT = 0, 1
+
+
+@dataclass(frozen=True)
+class LipDcmConfig:
+    step_time: float = 0.35  # s, nominal, touch-down to touch-down
+    double_support: float = 0.06  # s at the start of each step with both feet down
+    start_s: float = 0.6  # s of double support before the first step, moving the DCM over the first support foot
+    step_adjustment: bool = True  # False: nominal footsteps and timing (ankle strategy only)
+    adjustment: StepAdjustmentConfig = field(default_factory=StepAdjustmentConfig)
+    freeze_before_touchdown: float = 0.1  # s: the footstep stops moving this long before touch-down
+    velocity_ki: float = 1.0  # 1/s, integral action on the heading-frame velocity error (steps and DCM offsets)
+    velocity_integral_max: float = 0.3  # m/s
+    dcm_gain: float = 2.0  # k of the DCM tracking law p = xi_d - xi_d'/w + k (xi - xi_d) (start phase)
+    ankle_gain: float = 1.0  # ZMP offset from the support foot per m of DCM error (k - 1 of p = xi_d + k e - ...)
+    sole_margin: float = 0.01  # m, kept between the planned ZMP and the sole's edge
+    height_kp: float = 100.0  # 1/s^2, CoM height
+    height_kd: float = 20.0
+    torso_kp: float = 100.0  # 1/s^2
+    torso_kd: float = 20.0
+    swing_height: float = 0.06  # m
+    touchdown_depth: float = 0.01  # m below the ground: feet land on time
+    early_touchdown: float = 0.8  # a swing foot in contact after this fraction of its swing has landed
+    mu: float = 0.6
+    fz_max: float = 2.0  # per foot, in units of m g
+    wrench_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 2.0, 2.0, 1.0)
+    r_weight: float = 1e-4
+    # a biped leg is ~5 kg at the foot: the quadruped's (700, 7) is near undamped there and lands
+    # the foot centimetres off target; these give about 0.7 damping
+    swing: SwingGains = field(default_factory=lambda: SwingGains(kp=(1500.0, 1500.0, 800.0), kd=(80.0, 80.0, 50.0),
+                                                                 kp_rot=60.0, kd_rot=3.0))
+    control_dt: float = 0.002
+
+
+class LipDcmBiped:
+    name = "lip_dcm"
+
+    def __init__(self, spec: RobotSpec, config: LipDcmConfig | None = None, **options):
+        if spec.n_legs != 2 or spec.foot_type != "flat":
+            raise ValueError(f"LipDcmBiped needs a biped with flat feet, got {spec.name!r}")
+        self.config = cfg = _configured(LipDcmConfig, config, options)
+        self.spec = spec
+        self.control_dt = cfg.control_dt
+        self.stats = ControllerStats()
+        self.mass = spec.total_mass
+        self.com_height = spec.nominal_height + float(spec.com_offset_home[2])
+        self.omega = lip_omega(self.com_height)
+        feet = spec.foot_pos_home
+        self.step_width = float(feet[LEFT, 1] - feet[RIGHT, 1])
+        self.half_sole = spec.foot_size[0][:2] - cfg.sole_margin
+        self.adjust = StepAdjustment(cfg.adjustment, self.omega)
+
+    # ---- Controller protocol ------------------------------------------------------------------
+    def reset(self, spec: RobotSpec, state: RobotState) -> None:
+        if spec.name != self.spec.name:
+            raise ValueError(f"lip_dcm was built for {self.spec.name!r}, reset with {spec.name!r}")
+        cfg = self.config
+        self.kin = LegKinematics(self.spec)
+        half = self.spec.foot_size[0]
+        qp_cfg = ForceQPConfig(horizon=1, n_feet=2, per_foot=6, mu=cfg.mu, fz_max=cfg.fz_max * self.mass * GRAVITY,
+                               sole_half_length=float(half[0]), sole_half_width=float(half[1]),
+                               r_weight=cfg.r_weight, weight=self.mass * GRAVITY, input_scale=10.0)
+        self.qp = WrenchQP(qp_cfg, np.asarray(cfg.wrench_weights))
+        self.support = RIGHT  # the first step stands on the right foot and swings the left
+        self.step_start = state.time + cfg.start_s  # the start phase ends where a step would begin
+        self.step_duration = cfg.step_time
+        self.starting = True
+        self.footstep = state.foot_pos[LEFT, :2].copy()
+        self.liftoff = state.foot_pos.copy()
+        self.ground_z = float(np.mean(state.foot_pos[:, 2]))
+        self.heading = state.yaw
+        self.t_start = state.time
+        self.xi0 = None
+        self.last_plan = None
+        self.v_integral = np.zeros(2)
+        self.stats.clear()
+
+    def act(self, state: RobotState, command: Command) -> JointCommand:
+        t0 = time.perf_counter()
+        self.kin.update(state)
+        com, com_vel = self.kin.com(), self.kin.com_velocity()
+        xi = dcm(com[:2], com_vel[:2], self.omega)
+        self.heading += command.yaw_rate * self.control_dt
+        self._integrate_velocity_error(state, command)
+        stance = self._stance(state)
+        if state.foot_contact.any():  # the ground under the feet that touch it (a hidden step included)
+            self.ground_z = float(np.mean(state.foot_pos[state.foot_contact, 2]))
+        zmp = self._zmp(state, command, xi, stance)
+        out = self._whole_body(state, com, com_vel, zmp, stance)
+        self.stats.act_ms.append((time.perf_counter() - t0) * 1e3)
+        return out
+
+    def _integrate_velocity_error(self, state: RobotState, command: Command) -> None:
+        """The LIP plan walks slower than commanded when the real CoP sits ahead of the planned
+        ZMP (torso moments, swing-leg reactions); integral action on the velocity closes the gap."""
+        cfg = self.config
+        if self.starting:
+            return
+        rot = rot_z(state.yaw)[:2, :2]
+        v = rot.T @ state.base_lin_vel_world[:2]
+        err = np.array([command.vx, command.vy]) - v
+        self.v_integral = np.clip(self.v_integral + cfg.velocity_ki * self.control_dt * err,
+                                  -cfg.velocity_integral_max, cfg.velocity_integral_max)
+
+    # ---- stepping -----------------------------------------------------------------------------
+    @property
+    def swing_leg(self) -> int:
+        return 1 - self.support
+
+    def _stance(self, state: RobotState) -> np.ndarray:
+        """Which feet carry load now; switches the support at touch-down (planned or early contact)."""
+        cfg = self.config
+        if self.starting:
+            if state.time < self.step_start:
+                return np.ones(2, dtype=bool)
+            self.starting = False
+            self.liftoff[self.swing_leg] = state.foot_pos[self.swing_leg]
+        elapsed = state.time - self.step_start
+        swing_s = self.step_duration - cfg.double_support
+        in_swing = elapsed - cfg.double_support
+        sw = self.swing_leg
+        landed = elapsed >= self.step_duration or (
+            in_swing > cfg.early_touchdown * swing_s and bool(state.foot_contact[sw]))
+        if landed:  # the swing foot is the new support; the old one lifts after the double support
+            self.support = sw
+            self.step_start = state.time
+            self.step_duration = cfg.step_time
+            self.liftoff[self.swing_leg] = state.foot_pos[self.swing_leg]
+            return np.ones(2, dtype=bool)
+        if elapsed < cfg.double_support:
+            return np.ones(2, dtype=bool)
+        stance = np.zeros(2, dtype=bool)
+        stance[self.support] = True
+        return stance
+
+    def _nominal(self, state: RobotState, command: Command, u0: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """Nominal next footstep (world xy), DCM offset (world) and side (+1: the left foot steps)."""
+        side = 1.0 if self.swing_leg == LEFT else -1.0
+        t = self.config.step_time
+        step = (np.array([command.vx, command.vy]) + self.v_integral) * t
+        rot = rot_z(self.heading + command.yaw_rate * t)[:2, :2]
+        u_nom = u0 + rot @ np.array([step[0], side * self.step_width + step[1]])
+        b_nom = rot @ nominal_dcm_offset(step, self.step_width, math.exp(self.omega * t), side)
+        return u_nom, b_nom, side
+
+    def _zmp(self, state: RobotState, command: Command, xi: np.ndarray, stance: np.ndarray) -> np.ndarray:
+        """The desired ZMP (world xy); updates the next footstep and step time on the way."""
+        cfg = self.config
+        u0 = state.foot_pos[self.support, :2]
+        u_nom, b_nom, side = self._nominal(state, command, u0)
+        if self.starting:  # move the DCM to where a periodic step onto the support foot starts
+            if self.xi0 is None:
+                self.xi0 = xi.copy()
+            target = u0 + self._nominal_offset_before(command, -side)
+            u = min(1.0, (state.time - self.t_start) / cfg.start_s)
+            s, ds = 3 * u**2 - 2 * u**3, (6 * u - 6 * u**2) / cfg.start_s
+            xi_d, xi_d_rate = self.xi0 + s * (target - self.xi0), ds * (target - self.xi0)
+            zmp = xi_d - xi_d_rate / self.omega + cfg.dcm_gain * (xi - xi_d)
+            self.footstep = u_nom
+            return self._clamp_to_support(state, zmp, stance)
+        elapsed = state.time - self.step_start
+        left = self.step_duration - elapsed
+        if cfg.step_adjustment and left > cfg.freeze_before_touchdown:
+            plan = self.adjust.solve(xi, u0, elapsed, u_nom, cfg.step_time, b_nom, self.heading, side)
+            self.last_plan = plan
+            if plan.ok:
+                self.footstep = plan.footstep
+                self.step_duration = max(plan.step_time, elapsed + cfg.freeze_before_touchdown)
+            else:
+                self.stats.solver_failures += 1
+                self.footstep = u_nom
+        elif not cfg.step_adjustment:
+            self.footstep = u_nom
+        # the DCM the nominal plan expects now; the ZMP leans toward the error, inside the sole
+        xi_ref = u0 + (self.footstep + b_nom - u0) * math.exp(self.omega * (elapsed - self.step_duration))
+        zmp = u0 + cfg.ankle_gain * (xi - xi_ref)
+        return self._clamp_to_support(state, zmp, stance)
+
+    def _nominal_offset_before(self, command: Command, side_before: float) -> np.ndarray:
+        t = self.config.step_time
+        step = np.array([command.vx * t, command.vy * t])
+        return rot_z(self.heading)[:2, :2] @ nominal_dcm_offset(step, self.step_width, math.exp(self.omega * t),
+                                                                side_before)
+
+    def _clamp_to_support(self, state: RobotState, zmp: np.ndarray, stance: np.ndarray) -> np.ndarray:
+        """The point of the stance soles' region nearest to zmp: inside the support sole, or for
+        double support inside the box spanned by both soles (a safe inner bound of their hull)."""
+        feet = [i for i in range(2) if stance[i]]
+        rot = rot_z(self.heading)[:2, :2]
+        local = [(rot.T @ (zmp - state.foot_pos[i, :2])) for i in feet]
+        if len(feet) == 1:
+            clamped = np.clip(local[0], -self.half_sole, self.half_sole)
+            return state.foot_pos[feet[0], :2] + rot @ clamped
+        pts = np.array([rot.T @ state.foot_pos[i, :2] for i in feet])
+        lo, hi = pts.min(axis=0) - self.half_sole, pts.max(axis=0) + self.half_sole
+        return rot @ np.clip(rot.T @ zmp, lo, hi)
+
+    # ---- whole-body layer ---------------------------------------------------------------------
+    def _whole_body(self, state: RobotState, com: np.ndarray, com_vel: np.ndarray, zmp: np.ndarray,
+                    stance: np.ndarray) -> JointCommand:
+        cfg, spec = self.config, self.spec
+        acc = np.zeros(3)
+        acc[:2] = self.omega**2 * (com[:2] - zmp)
+        z_ref = self.ground_z + self.com_height
+        acc[2] = cfg.height_kp * (z_ref - com[2]) - cfg.height_kd * com_vel[2]
+        rot = state.base_rot
+        inertia = rot @ spec.composite_inertia_home @ rot.T
+        moment = torso_moment(inertia, rot, rot_z(self.heading), rot @ state.base_ang_vel_body, cfg.torso_kp,
+                              cfg.torso_kd)
+        wrench = np.concatenate([self.mass * (acc + np.array([0.0, 0.0, GRAVITY])), moment])
+        foot_yaw = np.array([np.arctan2(r[1, 0], r[0, 0]) for r in state.foot_rot])
+        t_qp = time.perf_counter()
+        result = self.qp.solve(com, state.foot_pos, stance, foot_yaw, wrench)
+        self.stats.solve_ms.append((time.perf_counter() - t_qp) * 1e3)
+        self.stats.solver_iterations.append(result.iterations)
+        forces = result.inputs
+        if not result.ok:  # counted, and answered by the weight over the stance feet, CoP centred
+            self.stats.solver_failures += 1
+            forces = np.zeros((2, 6))
+            forces[stance, 2] = self.mass * GRAVITY / stance.sum()
+        tau = np.zeros(spec.n_joints)
+        for i, joints in enumerate(spec.leg_joint_slices):
+            if stance[i]:
+                tau[joints] = self.kin.stance_torque(i, forces[i])
+            else:
+                tau[joints] = self._swing_torque(state, i)
+        zeros = np.zeros(spec.n_joints)
+        return JointCommand(state.q.copy(), zeros, zeros, zeros, tau)
+
+    def _swing_torque(self, state: RobotState, leg: int) -> np.ndarray:
+        cfg = self.config
+        swing_s = max(self.step_duration - cfg.double_support, 1e-3)
+        t = min(state.time - self.step_start - cfg.double_support, swing_s)
+        ground = (float(state.terrain_height(*self.footstep)) if state.terrain_height is not None
+                  else self.ground_z)
+        target = np.array([self.footstep[0], self.footstep[1], ground - cfg.touchdown_depth])
+        p, v, _ = swing_point(self.liftoff[leg], target, cfg.swing_height, swing_s, t)
+        return self.kin.swing_torque(leg, state, p, v, cfg.swing, rot_des=rot_z(self.heading))
+
+
+def _configured(cls: type, config: object | None, options: dict) -> object:
+    """The config with keyword options applied (scenario-string options come as floats)."""
+    cfg = config or cls()
+    if not options:
+        return cfg
+    unknown = sorted(set(options) - set(cls.__dataclass_fields__))
+    if unknown:
+        raise ValueError(f"lip_dcm: unknown option(s) {unknown}; expected some of: {', '.join(cls.__dataclass_fields__)}")
+    return replace(cfg, **options)
+
+
+def make_lip_dcm(spec: RobotSpec, **options) -> object:
+    """The biped DCM walker, or the quadruped's LIP/ZMP two-stage controller."""
+    if spec.n_legs == 2:
+        return LipDcmBiped(spec, **options)
+    from locobench.controllers.lip_zmp import LipZmpQuadruped
+
+    return LipZmpQuadruped(spec, **options)
