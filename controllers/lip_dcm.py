@@ -39,14 +39,18 @@ LEFT, RIGHT = 0, 1
 
 @dataclass(frozen=True)
 class LipDcmConfig:
-    step_time: float = 0.35  # s, nominal, touch-down to touch-down
+    # 0.3 s steps with the feet 0.15 m apart (home: 0.20): the lateral sway of the DCM walk is most
+    # of the velocity error (vx 0.3: lateral RMS 0.117 -> 0.079 m/s with both, measured)
+    step_time: float = 0.3  # s, nominal, touch-down to touch-down
+    step_width: float | None = 0.15  # m between the feet, sideways; None: as they stand at home
     double_support: float = 0.06  # s at the start of each step with both feet down
     start_s: float = 0.6  # s of double support before the first step, moving the DCM over the first support foot
     step_adjustment: bool = True  # False: nominal footsteps and timing (ankle strategy only)
     adjustment: StepAdjustmentConfig = field(default_factory=StepAdjustmentConfig)
     freeze_before_touchdown: float = 0.1  # s: the footstep stops moving this long before touch-down
-    velocity_ki: float = 1.0  # 1/s, integral action on the heading-frame velocity error (steps and DCM offsets)
-    velocity_integral_max: float = 0.3  # m/s
+    velocity_ki: float = 3.0  # 1/s, integral action on the heading-frame velocity error (steps and DCM offsets)
+    velocity_integral_max: float = 0.4  # m/s (vx 0.3: mean deficit 0.061 -> 0.008 m/s with 3.0 / 0.4)
+    velocity_integral_window: float = 0.25  # m/s: errors beyond it (a push, a stumble) are not integrated
     dcm_gain: float = 2.0  # k of the DCM tracking law p = xi_d - xi_d'/w + k (xi - xi_d) (start phase)
     ankle_gain: float = 1.0  # ZMP offset from the support foot per m of DCM error (k - 1 of p = xi_d + k e - ...)
     sole_margin: float = 0.01  # m, kept between the planned ZMP and the sole's edge
@@ -82,7 +86,7 @@ class LipDcmBiped:
         self.com_height = spec.nominal_height + float(spec.com_offset_home[2])
         self.omega = lip_omega(self.com_height)
         feet = spec.foot_pos_home
-        self.step_width = float(feet[LEFT, 1] - feet[RIGHT, 1])
+        self.step_width = cfg.step_width or float(feet[LEFT, 1] - feet[RIGHT, 1])
         self.half_sole = spec.foot_size[0][:2] - cfg.sole_margin
         self.adjust = StepAdjustment(cfg.adjustment, self.omega)
 
@@ -135,6 +139,8 @@ class LipDcmBiped:
         rot = rot_z(state.yaw)[:2, :2]
         v = rot.T @ state.base_lin_vel_world[:2]
         err = np.array([command.vx, command.vy]) - v
+        if np.abs(err).max() > cfg.velocity_integral_window:
+            return
         self.v_integral = np.clip(self.v_integral + cfg.velocity_ki * self.control_dt * err,
                                   -cfg.velocity_integral_max, cfg.velocity_integral_max)
 
@@ -281,7 +287,8 @@ def _configured(cls: type, config: object | None, options: dict) -> object:
         return cfg
     unknown = sorted(set(options) - set(cls.__dataclass_fields__))
     if unknown:
-        raise ValueError(f"lip_dcm: unknown option(s) {unknown}; expected some of: {', '.join(cls.__dataclass_fields__)}")
+        raise ValueError(f"lip_dcm: unknown option(s) {unknown}; "
+                         f"expected some of: {', '.join(cls.__dataclass_fields__)}")
     return replace(cfg, **options)
 
 

@@ -122,8 +122,9 @@ def train(cfg: TrainConfig, out: Path, resume: Path | None = None, evaluate: boo
     meta = {"robot": cfg.robot, "framework": cfg.framework, "task": cfg.task, "control_dt": env_cfg.control_dt,
             "iterations": done_iterations, "env_steps": done_iterations * per_iteration, "seed": cfg.seed,
             "wall_s": wall, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "metrics": metrics,
+            # the ppo controller rebuilds the same observation from these
             "observation": _jsonable(asdict(env_cfg.observation)),
-            "gait_clock": None if env_cfg.gait_clock is None else _jsonable(asdict(env_cfg.gait_clock))}  # the ppo controller rebuilds the same obs
+            "gait_clock": None if env_cfg.gait_clock is None else _jsonable(asdict(env_cfg.gait_clock))}
     save_policy(out / "policy.pt", network, meta)
     summary: dict[str, Any] = {**meta, "config": _jsonable(asdict(cfg)), "policy": str(out / "policy.pt")}
     if evaluate:
