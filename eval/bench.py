@@ -126,6 +126,8 @@ def bench_markdown(results: dict[str, dict[str, float]], num_envs: int) -> str:
 CONTROLLER_CASES = (
     ("quadruped", "convex_mpc", "flat:vx=0.5,duration=10"),
     ("biped", "convex_mpc", "flat:vx=0.3,duration=10"),
+    ("quadruped", "lip_dcm", "flat:vx=0.5,duration=10"),
+    ("biped", "lip_dcm", "flat:vx=0.3,duration=10"),
 )
 
 
@@ -145,6 +147,7 @@ def bench_controller(robot: str, controller: str, scenario: str, repeats: int = 
             "solve_ms_p95": float(np.percentile(s.solve_ms, 95)) if s.solve_ms else float("nan"),
             "tick_act_ms_p95": (float(np.percentile(s.solve_tick_act_ms, 95)) if s.solve_tick_act_ms
                                 else float("nan")),
+            "act_ms_median": float(np.median(s.act_ms)),
             "act_ms_p95": float(np.percentile(s.act_ms, 95)),
             "real_time_factor": record["duration_s"] / record["wall_s"],
             "success": float(record["success"]),
@@ -155,12 +158,12 @@ def bench_controller(robot: str, controller: str, scenario: str, repeats: int = 
 def controller_markdown(results: list[tuple[str, str, str, dict[str, float]]]) -> str:
     lines = [
         "| robot | controller | scenario | QP solve median ms | QP solve p95 ms | act() p95 at solve ticks, ms | "
-        "act() p95 all ticks, ms | real-time factor (physics + control) |",
+        "act() median / p95 all ticks, ms | real-time factor (physics + control) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for robot, controller, scenario, r in results:
         lines.append(f"| {robot} | {controller} | `{scenario}` | {r['solve_ms_median']:.2f} | "
-                     f"{r['solve_ms_p95']:.2f} | {r['tick_act_ms_p95']:.2f} | {r['act_ms_p95']:.2f} | "
+                     f"{r['solve_ms_p95']:.2f} | {r['tick_act_ms_p95']:.2f} | {r['act_ms_median']:.2f} / {r['act_ms_p95']:.2f} | "
                      f"{r['real_time_factor']:.1f} |")
     return "\n".join(lines)
 
