@@ -39,10 +39,11 @@ LEFT, RIGHT = 0, 1
 
 @dataclass(frozen=True)
 class LipDcmConfig:
-    # 0.3 s steps with the feet 0.15 m apart (home: 0.20): the lateral sway of the DCM walk is most
-    # of the velocity error (vx 0.3: lateral RMS 0.117 -> 0.079 m/s with both, measured)
+    # 0.3 s steps with the feet 0.14 m apart (home: 0.20): the lateral sway of the DCM walk is most
+    # of the velocity error (vx 0.3: lateral RMS 0.117 -> 0.079 m/s with 0.3 s and 0.15 m; with
+    # 0.14 m the scenario's vel_rmse is 0.098, measured)
     step_time: float = 0.3  # s, nominal, touch-down to touch-down
-    step_width: float | None = 0.15  # m between the feet, sideways; None: as they stand at home
+    step_width: float | None = 0.14  # m between the feet, sideways; None: as they stand at home
     double_support: float = 0.06  # s at the start of each step with both feet down
     start_s: float = 0.6  # s of double support before the first step, moving the DCM over the first support foot
     step_adjustment: bool = True  # False: nominal footsteps and timing (ankle strategy only)
