@@ -53,7 +53,8 @@ class LipDcmConfig:
     velocity_integral_max: float = 0.4  # m/s (vx 0.3: mean deficit 0.061 -> 0.008 m/s with 3.0 / 0.4)
     velocity_integral_window: float = 0.25  # m/s: errors beyond it (a push, a stumble) are not integrated
     dcm_gain: float = 2.0  # k of the DCM tracking law p = xi_d - xi_d'/w + k (xi - xi_d) (start phase)
-    ankle_gain: float = 2.0  # k of p = u0 + k (xi - xi_ref) in single support: k > 1 makes the DCM error decay at (k - 1) w
+    # k of p = u0 + k (xi - xi_ref) in single support: k > 1 makes the DCM error decay at (k - 1) w
+    ankle_gain: float = 2.0
     sole_margin: float = 0.01  # m, kept between the planned ZMP and the sole's edge
     height_kp: float = 100.0  # 1/s^2, CoM height
     height_kd: float = 20.0

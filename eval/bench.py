@@ -163,7 +163,8 @@ def controller_markdown(results: list[tuple[str, str, str, dict[str, float]]]) -
     ]
     for robot, controller, scenario, r in results:
         lines.append(f"| {robot} | {controller} | `{scenario}` | {r['solve_ms_median']:.2f} | "
-                     f"{r['solve_ms_p95']:.2f} | {r['tick_act_ms_p95']:.2f} | {r['act_ms_median']:.2f} / {r['act_ms_p95']:.2f} | "
+                     f"{r['solve_ms_p95']:.2f} | {r['tick_act_ms_p95']:.2f} | "
+                     f"{r['act_ms_median']:.2f} / {r['act_ms_p95']:.2f} | "
                      f"{r['real_time_factor']:.1f} |")
     return "\n".join(lines)
 

@@ -123,7 +123,8 @@ def test_wrench_qp_reproduces_a_feasible_wrench_and_keeps_the_cop_in_the_soles()
     assert np.hypot(f[0], f[1]) <= 0.6 * math.sqrt(2) * f[2]
 
 
-@pytest.mark.parametrize("robot, scenario", [("biped", "flat:vx=0.3,duration=6"), ("quadruped", "flat:vx=0.5,duration=6")])
+@pytest.mark.parametrize("robot, scenario", [("biped", "flat:vx=0.3,duration=6"),
+                                             ("quadruped", "flat:vx=0.5,duration=6")])
 def test_lip_dcm_walks_both_robots(robot, scenario):
     record = run_episode(robot, "lip_dcm", scenario, seed=0)
     assert record["success"] and not record["fell"], record
