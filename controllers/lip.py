@@ -20,11 +20,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import osqp
 import scipy.sparse as sparse
+from locobench.controllers.osqp_workspace import OSQPWorkspace
 from locobench.controllers.srb import GRAVITY
-
-_OSQP_OK = (1, 2)
 
 
 def lip_omega(height: float) -> float:
@@ -96,13 +94,14 @@ class StepAdjustment:
 
     def __init__(self, cfg: StepAdjustmentConfig, omega: float):
         self.cfg, self.omega = cfg, omega
-        self._solver: osqp.OSQP | None = None
         self._p = sparse.diags([2 * cfg.w_step, 2 * cfg.w_step, 2 * cfg.w_tau, 2 * cfg.w_offset,
                                 2 * cfg.w_offset]).tocsc()
         # rows 0-1: u + b - k tau = u0 (k = (xi - u0) e^{-w t}); rows 2-3: heading-frame reach of u;
         # row 4: tau bounds. The pattern is fixed; k and the heading change the values.
         self._rows = np.array([0, 2, 3, 1, 2, 3, 0, 1, 4, 0, 1])
         self._cols = np.array([0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 4])
+        self._qp = OSQPWorkspace(lambda a, _: (self._p, sparse.csc_matrix((a, (self._rows, self._cols)), shape=(5, 5))),
+                                 polishing=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=4000)
 
     def tau_bounds(self) -> tuple[float, float]:
         return (math.exp(self.omega * self.cfg.step_time_min), math.exp(self.omega * self.cfg.step_time_max))
@@ -128,16 +127,9 @@ class StepAdjustment:
         tau_nom = math.exp(w * nominal_time)
         q = -2.0 * np.array([cfg.w_step * nominal_step[0], cfg.w_step * nominal_step[1], cfg.w_tau * tau_nom,
                              cfg.w_offset * nominal_offset[0], cfg.w_offset * nominal_offset[1]])
-        if self._solver is None:
-            a = sparse.csc_matrix((values, (self._rows, self._cols)), shape=(5, 5))
-            self._solver = osqp.OSQP()
-            self._solver.setup(self._p, q, a, lower, upper, verbose=False, polishing=True, eps_abs=1e-7,
-                               eps_rel=1e-7, max_iter=4000)
-        else:
-            self._solver.update(Ax=values, q=q, l=lower, u=upper)
-        res = self._solver.solve(raise_error=False)
+        res = self._qp.solve(q, lower, upper, values)
         z = res.x
-        if res.info.status_val not in _OSQP_OK or not np.all(np.isfinite(z)) or z[2] <= 1.0:
+        if not res.ok or z[2] <= 1.0:
             return StepPlan(np.asarray(nominal_step, float).copy(), nominal_time, np.asarray(nominal_offset), False)
         return StepPlan(z[:2].copy(), math.log(z[2]) / w, z[3:5].copy(), True)
 
@@ -193,7 +185,9 @@ class ZmpPlanner:
         self._b_pos = np.array([i for i, k in enumerate(self._kinds) if k[0] == "B"])
         self._b_idx = np.array([(k[1], k[2], k[3], k[4]) for k in self._kinds if k[0] == "B"])
         self._n_rows = self.nx + h + self.nl
-        self._solver: osqp.OSQP | None = None
+        shape = (self._n_rows, self.nx + self.nl)
+        self._qp = OSQPWorkspace(lambda a, _: (self._p, sparse.csc_matrix((a, (self._rows, self._cols)), shape=shape)),
+                                 polishing=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=4000, warm_starting=True)
 
     def solve(self, com: np.ndarray, com_vel: np.ndarray, v_des: np.ndarray, feet: np.ndarray,
               contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -214,16 +208,8 @@ class ZmpPlanner:
         ref = np.concatenate([com[None] + steps * v_des[None], np.broadcast_to(v_des, (h, 2))], axis=1)
         centre = contact / np.maximum(contact.sum(axis=1, keepdims=True), 1)
         q = np.concatenate([-2 * self._wx * ref.ravel(), -2 * cfg.w_centre * centre.ravel()])
-        if self._solver is None:
-            a = sparse.csc_matrix((values, (self._rows, self._cols)), shape=(self._n_rows, self.nx + self.nl))
-            self._solver = osqp.OSQP()
-            self._solver.setup(self._p, q, a, lower, upper, verbose=False, polishing=False, eps_abs=1e-5,
-                               eps_rel=1e-5, max_iter=4000, warm_starting=True)
-        else:
-            self._solver.update(Ax=values, q=q, l=lower, u=upper)
-        res = self._solver.solve(raise_error=False)
-        ok = res.info.status_val in _OSQP_OK and bool(np.all(np.isfinite(res.x)))
-        if not ok:
+        res = self._qp.solve(q, lower, upper, values)
+        if not res.ok:
             return np.zeros((h, 2)), np.zeros((h, 2)), False
         lam = res.x[self.nx :].reshape(h, nf)
         zmp = np.einsum("kf,kfa->ka", lam, feet)

@@ -23,10 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import osqp
 import scipy.sparse as sparse
-
-_OSQP_OK = (1, 2)  # solved, solved inaccurate
+from locobench.controllers.osqp_workspace import OSQPWorkspace
 
 
 @dataclass(frozen=True)
@@ -105,7 +103,8 @@ class ForceQP:
         r = 2.0 * cfg.r_weight * cfg.input_scale**2  # the weight of the scaled inputs
         self._p = sparse.diags(np.concatenate([2.0 * self._weights, np.full(self.nu, r)])).tocsc()
         self._build_matrix()
-        self._solver: osqp.OSQP | None = None
+        self._qp = OSQPWorkspace(self._matrices, warm_starting=True, polishing=False, eps_abs=cfg.eps_abs,
+                                 eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
         self._last: tuple[np.ndarray, np.ndarray] | None = None
 
     # ---- the constraint matrix: a fixed pattern whose values are gathered from a source vector ----
@@ -163,23 +162,17 @@ class ForceQP:
         first = a_d[0] @ x0
         self._lower[:n] = first
         self._upper[:n] = first
-        if self._solver is None:
-            a = sparse.csc_matrix((ax, self._a_rows, self._a_indptr), shape=(self._n_rows, self.nx + self.nu))
-            self._solver = osqp.OSQP()
-            self._solver.setup(self._p, q, a, self._lower, self._upper, verbose=False, warm_starting=True,
-                               polishing=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
-        else:
-            self._solver.update(Ax=ax, q=q, l=self._lower, u=self._upper)
-            if self._last is not None:
-                self._solver.warm_start(x=self._last[0], y=self._last[1])
-        res = self._solver.solve(raise_error=False)  # a failure is counted by the caller
-        ok = res.info.status_val in _OSQP_OK and bool(np.all(np.isfinite(res.x)))
-        if not ok:
+        res = self._qp.solve(q, self._lower, self._upper, ax, warm=self._last)
+        if not res.ok:
             self._last = None
-            return QPResult(np.zeros((cfg.n_feet, cfg.per_foot)), False, int(res.info.iter))
+            return QPResult(np.zeros((cfg.n_feet, cfg.per_foot)), False, res.iterations)
         self._last = (self._shifted(res.x, n, m), res.y.copy())
         u0 = res.x[self.nx : self.nx + m].reshape(cfg.n_feet, cfg.per_foot) * cfg.input_scale
-        return QPResult(u0 * contact[0, :, None], True, int(res.info.iter))
+        return QPResult(u0 * contact[0, :, None], True, res.iterations)
+
+    def _matrices(self, a_values: np.ndarray, p_values: None) -> tuple[sparse.csc_matrix, sparse.csc_matrix]:
+        a = sparse.csc_matrix((a_values, self._a_rows, self._a_indptr), shape=(self._n_rows, self.nx + self.nu))
+        return self._p, a
 
     def _shifted(self, z: np.ndarray, n: int, m: int) -> np.ndarray:
         """The solution moved one step earlier (last step repeated): the next solve's warm start."""

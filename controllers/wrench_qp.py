@@ -16,12 +16,10 @@ values (not pattern) every solve.
 from __future__ import annotations
 
 import numpy as np
-import osqp
 import scipy.sparse as sparse
 from locobench.controllers.mpc_qp import ForceQPConfig, QPResult, foot_constraint_rows
+from locobench.controllers.osqp_workspace import OSQPWorkspace
 from locobench.controllers.srb import rotation_error, skew
-
-_OSQP_OK = (1, 2)  # solved, solved inaccurate
 
 
 class WrenchQP:
@@ -44,7 +42,8 @@ class WrenchQP:
         self._lower, self._upper = lower, upper.copy()
         self._fz_row = np.array([r for r, c, k in zip(rows, cols, const, strict=True)
                                  if c % cfg.per_foot == 2 and k == 1.0 and lower[r] == 0.0])
-        self._solver: osqp.OSQP | None = None
+        self._qp = OSQPWorkspace(self._matrices, warm_starting=True, polishing=False, eps_abs=cfg.eps_abs,
+                                 eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
         self._last: tuple[np.ndarray, np.ndarray] | None = None
 
     def wrench_matrix(self, com: np.ndarray, feet: np.ndarray) -> np.ndarray:
@@ -75,24 +74,18 @@ class WrenchQP:
         a_values = self._const + self._cos * c + self._sin * sn
         upper = self._upper
         upper[self._fz_row] = stance * (cfg.fz_max / s)
-        if self._solver is None:
-            p_mat = sparse.csc_matrix((p_values, (self._p_rows, self._p_cols)), shape=(self.m, self.m))
-            a_mat = sparse.csc_matrix((a_values, (self._a_rows, self._a_cols)), shape=(self._n_rows, self.m))
-            self._solver = osqp.OSQP()
-            self._solver.setup(p_mat, q, a_mat, self._lower, upper, verbose=False, warm_starting=True,
-                               polishing=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
-        else:
-            self._solver.update(Px=p_values, Ax=a_values, q=q, l=self._lower, u=upper)
-            if self._last is not None:
-                self._solver.warm_start(x=self._last[0], y=self._last[1])
-        res = self._solver.solve(raise_error=False)  # a failure is counted by the caller
-        ok = res.info.status_val in _OSQP_OK and bool(np.all(np.isfinite(res.x)))
-        if not ok:
+        res = self._qp.solve(q, self._lower, upper, a_values, p_values, warm=self._last)
+        if not res.ok:
             self._last = None
-            return QPResult(np.zeros((cfg.n_feet, cfg.per_foot)), False, int(res.info.iter))
+            return QPResult(np.zeros((cfg.n_feet, cfg.per_foot)), False, res.iterations)
         self._last = (res.x.copy(), res.y.copy())
         u = res.x.reshape(cfg.n_feet, cfg.per_foot) * s
-        return QPResult(u * stance[:, None], True, int(res.info.iter))
+        return QPResult(u * stance[:, None], True, res.iterations)
+
+    def _matrices(self, a_values: np.ndarray, p_values: np.ndarray) -> tuple[sparse.csc_matrix, sparse.csc_matrix]:
+        p = sparse.csc_matrix((p_values, (self._p_rows, self._p_cols)), shape=(self.m, self.m))
+        a = sparse.csc_matrix((a_values, (self._a_rows, self._a_cols)), shape=(self._n_rows, self.m))
+        return p, a
 
 
 def torso_moment(inertia_world: np.ndarray, rot: np.ndarray, rot_des: np.ndarray, omega_world: np.ndarray,

@@ -1,0 +1,54 @@
+"""One OSQP problem of fixed sparsity, set up on the first solve and updated in place after.
+
+Every QP of the model-based controllers (convex MPC's force QP, the wrench QP, step adjustment, the
+ZMP plan) keeps its matrix pattern and changes only values, q and bounds between solves: this is
+the setup / update / warm start / status check they all need, written once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+
+OSQP_OK = (1, 2)  # solved, solved inaccurate
+
+
+@dataclass
+class OSQPSolution:
+    x: np.ndarray
+    y: np.ndarray
+    ok: bool  # solved (or solved inaccurate) with a finite solution; a failure is counted by the caller
+    iterations: int
+
+
+class OSQPWorkspace:
+    """`build(a_values, p_values) -> (P, A)` makes the sparse matrices for the first solve; later
+    solves pass the new values in the same (CSC) order, P's only where P changes."""
+
+    def __init__(self, build: Callable[[np.ndarray, np.ndarray | None], tuple[sparse.csc_matrix, sparse.csc_matrix]],
+                 **settings):
+        self._build = build
+        self._settings = {"verbose": False, **settings}
+        self._solver: osqp.OSQP | None = None
+
+    def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray, a_values: np.ndarray,
+              p_values: np.ndarray | None = None,
+              warm: tuple[np.ndarray, np.ndarray] | None = None) -> OSQPSolution:
+        if self._solver is None:
+            p, a = self._build(a_values, p_values)
+            self._solver = osqp.OSQP()
+            self._solver.setup(p, q, a, lower, upper, **self._settings)
+        else:
+            update = {"Ax": a_values, "q": q, "l": lower, "u": upper}
+            if p_values is not None:
+                update["Px"] = p_values
+            self._solver.update(**update)
+            if warm is not None:
+                self._solver.warm_start(x=warm[0], y=warm[1])
+        res = self._solver.solve(raise_error=False)
+        ok = res.info.status_val in OSQP_OK and bool(np.all(np.isfinite(res.x)))
+        return OSQPSolution(res.x, res.y, ok, int(res.info.iter))
