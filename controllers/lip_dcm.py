@@ -177,25 +177,29 @@ class LipDcmBiped:
         stance[self.support] = True
         return stance
 
-    def _nominal(self, state: RobotState, command: Command, u0: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    def _nominal(self, command: Command, u0: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """Nominal next footstep (world xy), DCM offset (world) and side (+1: the left foot steps)."""
         side = 1.0 if self.swing_leg == LEFT else -1.0
-        t = self.config.step_time
-        step = (np.array([command.vx, command.vy]) + self.v_integral) * t
-        rot = rot_z(self.heading + command.yaw_rate * t)[:2, :2]
-        u_nom = u0 + rot @ np.array([step[0], side * self.step_width + step[1]])
-        b_nom = rot @ nominal_dcm_offset(step, self.step_width, math.exp(self.omega * t), side)
-        return u_nom, b_nom, side
+        step = (np.array([command.vx, command.vy]) + self.v_integral) * self.config.step_time
+        yaw = self.heading + command.yaw_rate * self.config.step_time
+        u_nom = u0 + rot_z(yaw)[:2, :2] @ np.array([step[0], side * self.step_width + step[1]])
+        return u_nom, self._dcm_offset(step, side, yaw), side
+
+    def _dcm_offset(self, step: np.ndarray, side: float, yaw: float) -> np.ndarray:
+        """The nominal end-of-step DCM offset (world) for a step (heading frame) toward `side`."""
+        tau = math.exp(self.omega * self.config.step_time)
+        return rot_z(yaw)[:2, :2] @ nominal_dcm_offset(step, self.step_width, tau, side)
 
     def _zmp(self, state: RobotState, command: Command, xi: np.ndarray, stance: np.ndarray) -> np.ndarray:
         """The desired ZMP (world xy); updates the next footstep and step time on the way."""
         cfg = self.config
         u0 = state.foot_pos[self.support, :2]
-        u_nom, b_nom, side = self._nominal(state, command, u0)
+        u_nom, b_nom, side = self._nominal(command, u0)
         if self.starting:  # move the DCM to where a periodic step onto the support foot starts
             if self.xi0 is None:
                 self.xi0 = xi.copy()
-            target = u0 + self._nominal_offset_before(command, -side)
+            step = np.array([command.vx, command.vy]) * cfg.step_time
+            target = u0 + self._dcm_offset(step, -side, self.heading)  # where the step onto u0 ends
             u = min(1.0, (state.time - self.t_start) / cfg.start_s)
             s, ds = 3 * u**2 - 2 * u**3, (6 * u - 6 * u**2) / cfg.start_s
             xi_d, xi_d_rate = self.xi0 + s * (target - self.xi0), ds * (target - self.xi0)
@@ -220,21 +224,15 @@ class LipDcmBiped:
         zmp = u0 + cfg.ankle_gain * (xi - xi_ref)
         return self._clamp_to_support(state, zmp, stance)
 
-    def _nominal_offset_before(self, command: Command, side_before: float) -> np.ndarray:
-        t = self.config.step_time
-        step = np.array([command.vx * t, command.vy * t])
-        return rot_z(self.heading)[:2, :2] @ nominal_dcm_offset(step, self.step_width, math.exp(self.omega * t),
-                                                                side_before)
-
     def _clamp_to_support(self, state: RobotState, zmp: np.ndarray, stance: np.ndarray) -> np.ndarray:
-        """The point of the stance soles' region nearest to zmp: inside the support sole, or for
-        double support inside the box spanned by both soles (a safe inner bound of their hull)."""
+        """zmp clamped (in the heading frame) to the support sole, or in double support to the box
+        spanning both soles; with staggered feet that box reaches beyond their hull, where the wrench
+        QP's CoP rows keep the forces feasible."""
         feet = [i for i in range(2) if stance[i]]
         rot = rot_z(self.heading)[:2, :2]
-        local = [(rot.T @ (zmp - state.foot_pos[i, :2])) for i in feet]
         if len(feet) == 1:
-            clamped = np.clip(local[0], -self.half_sole, self.half_sole)
-            return state.foot_pos[feet[0], :2] + rot @ clamped
+            foot = state.foot_pos[feet[0], :2]
+            return foot + rot @ np.clip(rot.T @ (zmp - foot), -self.half_sole, self.half_sole)
         pts = np.array([rot.T @ state.foot_pos[i, :2] for i in feet])
         lo, hi = pts.min(axis=0) - self.half_sole, pts.max(axis=0) + self.half_sole
         return rot @ np.clip(rot.T @ zmp, lo, hi)

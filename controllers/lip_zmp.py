@@ -89,7 +89,7 @@ class LipZmpQuadruped(ConvexMPC):
         w_des = np.array([0.0, 0.0, command.yaw_rate])
         moment = torso_moment(inertia, rot, rot_z(yaw), omega_w - w_des, cfg.torso_kp, cfg.torso_kd)
         wrench = np.concatenate([self.srb.params.mass * (acc + np.array([0.0, 0.0, GRAVITY])), moment])
-        stance, _ = self.scheduler.phases(state.time)
+        stance = self._was_stance  # this tick's contact schedule, as ConvexMPC.act just recorded it
         result = self._wrench_qp.solve(com, state.foot_pos, stance, np.zeros(self.spec.n_legs), wrench)
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
         self.stats.solver_iterations.append(result.iterations)

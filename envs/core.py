@@ -241,6 +241,7 @@ class LocomotionCore:
         self.episode_steps = np.zeros(n, dtype=np.int64)
         self.foot_z = np.zeros((n, nf))  # foot site heights (world), one physics step behind qpos
         self._foot_sites = list(spec.foot_site_ids)
+        self._gather_foot_z = clock is not None and cfg.reward is not None  # only the clock's rewards read it
         self._obs_scales = actor_scales(cfg.observation, nj, nj, clock is not None)
         self.reward_terms = np.zeros((n, 0))  # (N, n_terms) of the last step; names: rewards.term_dict
 
@@ -435,7 +436,8 @@ class LocomotionCore:
                     collisions += 1
                     forbidden += idx.forbidden_list[robot]
         self.foot_contact[i] = flags
-        self.foot_z[i] = d.site_xpos[self._foot_sites, 2]
+        if self._gather_foot_z:
+            self.foot_z[i] = d.site_xpos[self._foot_sites, 2]
         self.n_forbidden[i], self.n_collisions[i] = forbidden, collisions
         floor = slot.terrain_floor
         self.base_terrain_height[i] = (floor if floor is not None

@@ -153,7 +153,7 @@ def test_step_adjustment_is_what_saves_a_sideways_push():
             fell, _ = env.advance(ctrl.act(state, env.command))
             state = env.robot_state()
             if 3.0 < state.time < 3.6 and ctrl.swing_leg == 0 and not ctrl.starting:
-                u_nom, _, _ = ctrl._nominal(state, env.command, state.foot_pos[ctrl.support, :2])
+                u_nom, _, _ = ctrl._nominal(env.command, state.foot_pos[ctrl.support, :2])
                 offsets.append(ctrl.footstep[1] - u_nom[1])
         outcome[adjust] = (max(offsets), fell)
     assert outcome[True][0] > 0.03 and not outcome[True][1]  # stepped toward the push (+y) and stayed up
