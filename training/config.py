@@ -19,7 +19,10 @@ class PPOConfig:
     schedule: str = "fixed"
     desired_kl: float = 0.01  # used by the adaptive schedule; SB3 stops an update's epochs at 2x it
     clip: float = 0.2
-    entropy_coef: float = 0.01
+    # 0.01 (legged_gym's) grew the action std 0.33 -> 0.53 (quadruped) and 0.50 -> 1.03 (biped) over
+    # 1,100 rsl-rl iterations at 128 envs while the reward plateaued (measured): the bonus outweighed
+    # the small-batch policy gradient
+    entropy_coef: float = 0.002
     epochs: int = 5
     minibatches: int = 4
     gamma: float = 0.99

@@ -57,11 +57,12 @@ class RobotTraining:
     gait: str  # the controllers' gait (controllers/gait.py) whose schedule the gait clock follows
     command_ranges: tuple[tuple[float, float], ...]  # vx, vy, yaw rate: about the benchmark's commands
     clearance: float  # m, swing height target of the foot site
+    push_dv: tuple[float, float]  # m/s, random training pushes: above the benchmark's pushes for the robot
 
 
 ROBOT_TRAINING = {
-    4: RobotTraining("trot", ((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), 0.08),
-    2: RobotTraining("walk", ((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), 0.10),
+    4: RobotTraining("trot", ((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), 0.08, (0.1, 0.7)),
+    2: RobotTraining("walk", ((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), 0.10, (0.1, 0.4)),
 }
 TRAINING_PHYSICS_DT = 0.004  # s; evaluation always runs the benchmark's 0.002 s (MuJoCo Playground trains at 0.004)
 TRAINING_REWARD = RewardConfig(feet_air_time=0.0, gait_contact=0.6, feet_clearance=0.3)
@@ -85,7 +86,7 @@ def training_env(robot: str, task: str) -> EnvConfig:
     return EnvConfig(
         robot=robot, task="push", control_dt=0.02, physics_dt=TRAINING_PHYSICS_DT, max_episode_s=20.0,
         command=CommandConfig(sample=True, resample_s=5.0, ranges=choice.command_ranges, ramp_s=0.5),
-        push=PushConfig(random=True, interval_s=(4.0, 8.0), dv_range=(0.1, 0.5), duration_s=0.1),
+        push=PushConfig(random=True, interval_s=(4.0, 8.0), dv_range=choice.push_dv, duration_s=0.1),
         terrain=terrain, friction=(0.5, 1.25), added_mass=(-0.08 * mass, 0.08 * mass), motor_strength=(0.9, 1.1),
         init_joint_noise=0.05, gait_clock=GaitClock(gait.period, gait.offsets, gait.duty),
         reward=replace(TRAINING_REWARD, clearance_target=choice.clearance),
