@@ -271,14 +271,17 @@ class LocomotionCore:
     def seed(self, i: int, seed: int | None) -> None:
         self.slots[i].rng = np.random.default_rng(seed)
 
-    def reset(self, i: int) -> None:
-        """Start a new episode in slot i, drawing everything random from the slot's generator."""
+    def reset(self, i: int, terrain: TerrainConfig | None = None) -> None:
+        """Start a new episode in slot i, drawing everything random from the slot's generator.
+
+        `terrain` replaces the config's terrain for this episode (an RL terrain curriculum)."""
         cfg, spec, slot = self.config, self.spec, self.slots[i]
         rng = slot.rng
+        terrain = cfg.terrain if terrain is None else terrain
         terrain_seed = int(rng.integers(2**31))
-        key = (cfg.terrain, terrain_seed if cfg.terrain.type in SEEDED_TERRAINS else 0)
+        key = (terrain, terrain_seed if terrain.type in SEEDED_TERRAINS else 0)
         if key != slot.terrain_key:
-            slot.model, slot.terrain, slot.index, slot.terrain_key = self._model_for(cfg.terrain, terrain_seed)
+            slot.model, slot.terrain, slot.index, slot.terrain_key = self._model_for(terrain, terrain_seed)
             slot.data = mujoco.MjData(slot.model)
             slot.bind(spec.torso_id)
         m, d = slot.model, slot.data

@@ -6,6 +6,7 @@ import numpy as np
 import torch
 from locobench.envs.core import EnvConfig
 from locobench.training.batched import BatchedTask
+from locobench.training.curriculum import TerrainCurriculum
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
@@ -14,8 +15,9 @@ class LocomotionRslRlVecEnv(VecEnv):
     """rsl-rl's VecEnv: `step` returns (obs, rewards, dones, extras) with extras["time_outs"]
     (truncations to bootstrap) and extras["log"] (episode means, keys starting with "/")."""
 
-    def __init__(self, config: EnvConfig, num_envs: int, seed: int = 0, device: str = "cpu"):
-        self.task = BatchedTask(config, num_envs, seed)
+    def __init__(self, config: EnvConfig, num_envs: int, seed: int = 0, device: str = "cpu",
+                 curriculum: TerrainCurriculum | None = None):
+        self.task = BatchedTask(config, num_envs, seed, curriculum)
         core = self.task.core
         self.num_envs = num_envs
         self.num_actions = core.n_action
@@ -44,9 +46,9 @@ class LocomotionRslRlVecEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         out = self.task.step(actions.detach().cpu().numpy().astype(np.float64))
         extras: dict = {"time_outs": torch.as_tensor(out.truncated, device=self.device)}
-        if out.finished:
-            extras["log"] = {"/episode_return": float(np.mean([r for _, r, _ in out.finished])),
-                             "/episode_length": float(np.mean([n for _, _, n in out.finished]))}
+        log = self.task.episode_log(out)
+        if log:
+            extras["log"] = log
         reward = torch.as_tensor(out.reward, dtype=torch.float32, device=self.device)
         dones = torch.as_tensor(out.done, device=self.device).to(torch.long)
         return self._tensordict(out.obs), reward, dones, extras

@@ -10,14 +10,17 @@ import numpy as np
 from locobench.envs.core import EnvConfig
 from locobench.envs.locomotion_env import action_space
 from locobench.training.batched import BatchedTask
+from locobench.training.curriculum import TerrainCurriculum
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvObs, VecEnvStepReturn
 
 
 class LocomotionSB3VecEnv(VecEnv):
     """Actor observations only (SB3's PPO has one observation for actor and critic)."""
 
-    def __init__(self, config: EnvConfig, num_envs: int, seed: int = 0):
-        self.task = BatchedTask(config, num_envs, seed)
+    def __init__(self, config: EnvConfig, num_envs: int, seed: int = 0,
+                 curriculum: TerrainCurriculum | None = None):
+        self.task = BatchedTask(config, num_envs, seed, curriculum)
+        self.last_log: dict[str, float] = {}  # episode_log of the last step that ended episodes
         core = self.task.core
         clip = core.config.observation.clip
         obs_space = gym.spaces.Box(-clip, clip, (core.actor_dim,), np.float32)
@@ -44,6 +47,8 @@ class LocomotionSB3VecEnv(VecEnv):
             infos[i]["TimeLimit.truncated"] = bool(out.truncated[i])
         for i, ret, length in out.finished:
             infos[i]["episode"] = {"r": ret, "l": length}
+        if out.finished:
+            self.last_log = self.task.episode_log(out)
         return out.obs["policy"], out.reward.astype(np.float32), done, infos
 
     def close(self) -> None:

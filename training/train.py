@@ -25,6 +25,7 @@ from locobench.envs.robots import load_robot
 from locobench.envs.tasks import CommandConfig, PushConfig
 from locobench.envs.terrain import TerrainConfig
 from locobench.training.config import PPOConfig, rsl_rl_train_config
+from locobench.training.curriculum import TerrainCurriculum
 from tqdm import tqdm
 
 FRAMEWORKS = ("sb3", "rsl_rl")
@@ -58,11 +59,13 @@ class RobotTraining:
     command_ranges: tuple[tuple[float, float], ...]  # vx, vy, yaw rate: about the benchmark's commands
     clearance: float  # m, swing height target of the foot site
     push_dv: tuple[float, float]  # m/s, random training pushes: above the benchmark's pushes for the robot
+    curriculum: TerrainCurriculum  # --task rough
 
 
 ROBOT_TRAINING = {
-    4: RobotTraining("trot", ((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), 0.08, (0.1, 0.7)),
-    2: RobotTraining("walk", ((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), 0.10, (0.1, 0.4)),
+    4: RobotTraining("trot", ((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), 0.08, (0.1, 0.7), TerrainCurriculum()),
+    2: RobotTraining("walk", ((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), 0.10, (0.1, 0.4),
+                     TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02), size_max=(0.0, 0.03, 8.0, 0.05, 0.04))),
 }
 TRAINING_PHYSICS_DT = 0.004  # s; evaluation always runs the benchmark's 0.002 s (MuJoCo Playground trains at 0.004)
 TRAINING_REWARD = RewardConfig(feet_air_time=0.0, gait_contact=0.6, feet_clearance=0.3)
@@ -71,7 +74,8 @@ TRAINING_REWARD = RewardConfig(feet_air_time=0.0, gait_contact=0.6, feet_clearan
 def training_env(robot: str, task: str) -> EnvConfig:
     """The training distribution: sampled commands, a gait clock, random pushes through the
     benchmark's push mechanism, and domain randomisation of friction, torso payload (+-8 % of the
-    mass) and motor strength (legged_gym's ranges, REFERENCES.md).
+    mass) and motor strength (legged_gym's ranges, REFERENCES.md). The ground is flat; `rough`
+    adds the terrain curriculum (`training_curriculum`), which sets each episode's terrain.
 
     The gait clock (envs/gait_clock.py) and the coarser physics step are what make stepping
     learnable in tens of minutes on two CPU cores; the policy runs at the same 50 Hz either way."""
@@ -81,16 +85,22 @@ def training_env(robot: str, task: str) -> EnvConfig:
     mass = spec.total_mass
     choice = ROBOT_TRAINING[spec.n_legs]
     gait = gaits_for(spec.n_legs)[choice.gait]
-    terrain = (TerrainConfig(type="rough", level=1, patch_start=0.5, patch_length=6.0, width=6.0) if task == "rough"
-               else TerrainConfig(type="flat"))
+    if task not in TASKS:
+        raise ValueError(f"unknown training task {task!r}; expected one of: {', '.join(TASKS)}")
     return EnvConfig(
         robot=robot, task="push", control_dt=0.02, physics_dt=TRAINING_PHYSICS_DT, max_episode_s=20.0,
         command=CommandConfig(sample=True, resample_s=5.0, ranges=choice.command_ranges, ramp_s=0.5),
         push=PushConfig(random=True, interval_s=(4.0, 8.0), dv_range=choice.push_dv, duration_s=0.1),
-        terrain=terrain, friction=(0.5, 1.25), added_mass=(-0.08 * mass, 0.08 * mass), motor_strength=(0.9, 1.1),
+        terrain=TerrainConfig(type="flat"), friction=(0.5, 1.25), added_mass=(-0.08 * mass, 0.08 * mass),
+        motor_strength=(0.9, 1.1),
         init_joint_noise=0.05, gait_clock=GaitClock(gait.period, gait.offsets, gait.duty),
         reward=replace(TRAINING_REWARD, clearance_target=choice.clearance),
     )
+
+
+def training_curriculum(robot: str, task: str) -> TerrainCurriculum | None:
+    """The terrain curriculum of `rough` (training/curriculum.py); `flat` has none."""
+    return ROBOT_TRAINING[load_robot(robot).n_legs].curriculum if task == "rough" else None
 
 
 class _Progress:
@@ -140,7 +150,8 @@ def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path 
     from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
     from rsl_rl.runners import OnPolicyRunner
 
-    env = LocomotionRslRlVecEnv(env_cfg, cfg.ppo.num_envs, seed=cfg.seed)
+    env = LocomotionRslRlVecEnv(env_cfg, cfg.ppo.num_envs, seed=cfg.seed,
+                                curriculum=training_curriculum(cfg.robot, cfg.task))
     runner = OnPolicyRunner(env, rsl_rl_train_config(cfg.ppo), log_dir=str(out / "logs"), device="cpu")
     start = 0
     if resume is not None:
@@ -164,10 +175,19 @@ def _train_sb3(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | N
     from locobench.training.export import from_sb3
     from locobench.training.sb3_env import LocomotionSB3VecEnv
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+
+    class EpisodeLog(BaseCallback):
+        """The env's per-term reward and curriculum means into SB3's logger (TensorBoard)."""
+
+        def _on_step(self) -> bool:
+            for key, value in venv.last_log.items():
+                self.logger.record_mean(f"episode{key}", value)
+            venv.last_log = {}
+            return True
 
     p = cfg.ppo
-    venv = LocomotionSB3VecEnv(env_cfg, p.num_envs, seed=cfg.seed)
+    venv = LocomotionSB3VecEnv(env_cfg, p.num_envs, seed=cfg.seed, curriculum=training_curriculum(cfg.robot, cfg.task))
     if resume is not None:
         model = PPO.load(str(resume), env=venv, device="cpu")
     else:
@@ -186,7 +206,7 @@ def _train_sb3(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | N
                                      name_prefix="model")
     try:
         model.learn(total_timesteps=iterations * per_iteration, reset_num_timesteps=resume is None,
-                    callback=checkpoints)
+                    callback=[checkpoints, EpisodeLog()])
     finally:
         progress.close()
     model.save(str(out / "logs" / f"model_{model.num_timesteps}_steps"))

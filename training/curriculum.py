@@ -1,0 +1,83 @@
+"""The terrain curriculum of `--task rough` (legged_gym's game-inspired curriculum, REFERENCES.md).
+
+Env i always trains on one terrain type (types[i % len(types)]) and climbs that type's difficulty
+ladder on its own: an episode that ends on time with the base past the obstacle patch moves the env
+one level up, a fall moves it one level down. Levels interpolate each type's size from
+`size_min` to `size_max`, so the hardest level is the most the policy is asked to master, not the
+benchmark's ladder.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from locobench.envs.terrain import TERRAIN_KEYS, TerrainConfig
+
+
+@dataclass(frozen=True)
+class TerrainCurriculum:
+    """Types, their size range and the level ladder; the layout of every curriculum terrain."""
+
+    types: tuple[str, ...] = ("flat", "rough", "slope", "stairs_up", "stairs_down")
+    size_min: tuple[float, ...] = (0.0, 0.01, 3.0, 0.02, 0.02)  # per type, in TERRAIN_KEYS units
+    size_max: tuple[float, ...] = (0.0, 0.05, 15.0, 0.10, 0.08)
+    levels: int = 10
+    start_level: int = 0
+    # a wide, long course, so that sampled headings and backward commands stay on it
+    base: TerrainConfig = TerrainConfig(type="flat", patch_start=0.5, patch_length=4.0, width=6.0,
+                                        course_before=4.0, course_after=6.0)
+
+    def __post_init__(self) -> None:
+        if not self.types:
+            raise ValueError("a terrain curriculum needs at least one terrain type")
+        for name in ("size_min", "size_max"):
+            if len(getattr(self, name)) != len(self.types):
+                raise ValueError(f"{name} has {len(getattr(self, name))} entries for {len(self.types)} types")
+        for t, lo, hi in zip(self.types, self.size_min, self.size_max, strict=True):
+            if t != "flat" and t not in TERRAIN_KEYS:
+                raise ValueError(f"terrain type {t!r} cannot be in a curriculum; expected flat or one of: "
+                                 f"{', '.join(TERRAIN_KEYS)}")
+            if t != "flat" and not 0 < lo <= hi:
+                raise ValueError(f"{t}: sizes must satisfy 0 < size_min <= size_max, got {lo!r}, {hi!r}")
+        if self.levels < 1:
+            raise ValueError(f"levels must be >= 1, got {self.levels}")
+        if not 0 <= self.start_level < self.levels:
+            raise ValueError(f"start_level must be in 0..{self.levels - 1}, got {self.start_level}")
+
+    def terrain(self, type_index: int, level: int) -> TerrainConfig:
+        """The terrain of one type at one level (sizes linear in the level)."""
+        t = self.types[type_index]
+        if t == "flat":
+            return replace(self.base, type="flat")
+        lo, hi = self.size_min[type_index], self.size_max[type_index]
+        frac = level / (self.levels - 1) if self.levels > 1 else 1.0
+        return replace(self.base, type=t, size=lo + frac * (hi - lo))
+
+    def patch_end(self) -> float:
+        """x (m) the base must pass for an episode to count as having crossed the obstacle."""
+        return self.base.patch_start + self.base.patch_length
+
+
+class CurriculumState:
+    """Per-env type and level of a TerrainCurriculum, updated as episodes end."""
+
+    def __init__(self, curriculum: TerrainCurriculum, num_envs: int):
+        self.curriculum = curriculum
+        self.type_index = np.arange(num_envs) % len(curriculum.types)
+        self.level = np.full(num_envs, curriculum.start_level, dtype=np.int64)
+
+    def terrain(self, i: int) -> TerrainConfig:
+        return self.curriculum.terrain(int(self.type_index[i]), int(self.level[i]))
+
+    def episode_ended(self, i: int, fell: bool, base_x: float) -> None:
+        """Up a level after crossing the patch without a fall, down one after a fall."""
+        if fell:
+            self.level[i] = max(self.level[i] - 1, 0)
+        elif base_x > self.curriculum.patch_end():
+            self.level[i] = min(self.level[i] + 1, self.curriculum.levels - 1)
+
+    def mean_level(self) -> dict[str, float]:
+        """Mean level per terrain type (for the training log)."""
+        return {t: float(np.mean(self.level[self.type_index == k]))
+                for k, t in enumerate(self.curriculum.types) if t != "flat" and np.any(self.type_index == k)}
