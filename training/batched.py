@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from locobench.envs.core import EnvConfig, LocomotionCore
-from locobench.envs.rewards import SQUARED_TERMS, OTHER_TERMS
+from locobench.envs.rewards import OTHER_TERMS, SQUARED_TERMS
 from locobench.training.curriculum import CurriculumState, TerrainCurriculum
 
 

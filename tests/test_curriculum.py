@@ -1,0 +1,73 @@
+"""The rough-task terrain curriculum and the training log's per-term reward sums."""
+
+import numpy as np
+import pytest
+from locobench.envs import EnvConfig
+from locobench.envs.rewards import RewardConfig
+from locobench.training.batched import BatchedTask
+from locobench.training.curriculum import CurriculumState, TerrainCurriculum
+from locobench.training.train import training_curriculum
+
+
+def test_levels_go_up_after_crossing_the_patch_and_down_after_a_fall():
+    cur = TerrainCurriculum(levels=4, start_level=1)
+    state = CurriculumState(cur, num_envs=5)
+    end = cur.patch_end()
+    state.episode_ended(1, fell=False, base_x=end + 0.1)  # crossed: up
+    state.episode_ended(2, fell=False, base_x=end - 0.1)  # timed out short of the end: stays
+    state.episode_ended(3, fell=True, base_x=end + 1.0)  # a fall, wherever: down
+    assert state.level.tolist() == [1, 2, 1, 0, 1]
+    for _ in range(5):
+        state.episode_ended(1, fell=False, base_x=end + 0.1)
+        state.episode_ended(3, fell=True, base_x=0.0)
+    assert state.level[1] == 3 and state.level[3] == 0  # clamped to the ladder
+
+
+def test_sizes_run_from_min_to_max_over_the_levels():
+    cur = TerrainCurriculum(types=("rough", "stairs_up"), size_min=(0.01, 0.02), size_max=(0.05, 0.10), levels=5)
+    assert cur.terrain(0, 0).size == pytest.approx(0.01) and cur.terrain(0, 4).size == pytest.approx(0.05)
+    assert cur.terrain(1, 2).size == pytest.approx(0.06) and cur.terrain(1, 2).type == "stairs_up"
+    assert cur.terrain(1, 2).value() == pytest.approx(0.06)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"types": ("flat", "lava"), "size_min": (0.0, 1.0), "size_max": (0.0, 1.0)}, "lava"),
+    ({"size_min": (0.0, 0.01)}, "size_min has 2 entries"),
+    ({"types": ("slope",), "size_min": (10.0,), "size_max": (5.0,)}, "size_min <= size_max"),
+    ({"levels": 0}, "levels"),
+    ({"start_level": 10}, "start_level"),
+])
+def test_bad_curricula_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        TerrainCurriculum(**kwargs)
+
+
+def test_each_env_trains_on_its_type_at_its_level():
+    cur = training_curriculum("quadruped", "rough")
+    assert training_curriculum("quadruped", "flat") is None
+    n = len(cur.types) + 1
+    task = BatchedTask(EnvConfig(robot="quadruped", max_episode_s=0.1), num_envs=n, seed=0, curriculum=cur)
+    assert [s.terrain.config for s in task.core.slots] == [cur.terrain(i % len(cur.types), 0) for i in range(n)]
+    task.curriculum.level[2] = 7  # as if env 2 had climbed
+    for _ in range(5):  # the time limit ends every episode; nobody crossed or fell, so levels hold
+        out = task.step(np.zeros((n, 12)))
+    assert out.truncated.all()
+    assert task.core.slots[2].terrain.config == cur.terrain(2, 7)
+    assert task.core.slots[2].terrain.config.type == cur.types[2]
+    log = task.episode_log(out)
+    assert log[f"/terrain_level_{cur.types[2]}"] == pytest.approx(7.0)
+
+
+def test_logged_term_sums_add_up_to_the_episode_return():
+    reward = RewardConfig(only_positive=False)  # no clipping: the terms must sum to the return exactly
+    cfg = EnvConfig(robot="biped", task="push", max_episode_s=0.3, reward=reward, init_joint_noise=0.1)
+    task = BatchedTask(cfg, num_envs=3, seed=1)
+    rng = np.random.default_rng(0)
+    while not (out := task.step(rng.uniform(-1, 1, (3, 12)))).finished:
+        pass
+    log = task.episode_log(out)
+    terms = sum(v for k, v in log.items() if k.startswith("/reward_"))
+    assert terms == pytest.approx(log["/episode_return"], rel=1e-9, abs=1e-12)
+    assert log["/reward_tracking_lin_vel"] > 0 and log["/reward_action_rate"] < 0
+    assert "/reward_orientation" not in log  # zero-weight terms are left out
+
