@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -103,10 +104,24 @@ def _train(args: argparse.Namespace) -> int:
 
     cfg = TrainConfig(robot=args.robot, framework=args.framework, task=args.task, steps=args.steps, seed=args.seed,
                       ppo=PPOConfig(num_envs=args.num_envs))
+    signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops training the way Ctrl-C does: checkpointed, exported
     summary = train(cfg, Path(args.out), resume=Path(args.resume) if args.resume else None,
                     evaluate=not args.no_eval)
     print(json.dumps({k: summary[k] for k in ("policy", "iterations", "env_steps", "wall_s", "evaluation")
                       if k in summary}, indent=2))
+    return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _export(args: argparse.Namespace) -> int:
+    from locobench.training.train import export_checkpoint
+
+    meta = export_checkpoint(args.robot, args.task, Path(args.checkpoint), Path(args.out), args.num_envs, args.seed)
+    print(json.dumps({"policy": args.out, **{k: meta[k] for k in ("framework", "iterations", "env_steps", "wall_s")}},
+                     indent=2))
     return 0
 
 
@@ -148,6 +163,15 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--resume", help="a checkpoint of the same framework (rsl-rl model_N.pt or SB3 .zip)")
     t.add_argument("--no-eval", action="store_true", help="skip the short evaluation at the end")
     t.set_defaults(func=_train)
+
+    x = sub.add_parser("export", help="policy.pt from a training checkpoint (a stopped run, or an earlier iteration)")
+    x.add_argument("--robot", required=True)
+    x.add_argument("--task", choices=["flat", "rough"], default="flat", help="the run's --task")
+    x.add_argument("--checkpoint", required=True, help="rsl-rl model_N.pt or SB3 .zip from the run's logs/")
+    x.add_argument("--num-envs", type=int, default=64, help="the run's --num-envs (for the env-step count)")
+    x.add_argument("--seed", type=int, default=0, help="the run's --seed (recorded)")
+    x.add_argument("--out", required=True, help="where to write policy.pt")
+    x.set_defaults(func=_export)
 
     v = sub.add_parser("view", help="watch one episode in the MuJoCo viewer, or write a video")
     v.add_argument("--robot", default="quadruped")

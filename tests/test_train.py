@@ -37,6 +37,55 @@ def test_rsl_rl_resume_continues_from_the_saved_iteration(tmp_path):
     assert summary["iterations"] == saved["iter"] + 2  # two more iterations on top of the saved ones
 
 
+def test_resumed_run_reports_the_wall_time_of_both_segments(tmp_path):
+    first = tmp_path / "first"
+    assert main(["train", "--robot", "biped", "--steps", "384", "--num-envs", "16", "--out", str(first),
+                 "--no-eval"]) == 0
+    first_wall = json.loads((first / "train.json").read_text())["wall_s"]
+    checkpoint = max((first / "logs").glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    saved = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    assert 0 < saved["infos"]["wall_s"] <= first_wall
+    second = tmp_path / "second"
+    assert main(["train", "--robot", "biped", "--steps", "384", "--num-envs", "16", "--out", str(second),
+                 "--resume", str(checkpoint), "--no-eval"]) == 0
+    summary = json.loads((second / "train.json").read_text())
+    assert summary["wall_s"] > saved["infos"]["wall_s"] and summary["resumed_from"] == str(checkpoint)
+
+
+def test_an_interrupted_run_keeps_its_work(tmp_path, monkeypatch):
+    from rsl_rl.runners import OnPolicyRunner
+
+    def stopped(self, iterations, **kwargs):  # Ctrl-C after one iteration's update
+        self.current_learning_iteration += 1
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(OnPolicyRunner, "learn", stopped)
+    out = tmp_path / "run"
+    assert main(["train", "--robot", "quadruped", "--steps", "100000", "--num-envs", "8", "--out", str(out)]) == 0
+    summary = json.loads((out / "train.json").read_text())
+    assert summary["interrupted"] and summary["iterations"] == 2 and "evaluation" not in summary
+    assert (out / "logs" / "model_1.pt").exists()
+    make_controller("ppo", "quadruped", policy=str(out / "policy.pt"))
+
+
+@pytest.mark.parametrize("framework", ["rsl_rl", "sb3"])
+def test_export_makes_the_same_policy_as_the_run(tmp_path, framework):
+    out = tmp_path / "run"
+    assert main(["train", "--robot", "quadruped", "--framework", framework, "--task", "rough", "--steps", "384",
+                 "--num-envs", "16", "--out", str(out), "--no-eval"]) == 0
+    suffix = "*.pt" if framework == "rsl_rl" else "*_steps.zip"
+    checkpoint = max((out / "logs").glob(suffix), key=lambda p: p.stat().st_mtime)
+    exported = tmp_path / "exported.pt"
+    assert main(["export", "--robot", "quadruped", "--task", "rough", "--checkpoint", str(checkpoint),
+                 "--num-envs", "16", "--out", str(exported)]) == 0
+    a = torch.load(out / "policy.pt", weights_only=True)
+    b = torch.load(exported, weights_only=True)
+    assert b["meta"]["iterations"] == a["meta"]["iterations"] and b["meta"]["task"] == "rough"
+    assert b["meta"]["observation"] == a["meta"]["observation"] and b["meta"]["gait_clock"] == a["meta"]["gait_clock"]
+    for key, value in a["state_dict"].items():
+        torch.testing.assert_close(b["state_dict"][key], value, rtol=0, atol=1e-6)
+
+
 def test_train_rejects_bad_values(tmp_path, capsys):
     assert main(["train", "--robot", "hexapod", "--out", str(tmp_path)]) == 2
     assert "hexapod" in capsys.readouterr().err

@@ -117,65 +117,113 @@ class _Progress:
 
 
 def train(cfg: TrainConfig, out: Path, resume: Path | None = None, evaluate: bool = True) -> dict[str, Any]:
-    """Train, export policy.pt, evaluate it briefly; returns (and writes) the run's summary."""
+    """Train, export policy.pt, evaluate it briefly; returns (and writes) the run's summary.
+
+    Ctrl-C (or SIGTERM through the CLI) ends training early without losing it: the last iteration
+    is checkpointed and exported as usual, and the summary says `interrupted`."""
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(1)
     env_cfg = training_env(cfg.robot, cfg.task)
     per_iteration = cfg.ppo.num_envs * cfg.ppo.steps_per_env
     iterations = max(1, math.ceil(cfg.steps / per_iteration))
-    t0 = time.perf_counter()
-    if cfg.framework == "rsl_rl":
-        network, done_iterations, metrics = _train_rsl_rl(cfg, env_cfg, out, resume, iterations)
-    else:
-        network, done_iterations, metrics = _train_sb3(cfg, env_cfg, out, resume, iterations)
-    wall = time.perf_counter() - t0
-    meta = {"robot": cfg.robot, "framework": cfg.framework, "task": cfg.task, "control_dt": env_cfg.control_dt,
-            "iterations": done_iterations, "env_steps": done_iterations * per_iteration, "seed": cfg.seed,
-            "wall_s": wall, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "metrics": metrics,
-            # the ppo controller rebuilds the same observation from these
-            "observation": _jsonable(asdict(env_cfg.observation)),
-            "gait_clock": None if env_cfg.gait_clock is None else _jsonable(asdict(env_cfg.gait_clock))}
+    run = _train_rsl_rl if cfg.framework == "rsl_rl" else _train_sb3
+    network, done_iterations, metrics, wall, interrupted = run(cfg, env_cfg, out, resume, iterations)
+    meta = policy_meta(cfg.robot, cfg.framework, cfg.task, done_iterations, per_iteration, cfg.seed, wall, metrics)
     save_policy(out / "policy.pt", network, meta)
-    summary: dict[str, Any] = {**meta, "config": _jsonable(asdict(cfg)), "policy": str(out / "policy.pt")}
-    if evaluate:
+    summary: dict[str, Any] = {**meta, "config": _jsonable(asdict(cfg)), "policy": str(out / "policy.pt"),
+                               "resumed_from": None if resume is None else str(resume), "interrupted": interrupted}
+    if evaluate and not interrupted:
         summary["evaluation"] = _evaluate(cfg.robot, out / "policy.pt")
     (out / "train.json").write_text(json.dumps(summary, indent=2))
     return summary
 
 
+def policy_meta(robot: str, framework: str, task: str, iterations: int, per_iteration: int, seed: int,
+                wall_s: float | None, metrics: dict[str, float]) -> dict[str, Any]:
+    """What policy.pt records about its training; `observation` and `gait_clock` are what the ppo
+    controller rebuilds the policy's observation from."""
+    env_cfg = training_env(robot, task)
+    return {"robot": robot, "framework": framework, "task": task, "control_dt": env_cfg.control_dt,
+            "iterations": iterations, "env_steps": iterations * per_iteration, "seed": seed,
+            "wall_s": wall_s, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "metrics": metrics,
+            "observation": _jsonable(asdict(env_cfg.observation)),
+            "gait_clock": None if env_cfg.gait_clock is None else _jsonable(asdict(env_cfg.gait_clock))}
+
+
+def _rsl_rl_runner_class() -> type:
+    from rsl_rl.runners import OnPolicyRunner
+
+    class TimedRunner(OnPolicyRunner):
+        """rsl-rl's runner whose checkpoints also carry the training wall time so far (resumed
+        segments included), so a policy trained in several sittings reports its whole cost."""
+
+        prior_wall_s: float = 0.0
+        started: float = 0.0
+
+        def wall_s(self) -> float:
+            return self.prior_wall_s + time.perf_counter() - self.started
+
+        def save(self, path: str, infos: dict | None = None) -> None:
+            super().save(path, {**(infos or {}), "wall_s": self.wall_s()})
+
+    return TimedRunner
+
+
 def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | None,
-                  iterations: int) -> tuple[Any, int, dict[str, float]]:
+                  iterations: int) -> tuple[Any, int, dict[str, float], float | None, bool]:
     from locobench.training.export import from_rsl_rl
     from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
-    from rsl_rl.runners import OnPolicyRunner
 
     env = LocomotionRslRlVecEnv(env_cfg, cfg.ppo.num_envs, seed=cfg.seed,
                                 curriculum=training_curriculum(cfg.robot, cfg.task))
-    runner = OnPolicyRunner(env, rsl_rl_train_config(cfg.ppo), log_dir=str(out / "logs"), device="cpu")
+    runner = _rsl_rl_runner_class()(env, rsl_rl_train_config(cfg.ppo), log_dir=str(out / "logs"), device="cpu")
     start = 0
+    wall_known = True
     if resume is not None:
-        runner.load(str(resume))
+        infos = runner.load(str(resume)) or {}
+        wall_known = "wall_s" in infos
+        runner.prior_wall_s = float(infos.get("wall_s", 0.0))
         start = runner.current_learning_iteration
     per_iteration = cfg.ppo.num_envs * cfg.ppo.steps_per_env
     progress = _Progress((start + iterations) * per_iteration, start * per_iteration)
     env.task.on_step = progress
+    runner.started = time.perf_counter()
+    interrupted = False
     try:
         runner.learn(iterations)
+    except KeyboardInterrupt:
+        interrupted = True
+        (out / "logs").mkdir(exist_ok=True)  # rsl-rl makes it only once its logger starts
+        runner.save(str(out / "logs" / f"model_{runner.current_learning_iteration}.pt"))
     finally:
         progress.close()
     actor = runner.alg.actor
     actor.eval()
-    metrics = {"action_std": float(runner.alg.get_policy().output_std.detach().mean())}
-    return from_rsl_rl(actor, cfg.ppo.activation), runner.current_learning_iteration + 1, metrics
+    metrics = {"action_std": _rsl_rl_action_std(actor)}
+    return (from_rsl_rl(actor, cfg.ppo.activation), runner.current_learning_iteration + 1, metrics,
+            runner.wall_s() if wall_known else None, interrupted)
+
+
+def _rsl_rl_action_std(actor: torch.nn.Module) -> float:
+    """Mean action std from the Gaussian's parameter (the distribution object exists only after an act)."""
+    for name, param in actor.named_parameters():
+        if name.endswith("log_std_param"):
+            return float(torch.exp(param.detach()).mean())
+        if name.endswith("std_param"):
+            return float(param.detach().abs().mean())
+    raise ValueError("the rsl-rl actor has no std parameter")
 
 
 def _train_sb3(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | None,
-               iterations: int) -> tuple[Any, int, dict[str, float]]:
+               iterations: int) -> tuple[Any, int, dict[str, float], float | None, bool]:
     from locobench.training.export import from_sb3
     from locobench.training.sb3_env import LocomotionSB3VecEnv
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+
+    p = cfg.ppo
+    venv = LocomotionSB3VecEnv(env_cfg, p.num_envs, seed=cfg.seed, curriculum=training_curriculum(cfg.robot, cfg.task))
 
     class EpisodeLog(BaseCallback):
         """The env's per-term reward and curriculum means into SB3's logger (TensorBoard)."""
@@ -186,10 +234,10 @@ def _train_sb3(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | N
             venv.last_log = {}
             return True
 
-    p = cfg.ppo
-    venv = LocomotionSB3VecEnv(env_cfg, p.num_envs, seed=cfg.seed, curriculum=training_curriculum(cfg.robot, cfg.task))
+    prior_wall: float | None = 0.0
     if resume is not None:
         model = PPO.load(str(resume), env=venv, device="cpu")
+        prior_wall = _sb3_wall(resume)
     else:
         activation = ACTIVATIONS[p.activation]
         batch = p.num_envs * p.steps_per_env // p.minibatches
@@ -204,14 +252,56 @@ def _train_sb3(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | N
     venv.task.on_step = progress
     checkpoints = CheckpointCallback(save_freq=max(1, p.save_interval * p.steps_per_env), save_path=str(out / "logs"),
                                      name_prefix="model")
+    t0 = time.perf_counter()
+    interrupted = False
     try:
         model.learn(total_timesteps=iterations * per_iteration, reset_num_timesteps=resume is None,
                     callback=[checkpoints, EpisodeLog()])
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         progress.close()
-    model.save(str(out / "logs" / f"model_{model.num_timesteps}_steps"))
+    wall = None if prior_wall is None else prior_wall + time.perf_counter() - t0
+    final = out / "logs" / f"model_{model.num_timesteps}_steps"
+    model.save(str(final))
+    if wall is not None:  # SB3's zip has no room for it: a sidecar, read back on --resume
+        final.with_suffix(".wall.json").write_text(json.dumps({"wall_s": wall}))
     metrics = {"action_std": float(torch.exp(model.policy.log_std.detach()).mean())}
-    return from_sb3(model, p.activation), model.num_timesteps // per_iteration, metrics
+    return from_sb3(model, p.activation), model.num_timesteps // per_iteration, metrics, wall, interrupted
+
+
+def _sb3_wall(checkpoint: Path) -> float | None:
+    """Training wall time up to an SB3 checkpoint, if its sidecar was written (final saves only)."""
+    sidecar = checkpoint.with_suffix("").with_suffix(".wall.json") if checkpoint.suffix == ".zip" else None
+    if sidecar is None or not sidecar.exists():
+        return None
+    return float(json.loads(sidecar.read_text())["wall_s"])
+
+
+def export_checkpoint(robot: str, task: str, checkpoint: Path, out: Path, num_envs: int = PPOConfig.num_envs,
+                      seed: int = 0) -> dict[str, Any]:
+    """policy.pt from a framework checkpoint (rsl-rl model_N.pt or SB3 .zip) of a `locobench train`
+    run: for a run that was stopped, or to ship an earlier iteration. Returns the meta it wrote."""
+    from locobench.training.export import from_rsl_rl_checkpoint
+
+    p = PPOConfig(num_envs=num_envs)  # the run's --num-envs: how many env steps an iteration was
+    per_iteration = p.num_envs * p.steps_per_env
+    if checkpoint.suffix == ".zip":
+        from locobench.training.export import from_sb3
+        from stable_baselines3 import PPO
+
+        model = PPO.load(str(checkpoint), device="cpu")
+        network, framework = from_sb3(model, p.activation), "sb3"
+        iterations, wall = model.num_timesteps // per_iteration, _sb3_wall(checkpoint)
+    else:
+        saved = torch.load(str(checkpoint), map_location="cpu", weights_only=False)
+        network, framework = from_rsl_rl_checkpoint(str(checkpoint), p.activation), "rsl_rl"
+        iterations, wall = int(saved["iter"]) + 1, (saved.get("infos") or {}).get("wall_s")
+    meta = policy_meta(robot, framework, task, iterations, per_iteration, seed, wall, {})
+    meta["checkpoint"] = str(checkpoint)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_policy(out, network, meta)
+    return meta
 
 
 def _evaluate(robot: str, policy: Path) -> dict[str, Any]:
