@@ -60,12 +60,17 @@ class RobotTraining:
     clearance: float  # m, swing height target of the foot site
     push_dv: tuple[float, float]  # m/s, random training pushes: above the benchmark's pushes for the robot
     curriculum: TerrainCurriculum  # --task rough
+    # velocity-tracking kernel width (m^2/s^2). legged_gym's 0.25 pays a standing biped 70 % of the
+    # tracking reward under the sampled commands, and it learnt to stand (measured: 0.06 m in 20 s at
+    # vx 0.3 after 1,400 iterations); a narrower kernel makes moving pay
+    tracking_sigma: float = 0.25
 
 
 ROBOT_TRAINING = {
-    4: RobotTraining("trot", ((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), 0.08, (0.1, 0.7), TerrainCurriculum()),
+    4: RobotTraining("trot", ((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), 0.08, (0.1, 0.7), TerrainCurriculum(), 0.15),
     2: RobotTraining("walk", ((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), 0.10, (0.1, 0.4),
-                     TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02), size_max=(0.0, 0.03, 8.0, 0.05, 0.04))),
+                     TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02), size_max=(0.0, 0.03, 8.0, 0.05, 0.04)),
+                     0.10),
 }
 TRAINING_PHYSICS_DT = 0.004  # s; evaluation always runs the benchmark's 0.002 s (MuJoCo Playground trains at 0.004)
 TRAINING_REWARD = RewardConfig(feet_air_time=0.0, gait_contact=0.6, feet_clearance=0.3)
@@ -94,7 +99,7 @@ def training_env(robot: str, task: str) -> EnvConfig:
         terrain=TerrainConfig(type="flat"), friction=(0.5, 1.25), added_mass=(-0.08 * mass, 0.08 * mass),
         motor_strength=(0.9, 1.1),
         init_joint_noise=0.05, gait_clock=GaitClock(gait.period, gait.offsets, gait.duty),
-        reward=replace(TRAINING_REWARD, clearance_target=choice.clearance),
+        reward=replace(TRAINING_REWARD, clearance_target=choice.clearance, tracking_sigma=choice.tracking_sigma),
     )
 
 
