@@ -49,6 +49,7 @@ class BatchedTask:
         # reward bookkeeping per term: weight * dt, as total_reward applies it (before any clipping)
         self._term_scale = None if cfg.reward is None else cfg.reward.weights() * self.core.control_dt
         self.term_sums = np.zeros((num_envs, len(self.TERM_NAMES)))
+        self.max_x = np.zeros(num_envs)  # furthest base x this episode (the curriculum's "crossed")
         self.on_step: Callable[[int], None] | None = None  # called with the env steps taken (progress bars)
         self.reset(seed)
 
@@ -63,6 +64,7 @@ class BatchedTask:
         self.returns[:] = 0.0
         self.lengths[:] = 0
         self.term_sums[:] = 0.0
+        self.max_x[:] = self.core.qpos[:, 0]
         self.core.derive()
         self.obs = self.core.observations()
         return self.obs
@@ -78,6 +80,7 @@ class BatchedTask:
         self.lengths += 1
         if self._term_scale is not None:
             self.term_sums += core.reward_terms * self._term_scale
+        np.maximum(self.max_x, core.qpos[:, 0], out=self.max_x)
         finished: list[tuple[int, float, int]] = []
         finished_terms = None
         final = {k: v[done].copy() for k, v in obs.items()}
@@ -87,10 +90,11 @@ class BatchedTask:
             for i in ended:
                 finished.append((int(i), float(self.returns[i]), int(self.lengths[i])))
                 if self.curriculum is not None:
-                    self.curriculum.episode_ended(i, bool(fell[i]), float(core.qpos[i, 0]))
+                    self.curriculum.episode_ended(i, bool(fell[i]), float(self.max_x[i]))
                 self._reset_env(i)
                 self.returns[i], self.lengths[i] = 0.0, 0
                 self.term_sums[i] = 0.0
+                self.max_x[i] = core.qpos[i, 0]
             core.derive()
             obs = core.observations()
         self.obs = obs

@@ -1,8 +1,8 @@
 """The terrain curriculum of `--task rough` (legged_gym's game-inspired curriculum, REFERENCES.md).
 
 Env i always trains on one terrain type (types[i % len(types)]) and climbs that type's difficulty
-ladder on its own: an episode that ends on time with the base past the obstacle patch moves the env
-one level up, a fall moves it one level down. Levels interpolate each type's size from
+ladder on its own: an episode in which the base got past the obstacle patch moves the env one level
+up (even if it fell later: it crossed), a fall short of it moves the env one level down. Levels interpolate each type's size from
 `size_min` to `size_max`, so the hardest level is the most the policy is asked to master, not the
 benchmark's ladder.
 """
@@ -70,12 +70,13 @@ class CurriculumState:
     def terrain(self, i: int) -> TerrainConfig:
         return self.curriculum.terrain(int(self.type_index[i]), int(self.level[i]))
 
-    def episode_ended(self, i: int, fell: bool, base_x: float) -> None:
-        """Up a level after crossing the patch without a fall, down one after a fall."""
-        if fell:
-            self.level[i] = max(self.level[i] - 1, 0)
-        elif base_x > self.curriculum.patch_end():
+    def episode_ended(self, i: int, fell: bool, max_base_x: float) -> None:
+        """Up a level if the base got past the patch (`max_base_x`: the episode's furthest x),
+        down one after a fall short of it."""
+        if max_base_x > self.curriculum.patch_end():
             self.level[i] = min(self.level[i] + 1, self.curriculum.levels - 1)
+        elif fell:
+            self.level[i] = max(self.level[i] - 1, 0)
 
     def mean_level(self) -> dict[str, float]:
         """Mean level per terrain type (for the training log)."""
