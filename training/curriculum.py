@@ -2,9 +2,9 @@
 
 Env i always trains on one terrain type (types[i % len(types)]) and climbs that type's difficulty
 ladder on its own: an episode in which the base got past the obstacle patch moves the env one level
-up (even if it fell later: it crossed), a fall short of it moves the env one level down. Levels interpolate each type's size from
-`size_min` to `size_max`, so the hardest level is the most the policy is asked to master, not the
-benchmark's ladder.
+up (even if it fell later: it crossed), a fall short of it moves the env one level down. Levels
+interpolate each type's size from `size_min` to `size_max`, so the hardest level is the most the
+policy is asked to master, not the benchmark's ladder.
 """
 
 from __future__ import annotations
