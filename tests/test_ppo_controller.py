@@ -6,6 +6,7 @@ import torch
 from locobench.controllers import make_controller
 from locobench.controllers.ppo import PolicyNetwork, load_policy, save_policy
 from locobench.envs import EnvConfig, LocomotionEnv
+from locobench.eval.cli import main
 from locobench.eval.runner import run_episode
 from locobench.training.export import from_rsl_rl, from_sb3
 
@@ -100,6 +101,35 @@ def test_policy_card_lists_how_it_was_made_and_every_result():
     card = policy_card(summary, records, "locobench train --robot quadruped")
     assert "1,536" in card and "1.5 min on x86_64, 2 cores" in card and "`locobench train --robot quadruped`" in card
     assert "| `flat:vx=0.5` | yes | 0.120 | – |" in card and "| `push:dv=0.5,dir=90` | no | – | 3.40 |" in card
+
+
+def test_a_card_lists_every_training_segment_and_sums_their_wall_time():
+    from locobench.training.card import TrainingSegment, policy_card
+
+    summary = {"robot": "biped", "framework": "rsl_rl", "env_steps": 3072, "iterations": 2, "seed": 0,
+               "wall_s": None, "machine": "x86_64, 2 cores", "task": "flat", "metrics": {}, "control_dt": 0.02}
+    segments = [TrainingSegment("locobench train --robot biped", 0, 1, 60.0, "abc123"),
+                TrainingSegment("locobench train --robot biped --resume m_1.pt", 1, 2, 120.0, "def456", "sigma 0.1")]
+    card = policy_card(summary, [], segments=segments)
+    assert "3.0 min on x86_64, 2 cores" in card
+    assert "| 1–2 | `locobench train --robot biped --resume m_1.pt` | `def456` | 2.0 | sigma 0.1 |" in card
+    with pytest.raises(ValueError, match="exactly one"):
+        policy_card(summary, [], command="x", segments=segments)
+
+
+def test_ship_policy_installs_the_policy_and_writes_its_card(tmp_path, monkeypatch):
+    from locobench.training import card as card_module
+    from locobench.training.card import TrainingSegment, ship_policy
+
+    out = tmp_path / "run"
+    assert main(["train", "--robot", "biped", "--steps", "384", "--num-envs", "16", "--out", str(out),
+                 "--no-eval"]) == 0
+    monkeypatch.setitem(card_module.CARD_SCENARIOS, 2, ("flat:vx=0,duration=0.2",))
+    text = ship_policy(out / "policy.pt", [TrainingSegment("locobench train --robot biped", 0, 1, 6.0, "abc")],
+                       out_dir=tmp_path / "policies")
+    assert (tmp_path / "policies" / "biped.pt").exists()
+    assert (tmp_path / "policies" / "biped.md").read_text() == text
+    assert "| `flat:vx=0,duration=0.2` | yes |" in text
 
 
 def test_rsl_rl_checkpoint_file_exports_like_the_live_actor(tmp_path):

@@ -1,28 +1,83 @@
-"""Policy cards: what a shipped policy is, how it was made, and what it does on the benchmark."""
+"""Policy cards: what a shipped policy is, how it was made, and what it does on the benchmark.
+
+A policy trained in several sittings (`locobench train --resume`, sometimes with the training
+defaults changed in between) lists every segment: its command, iterations, wall time and the
+commit whose defaults it ran, so the card says exactly how to make the policy again.
+"""
 
 from __future__ import annotations
 
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+# The scenarios of the PPO issue's acceptance list, per number of legs: what every card reports.
+CARD_SCENARIOS: dict[int, tuple[str, ...]] = {
+    4: ("flat:vx=0.5", "push:dv=0.5,dir=0", "push:dv=0.5,dir=90", "push:dv=0.5,dir=180", "push:dv=0.5,dir=270",
+        "terrain:type=rough,amp=0.02", "terrain:type=slope,deg=10", "terrain:type=stairs_up,rise=0.05"),
+    2: ("flat:vx=0.3", "flat:vx=0", "push:dv=0.3,dir=90", "push:dv=0.3,dir=270"),
+}
 
-def policy_card(summary: dict[str, Any], records: list[dict[str, Any]], command: str) -> str:
-    """Markdown card from a `locobench train` summary (train.json) and `locobench eval` records."""
-    lines = [
-        f"# {summary['robot']} PPO policy ({summary['framework']})",
-        "",
-        f"- trained with: `{command}`",
+
+@dataclass(frozen=True)
+class TrainingSegment:
+    """One sitting of a training run."""
+
+    command: str  # the `locobench train ...` line
+    first_iteration: int
+    last_iteration: int
+    wall_s: float
+    commit: str  # the commit whose code and defaults this segment ran
+    note: str = ""  # what changed from the previous segment
+
+
+def policy_card(summary: dict[str, Any], records: list[dict[str, Any]], command: str | None = None,
+                segments: list[TrainingSegment] | None = None) -> str:
+    """Markdown card from a policy's meta (or a `locobench train` summary) and `locobench eval`
+    records. Give `command` for a run in one sitting, or `segments` for one trained in several."""
+    if (command is None) == (segments is None):
+        raise ValueError("give the training command or its segments (exactly one)")
+    wall = summary["wall_s"] if segments is None else sum(s.wall_s for s in segments)
+    lines = [f"# {summary['robot']} PPO policy ({summary['framework']})", ""]
+    if segments is None:
+        lines.append(f"- trained with: `{command}`")
+    lines += [
         f"- environment steps: {summary['env_steps']:,} ({summary['iterations']} iterations), seed {summary['seed']}",
-        f"- wall time: {summary['wall_s'] / 60:.1f} min on {summary['machine']}",
+        f"- wall time: {wall / 60:.1f} min on {summary['machine']}",
         f"- task: {summary['task']}; final training metrics: {summary.get('metrics', {})}",
         f"- control: {1 / summary['control_dt']:.0f} Hz position targets, evaluated at the benchmark's 0.002 s physics",
-        "",
-        "## Benchmark results (`locobench eval`, one seed)",
-        "",
-        "| scenario | success | vel RMSE (m/s) | fall time (s) |",
-        "|---|---|---|---|",
     ]
+    if segments is not None:
+        lines += ["", "## Training segments", "",
+                  "| iterations | command | commit | wall (min) | what changed |", "|---|---|---|---|---|"]
+        for s in segments:
+            lines.append(f"| {s.first_iteration}–{s.last_iteration} | `{s.command}` | `{s.commit}` | "
+                         f"{s.wall_s / 60:.1f} | {s.note or '–'} |")
+    lines += ["", "## Benchmark results (`locobench eval`, one seed)", "",
+              "| scenario | success | vel RMSE (m/s) | fall time (s) |", "|---|---|---|---|"]
     for r in records:
         vel = "–" if r["vel_rmse"] is None else f"{r['vel_rmse']:.3f}"
         fall = "–" if r["fall_time_s"] is None else f"{r['fall_time_s']:.2f}"
         lines.append(f"| `{r['scenario']}` | {'yes' if r['success'] else 'no'} | {vel} | {fall} |")
     return "\n".join(lines) + "\n"
+
+
+def ship_policy(policy: Path, segments: list[TrainingSegment], out_dir: Path | None = None,
+                seed: int = 0) -> str:
+    """Copy policy.pt to the default-policy place (assets/policies/<robot>.pt), evaluate it on
+    CARD_SCENARIOS and write its card (<robot>.md) next to it; returns the card."""
+    from locobench.controllers.ppo import PPOController, load_policy, shipped_policy
+    from locobench.envs.robots import load_robot
+    from locobench.eval.runner import run_episode
+
+    _, meta = load_policy(policy)
+    spec = load_robot(meta["robot"])
+    target = shipped_policy(spec) if out_dir is None else out_dir / f"{spec.name}.pt"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if Path(policy).resolve() != target.resolve():
+        shutil.copyfile(policy, target)
+    records = [run_episode(spec, PPOController(spec, target), s, seed=seed) for s in CARD_SCENARIOS[spec.n_legs]]
+    card = policy_card(meta, records, segments=segments)
+    target.with_suffix(".md").write_text(card)
+    return card
