@@ -64,16 +64,24 @@ class RobotTraining:
     # tracking reward under the sampled commands, and it learnt to stand (measured: 0.06 m in 20 s at
     # vx 0.3 after 1,400 iterations); a narrower kernel makes moving pay
     tracking_sigma: float = 0.25
+    # weights of gait_contact and feet_clearance. Standing matches the biped's walk clock 60 % of the
+    # time (duty 0.6), so (0.6, 0.3) paid stepping 0.24/s over standing and it shuffled (feet_clearance
+    # sum 0.15 per episode, measured); the quadruped needs lifted feet for stairs
+    gait_weights: tuple[float, float] = (0.6, 0.3)
 
 
 ROBOT_TRAINING = {
-    4: RobotTraining("trot", ((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), 0.08, (0.1, 0.7), TerrainCurriculum(), 0.15),
-    2: RobotTraining("walk", ((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), 0.10, (0.1, 0.4),
-                     TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02), size_max=(0.0, 0.03, 8.0, 0.05, 0.04)),
-                     0.10),
+    4: RobotTraining(gait="trot", command_ranges=((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), clearance=0.08,
+                     push_dv=(0.1, 0.7), curriculum=TerrainCurriculum(), tracking_sigma=0.15,
+                     gait_weights=(0.6, 0.6)),
+    2: RobotTraining(gait="walk", command_ranges=((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), clearance=0.10,
+                     push_dv=(0.1, 0.4),
+                     curriculum=TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02),
+                                                  size_max=(0.0, 0.03, 8.0, 0.05, 0.04)),
+                     tracking_sigma=0.10, gait_weights=(1.5, 1.0)),
 }
 TRAINING_PHYSICS_DT = 0.004  # s; evaluation always runs the benchmark's 0.002 s (MuJoCo Playground trains at 0.004)
-TRAINING_REWARD = RewardConfig(feet_air_time=0.0, gait_contact=0.6, feet_clearance=0.3)
+TRAINING_REWARD = RewardConfig(feet_air_time=0.0)  # gait_contact, feet_clearance: per robot (RobotTraining)
 
 
 def training_env(robot: str, task: str) -> EnvConfig:
@@ -99,7 +107,8 @@ def training_env(robot: str, task: str) -> EnvConfig:
         terrain=TerrainConfig(type="flat"), friction=(0.5, 1.25), added_mass=(-0.08 * mass, 0.08 * mass),
         motor_strength=(0.9, 1.1),
         init_joint_noise=0.05, gait_clock=GaitClock(gait.period, gait.offsets, gait.duty),
-        reward=replace(TRAINING_REWARD, clearance_target=choice.clearance, tracking_sigma=choice.tracking_sigma),
+        reward=replace(TRAINING_REWARD, clearance_target=choice.clearance, tracking_sigma=choice.tracking_sigma,
+                       gait_contact=choice.gait_weights[0], feet_clearance=choice.gait_weights[1]),
     )
 
 
