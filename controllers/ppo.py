@@ -91,6 +91,10 @@ class PPOController:
         if self.network.linear_layers()[-1].out_features != spec.n_joints:
             raise ValueError(f"policy {path} outputs {self.network.linear_layers()[-1].out_features} actions, "
                              f"robot {spec.name!r} has {spec.n_joints} joints")
+        trained_scale = self.meta.get("action_scale", spec.action_scale)
+        if not np.isclose(trained_scale, spec.action_scale):
+            raise ValueError(f"policy {path} was trained with action_scale {trained_scale}, robot {spec.name!r} "
+                             f"now has {spec.action_scale}: retrain it or restore the scale")
         self.spec = spec
         self.control_dt = float(self.meta.get("control_dt", 0.02))
         self.obs_config = ObservationConfig(**self.meta.get("observation", {}))

@@ -253,7 +253,9 @@ def biped_spec() -> RobotSpec:
         foot_type="flat",
         kp=(100.0, 100.0, 100.0, 150.0, 40.0, 40.0) * 2,
         kd=(2.0, 2.0, 2.0, 4.0, 2.0, 2.0) * 2,
-        action_scale=0.25,
+        # actions are clipped to [-1, 1]: with 0.25 rad the knee could not bend enough to lift a
+        # foot and PPO learnt to shuffle in place (feet_clearance ~0, measured)
+        action_scale=0.5,
         command_ranges=((-0.5, 0.8), (-0.3, 0.3), (-0.8, 0.8)),
     )
 

@@ -159,6 +159,7 @@ def policy_meta(robot: str, framework: str, task: str, iterations: int, per_iter
     controller rebuilds the policy's observation from."""
     env_cfg = training_env(robot, task)
     return {"robot": robot, "framework": framework, "task": task, "control_dt": env_cfg.control_dt,
+            "action_scale": load_robot(robot).action_scale,
             "iterations": iterations, "env_steps": iterations * per_iteration, "seed": seed,
             "wall_s": wall_s, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "metrics": metrics,
             "observation": _jsonable(asdict(env_cfg.observation)),
