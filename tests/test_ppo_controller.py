@@ -25,6 +25,15 @@ def test_checkpoint_round_trip_is_safe_and_exact(tmp_path):
         load_policy(tmp_path / "bad.pt")
 
 
+def test_a_policy_trained_with_another_action_scale_is_refused(tmp_path):
+    net = PolicyNetwork(45, 12, [8], "elu")
+    save_policy(tmp_path / "p.pt", net, {"robot": "biped", "control_dt": 0.02, "action_scale": 0.25})
+    with pytest.raises(ValueError, match="action_scale 0.25"):
+        make_controller("ppo", "biped", policy=str(tmp_path / "p.pt"))
+    save_policy(tmp_path / "q.pt", net, {"robot": "biped", "control_dt": 0.02, "action_scale": 0.5})
+    assert make_controller("ppo", "biped", policy=str(tmp_path / "q.pt")).control_dt == 0.02
+
+
 def test_sb3_policy_exports_and_runs_as_a_controller(tmp_path):
     from locobench.training.sb3_env import LocomotionSB3VecEnv
     from stable_baselines3 import PPO
