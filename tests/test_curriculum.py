@@ -9,14 +9,14 @@ from locobench.training.curriculum import CurriculumState, TerrainCurriculum
 from locobench.training.train import training_curriculum
 
 
-def test_levels_go_up_after_crossing_the_patch_and_down_after_a_fall_short_of_it():
+def test_levels_go_up_half_way_along_the_patch_and_down_after_a_fall_short_of_that():
     cur = TerrainCurriculum(levels=4, start_level=1)
     state = CurriculumState(cur, num_envs=5)
-    end = cur.patch_end()
-    state.episode_ended(1, fell=False, max_base_x=end + 0.1)  # crossed: up
+    end = cur.promotion_x()
+    state.episode_ended(1, fell=False, max_base_x=end + 0.1)  # got half way: up
     state.episode_ended(2, fell=False, max_base_x=end - 0.1)  # timed out short of the end: stays
-    state.episode_ended(3, fell=True, max_base_x=end - 1.0)  # fell before crossing: down
-    state.episode_ended(4, fell=True, max_base_x=end + 1.0)  # crossed, then fell: still up
+    state.episode_ended(3, fell=True, max_base_x=end - 1.0)  # fell before half way: down
+    state.episode_ended(4, fell=True, max_base_x=end + 1.0)  # got half way, then fell: still up
     assert state.level.tolist() == [1, 2, 1, 0, 2]
     for _ in range(5):
         state.episode_ended(1, fell=False, max_base_x=end + 0.1)
@@ -50,8 +50,8 @@ def test_each_env_trains_on_its_type_at_its_level():
     task = BatchedTask(EnvConfig(robot="quadruped", max_episode_s=0.1), num_envs=n, seed=0, curriculum=cur)
     assert [s.terrain.config for s in task.core.slots] == [cur.terrain(i % len(cur.types), 0) for i in range(n)]
     task.curriculum.level[2] = 7  # as if env 2 had climbed
-    task.core.slots[1].data.qpos[0] = cur.patch_end() + 0.5  # env 1 is carried past its patch
-    for _ in range(5):  # the time limit ends every episode; nobody else crossed or fell
+    task.core.slots[1].data.qpos[0] = cur.promotion_x() + 0.5  # env 1 is carried half way along its patch
+    for _ in range(5):  # the time limit ends every episode; nobody else got half way or fell
         out = task.step(np.zeros((n, 12)))
     assert out.truncated.all()
     assert task.curriculum.level.tolist() == [0, 1, 7] + [0] * (n - 3)

@@ -49,7 +49,7 @@ class BatchedTask:
         # reward bookkeeping per term: weight * dt, as total_reward applies it (before any clipping)
         self._term_scale = None if cfg.reward is None else cfg.reward.weights() * self.core.control_dt
         self.term_sums = np.zeros((num_envs, len(self.TERM_NAMES)))
-        self.max_x = np.zeros(num_envs)  # furthest base x this episode (the curriculum's "crossed")
+        self.max_x = np.zeros(num_envs)  # furthest base x this episode (what the curriculum promotes on)
         self.on_step: Callable[[int], None] | None = None  # called with the env steps taken (progress bars)
         self.reset(seed)
 

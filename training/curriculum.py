@@ -1,8 +1,8 @@
 """The terrain curriculum of `--task rough` (legged_gym's game-inspired curriculum, REFERENCES.md).
 
 Env i always trains on one terrain type (types[i % len(types)]) and climbs that type's difficulty
-ladder on its own: an episode in which the base got past the obstacle patch moves the env one level
-up (even if it fell later: it crossed), a fall short of it moves the env one level down. Levels
+ladder on its own: an episode in which the base got half way along the obstacle patch moves the env
+one level up (even if it fell later), a fall short of that moves the env one level down. Levels
 interpolate each type's size from `size_min` to `size_max`, so the hardest level is the most the
 policy is asked to master, not the benchmark's ladder.
 """
@@ -54,9 +54,11 @@ class TerrainCurriculum:
         frac = level / (self.levels - 1) if self.levels > 1 else 1.0
         return replace(self.base, type=t, size=lo + frac * (hi - lo))
 
-    def patch_end(self) -> float:
-        """x (m) the base must pass for an episode to count as having crossed the obstacle."""
-        return self.base.patch_start + self.base.patch_length
+    def promotion_x(self) -> float:
+        """x (m) the base must pass to move up: half way along the patch, as legged_gym promotes at
+        half a tile. The whole 4 m patch took the quadruped ~12 s of steady 0.6 m/s command on
+        2 cm stairs, which the sampled commands (resampled every 5 s) hardly ever give."""
+        return self.base.patch_start + 0.5 * self.base.patch_length
 
 
 class CurriculumState:
@@ -71,9 +73,9 @@ class CurriculumState:
         return self.curriculum.terrain(int(self.type_index[i]), int(self.level[i]))
 
     def episode_ended(self, i: int, fell: bool, max_base_x: float) -> None:
-        """Up a level if the base got past the patch (`max_base_x`: the episode's furthest x),
+        """Up a level if the base got past `promotion_x` (`max_base_x`: the episode's furthest x),
         down one after a fall short of it."""
-        if max_base_x > self.curriculum.patch_end():
+        if max_base_x > self.curriculum.promotion_x():
             self.level[i] = min(self.level[i] + 1, self.curriculum.levels - 1)
         elif fell:
             self.level[i] = max(self.level[i] - 1, 0)
