@@ -28,6 +28,14 @@ class SwingGains:
     kd_rot: float = 1.0
 
 
+def scale_into_limits(tau: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """tau scaled down as a whole until every joint is within its limit. The actuators clip each
+    joint on its own, which turns a Cartesian swing force into a force in another direction (the
+    foot then scuffs or lands off target); one common factor keeps the direction."""
+    k = float(np.max(np.abs(tau) / limits))
+    return tau / k if k > 1.0 else tau
+
+
 class LegKinematics:
     """Foot Jacobians and leg bias torques of one robot at a given state."""
 

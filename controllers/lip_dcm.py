@@ -11,7 +11,7 @@ after a short double support. Every tick:
 3. the whole-body layer: height PD and torso-orientation PD give the net wrench about the CoM, the
    wrench QP (controllers/wrench_qp.py) spreads it over the stance soles (CoP inside each sole), and
    the legs apply it with -J^T w + bias; the swing foot follows controllers/swing.py with
-   Cartesian PD + gravity compensation.
+   Cartesian PD + gravity compensation, scaled as a whole into the torque limits.
 
 The quadruped's `lip_dcm` is the two-stage scheme of controllers/lip_zmp.py; `make_lip_dcm` picks
 by the number of legs.
@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from locobench.controllers.base import ControllerStats
-from locobench.controllers.leg_control import LegKinematics, SwingGains
+from locobench.controllers.leg_control import LegKinematics, SwingGains, scale_into_limits
 from locobench.controllers.lip import StepAdjustment, StepAdjustmentConfig, dcm, lip_omega, nominal_dcm_offset
 from locobench.controllers.mpc_qp import ForceQPConfig
 from locobench.controllers.srb import GRAVITY, rot_z
@@ -65,7 +65,11 @@ class LipDcmConfig:
     early_touchdown: float = 0.8  # a swing foot in contact after this fraction of its swing has landed
     mu: float = 0.6
     fz_max: float = 2.0  # per foot, in units of m g
-    wrench_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 2.0, 2.0, 1.0)
+    # force rows before moment rows: the CoM moves by the net force alone, so a torso-moment demand
+    # that the soles cannot also meet must not take force from the LIP. With (1, 1, 1, 2, 2, 1) the
+    # DCM outran every 0.4 m/s push; the biped's push and hidden-step results over the force weight w
+    # (moments 1) are in the LIP/DCM issue note: 20 passes all, its neighbours fail one or two
+    wrench_weights: tuple[float, ...] = (20.0, 20.0, 20.0, 1.0, 1.0, 1.0)
     r_weight: float = 1e-4
     # a biped leg is ~5 kg at the foot: the quadruped's (700, 7) is near undamped there and lands
     # the foot centimetres off target; these give about 0.7 damping
@@ -91,6 +95,7 @@ class LipDcmBiped:
         self.step_width = cfg.step_width or float(feet[LEFT, 1] - feet[RIGHT, 1])
         self.half_sole = spec.foot_size[0][:2] - cfg.sole_margin
         self.adjust = StepAdjustment(cfg.adjustment, self.omega)
+        self.torque_limit = np.asarray(spec.torque_limit, dtype=np.float64)
 
     # ---- Controller protocol ------------------------------------------------------------------
     def reset(self, spec: RobotSpec, state: RobotState) -> None:
@@ -277,7 +282,8 @@ class LipDcmBiped:
                   else self.ground_z)
         target = np.array([self.footstep[0], self.footstep[1], ground - cfg.touchdown_depth])
         p, v, _ = swing_point(self.liftoff[leg], target, cfg.swing_height, swing_s, t)
-        return self.kin.swing_torque(leg, state, p, v, cfg.swing, rot_des=rot_z(self.heading))
+        tau = self.kin.swing_torque(leg, state, p, v, cfg.swing, rot_des=rot_z(self.heading))
+        return scale_into_limits(tau, self.torque_limit[self.spec.leg_joint_slices[leg]])
 
 
 def _configured(cls: type, config: object | None, options: dict) -> object:

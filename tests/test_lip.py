@@ -158,3 +158,24 @@ def test_step_adjustment_is_what_saves_a_sideways_push():
         outcome[adjust] = (max(offsets), fell)
     assert outcome[True][0] > 0.03 and not outcome[True][1]  # stepped toward the push (+y) and stayed up
     assert abs(outcome[False][0]) < 0.005 and outcome[False][1]  # nominal footsteps: fell
+
+
+def test_force_first_wrench_weights_are_what_save_a_0p4_push():
+    """The biped's 0.4 m/s sideways push: with the force rows of the wrench QP weighted above the
+    moment rows the CoM gets the LIP's force and the robot recovers; with moments first (the old
+    weights) the torso PD takes force from the LIP, the DCM outruns the plan and it falls."""
+    ok = run_episode("biped", "lip_dcm", "push:dv=0.4,dir=90", seed=0)
+    assert ok["success"] and ok["solver_failures"] == 0, ok
+    old = make_controller("lip_dcm", "biped", wrench_weights=(1.0, 1.0, 1.0, 2.0, 2.0, 1.0))
+    assert not run_episode("biped", old, "push:dv=0.4,dir=90", seed=0)["success"]
+
+
+def test_swing_torques_are_scaled_as_a_whole_into_the_limits():
+    from locobench.controllers.leg_control import scale_into_limits
+
+    limits = np.array([10.0, 20.0, 5.0])
+    tau = np.array([15.0, -10.0, 2.0])  # joint 0 is 1.5x over
+    scaled = scale_into_limits(tau, limits)
+    np.testing.assert_allclose(scaled, tau / 1.5)
+    assert np.all(np.abs(scaled) <= limits + 1e-12)
+    np.testing.assert_array_equal(scale_into_limits(np.array([1.0, 2.0, 3.0]), limits), [1.0, 2.0, 3.0])
