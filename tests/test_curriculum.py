@@ -31,6 +31,15 @@ def test_sizes_run_from_min_to_max_over_the_levels():
     assert cur.terrain(1, 2).value() == pytest.approx(0.06)
 
 
+def test_a_type_listed_twice_gets_twice_the_envs_and_one_log_entry():
+    cur = TerrainCurriculum(types=("rough", "stairs_up", "stairs_up"), size_min=(0.01, 0.02, 0.02),
+                            size_max=(0.05, 0.10, 0.10))
+    state = CurriculumState(cur, num_envs=6)
+    assert [state.terrain(i).type for i in range(6)].count("stairs_up") == 4
+    state.level[:] = [0, 1, 3, 0, 3, 5]  # stairs_up envs: 1, 2, 4, 5
+    assert state.mean_level() == {"rough": 0.0, "stairs_up": 3.0}
+
+
 @pytest.mark.parametrize("kwargs, message", [
     ({"types": ("flat", "lava"), "size_min": (0.0, 1.0), "size_max": (0.0, 1.0)}, "lava"),
     ({"size_min": (0.0, 0.01)}, "size_min has 2 entries"),

@@ -17,7 +17,9 @@ from locobench.envs.terrain import TERRAIN_KEYS, TerrainConfig
 
 @dataclass(frozen=True)
 class TerrainCurriculum:
-    """Types, their size range and the level ladder; the layout of every curriculum terrain."""
+    """Types, their size range and the level ladder; the layout of every curriculum terrain.
+
+    A type listed twice gets twice the envs (each entry with its own size range)."""
 
     types: tuple[str, ...] = ("flat", "rough", "slope", "stairs_up", "stairs_down")
     size_min: tuple[float, ...] = (0.0, 0.01, 3.0, 0.02, 0.02)  # per type, in TERRAIN_KEYS units
@@ -81,6 +83,7 @@ class CurriculumState:
             self.level[i] = max(self.level[i] - 1, 0)
 
     def mean_level(self) -> dict[str, float]:
-        """Mean level per terrain type (for the training log)."""
-        return {t: float(np.mean(self.level[self.type_index == k]))
-                for k, t in enumerate(self.curriculum.types) if t != "flat" and np.any(self.type_index == k)}
+        """Mean level per terrain type (for the training log); a type listed twice is one entry."""
+        names = np.array(self.curriculum.types)[self.type_index]
+        return {t: float(np.mean(self.level[names == t])) for t in dict.fromkeys(self.curriculum.types)
+                if t != "flat" and np.any(names == t)}

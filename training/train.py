@@ -70,9 +70,14 @@ class RobotTraining:
     gait_weights: tuple[float, float] = (0.6, 0.3)
 
 
+# stairs up twice: with one share of the envs the quadruped mastered 2 cm rough and 6 deg slopes
+# long before 3 cm stairs (levels after 2,800 iterations: rough 3.8, slope 2.0, stairs up 0.2)
+QUADRUPED_CURRICULUM = TerrainCurriculum(types=("flat", "rough", "slope", "stairs_up", "stairs_up", "stairs_down"),
+                                         size_min=(0.0, 0.01, 3.0, 0.02, 0.02, 0.02),
+                                         size_max=(0.0, 0.05, 15.0, 0.10, 0.10, 0.08))
 ROBOT_TRAINING = {
     4: RobotTraining(gait="trot", command_ranges=((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), clearance=0.08,
-                     push_dv=(0.1, 0.7), curriculum=TerrainCurriculum(), tracking_sigma=0.15,
+                     push_dv=(0.1, 0.7), curriculum=QUADRUPED_CURRICULUM, tracking_sigma=0.15,
                      gait_weights=(0.6, 0.6)),
     2: RobotTraining(gait="walk", command_ranges=((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), clearance=0.10,
                      push_dv=(0.1, 0.4),
