@@ -135,10 +135,11 @@ def test_ship_policy_installs_the_policy_and_writes_its_card(tmp_path, monkeypat
                  "--no-eval"]) == 0
     monkeypatch.setitem(card_module.CARD_SCENARIOS, 2, ("flat:vx=0,duration=0.2",))
     text = ship_policy(out / "policy.pt", [TrainingSegment("locobench train --robot biped", 0, 1, 6.0, "abc")],
-                       out_dir=tmp_path / "policies")
+                       out_dir=tmp_path / "policies", log_dir=out / "logs")
     assert (tmp_path / "policies" / "biped.pt").exists()
     assert (tmp_path / "policies" / "biped.md").read_text() == text
     assert "| `flat:vx=0,duration=0.2` | yes |" in text
+    assert "'Loss/value'" in text and "'Policy/mean_std'" in text  # read back from the TensorBoard log
 
 
 def test_rsl_rl_checkpoint_file_exports_like_the_live_actor(tmp_path):

@@ -32,6 +32,25 @@ class TrainingSegment:
     note: str = ""  # what changed from the previous segment
 
 
+FINAL_METRICS = ("Train/mean_reward", "Train/mean_episode_length", "Policy/mean_std", "Loss/value")
+
+
+def final_training_metrics(log_dir: Path, tags: tuple[str, ...] = FINAL_METRICS) -> dict[str, float]:
+    """The last logged value of each tag over a run's TensorBoard event files (all its segments):
+    what a card reports as the final training metrics."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    last: dict[str, tuple[int, float]] = {}
+    for events in sorted(Path(log_dir).glob("events.out.tfevents.*")):
+        acc = EventAccumulator(str(events), size_guidance={"scalars": 0})
+        acc.Reload()
+        for tag in set(tags) & set(acc.Tags()["scalars"]):
+            point = acc.Scalars(tag)[-1]
+            if tag not in last or point.step >= last[tag][0]:
+                last[tag] = (point.step, float(point.value))
+    return {tag: round(value, 4) for tag, (_, value) in sorted(last.items())}
+
+
 def policy_card(summary: dict[str, Any], records: list[dict[str, Any]], command: str | None = None,
                 segments: list[TrainingSegment] | None = None) -> str:
     """Markdown card from a policy's meta (or a `locobench train` summary) and `locobench eval`
@@ -64,14 +83,17 @@ def policy_card(summary: dict[str, Any], records: list[dict[str, Any]], command:
 
 
 def ship_policy(policy: Path, segments: list[TrainingSegment], out_dir: Path | None = None,
-                seed: int = 0) -> str:
+                seed: int = 0, log_dir: Path | None = None) -> str:
     """Copy policy.pt to the default-policy place (assets/policies/<robot>.pt), evaluate it on
-    CARD_SCENARIOS and write its card (<robot>.md) next to it; returns the card."""
+    CARD_SCENARIOS and write its card (<robot>.md) next to it; returns the card. With the run's
+    `log_dir`, the card's training metrics are the TensorBoard log's last values."""
     from locobench.controllers.ppo import PPOController, load_policy, shipped_policy
     from locobench.envs.robots import load_robot
     from locobench.eval.runner import run_episode
 
     _, meta = load_policy(policy)
+    if log_dir is not None:
+        meta = {**meta, "metrics": {**meta.get("metrics", {}), **final_training_metrics(log_dir)}}
     spec = load_robot(meta["robot"])
     target = shipped_policy(spec) if out_dir is None else out_dir / f"{spec.name}.pt"
     target.parent.mkdir(parents=True, exist_ok=True)
