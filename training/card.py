@@ -29,7 +29,7 @@ class TrainingSegment:
     last_iteration: int
     wall_s: float
     commit: str  # the commit whose code and defaults this segment ran
-    note: str = ""  # what changed from the previous segment
+    note: str = ""  # what changed from the previous segment, how it ended
 
 
 FINAL_METRICS = ("Train/mean_reward", "Train/mean_episode_length", "Policy/mean_std", "Loss/value")
@@ -69,7 +69,7 @@ def policy_card(summary: dict[str, Any], records: list[dict[str, Any]], command:
     ]
     if segments is not None:
         lines += ["", "## Training segments", "",
-                  "| iterations | command | commit | wall (min) | what changed |", "|---|---|---|---|---|"]
+                  "| iterations | command | commit | wall (min) | notes |", "|---|---|---|---|---|"]
         for s in segments:
             lines.append(f"| {s.first_iteration}–{s.last_iteration} | `{s.command}` | `{s.commit}` | "
                          f"{s.wall_s / 60:.1f} | {s.note or '–'} |")
