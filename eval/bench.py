@@ -128,7 +128,18 @@ CONTROLLER_CASES = (
     ("biped", "convex_mpc", "flat:vx=0.3,duration=10"),
     ("quadruped", "lip_dcm", "flat:vx=0.5,duration=10"),
     ("biped", "lip_dcm", "flat:vx=0.3,duration=10"),
+    ("quadruped", "ppo", "flat:vx=0.5,duration=10"),  # the shipped policies (skipped where none ships)
+    ("biped", "ppo", "flat:vx=0.3,duration=10"),
 )
+
+
+def controller_cases(robots: list[str]) -> list[tuple[str, str, str]]:
+    """CONTROLLER_CASES for these robots, leaving out `ppo` where no default policy ships."""
+    from locobench.controllers.ppo import shipped_policy
+    from locobench.envs.robots import load_robot
+
+    return [c for c in CONTROLLER_CASES
+            if c[0] in robots and (c[1] != "ppo" or shipped_policy(load_robot(c[0])).exists())]
 
 
 def bench_controller(robot: str, controller: str, scenario: str, repeats: int = 3) -> dict[str, float]:
@@ -162,11 +173,16 @@ def controller_markdown(results: list[tuple[str, str, str, dict[str, float]]]) -
         "|---|---|---|---|---|---|---|---|",
     ]
     for robot, controller, scenario, r in results:
-        lines.append(f"| {robot} | {controller} | `{scenario}` | {r['solve_ms_median']:.2f} | "
-                     f"{r['solve_ms_p95']:.2f} | {r['tick_act_ms_p95']:.2f} | "
+        lines.append(f"| {robot} | {controller} | `{scenario}` | {_ms(r['solve_ms_median'])} | "
+                     f"{_ms(r['solve_ms_p95'])} | {_ms(r['tick_act_ms_p95'])} | "
                      f"{r['act_ms_median']:.2f} / {r['act_ms_p95']:.2f} | "
                      f"{r['real_time_factor']:.1f} |")
     return "\n".join(lines)
+
+
+def _ms(value: float) -> str:
+    """A timing cell: '–' for a controller without that phase (no QP, no solve ticks)."""
+    return "–" if np.isnan(value) else f"{value:.2f}"
 
 
 def bench_training(robot: str, framework: str, num_envs: int = 64, iterations: int = 4) -> dict[str, float]:

@@ -51,11 +51,11 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace) -> int:
     from locobench.eval.bench import (
-        CONTROLLER_CASES,
         bench_controller,
         bench_markdown,
         bench_robot,
         bench_training,
+        controller_cases,
         controller_markdown,
         training_markdown,
     )
@@ -66,7 +66,7 @@ def _bench(args: argparse.Namespace) -> int:
                    for r in args.robot}
         parts.append(bench_markdown(results, args.num_envs))
     if "controllers" in args.what:
-        cases = [c for c in CONTROLLER_CASES if c[0] in args.robot]
+        cases = controller_cases(args.robot)
         parts.append(controller_markdown([(r, c, s, bench_controller(r, c, s, repeats=min(args.repeats, 3)))
                                           for r, c, s in cases]))
     if "training" in args.what:

@@ -159,3 +159,16 @@ def test_rsl_rl_checkpoint_file_exports_like_the_live_actor(tmp_path):
     with torch.no_grad():
         torch.testing.assert_close(from_rsl_rl_checkpoint(str(tmp_path / "model_1.pt"))(obs["policy"]),
                                    runner.alg.actor(obs), atol=1e-5, rtol=1e-5)
+
+
+def test_controller_bench_times_ppo_only_where_a_policy_ships(tmp_path, monkeypatch):
+    from locobench.controllers import ppo
+    from locobench.eval.bench import controller_cases
+
+    shipped = tmp_path / "biped.pt"
+    shipped.write_bytes(b"")
+    monkeypatch.setattr(ppo, "shipped_policy", lambda spec: shipped if spec.name == "biped" else tmp_path / "none.pt")
+    cases = controller_cases(["quadruped", "biped"])
+    assert ("biped", "ppo") in [(r, c) for r, c, _ in cases]
+    assert ("quadruped", "ppo") not in [(r, c) for r, c, _ in cases]
+    assert ("quadruped", "convex_mpc") in [(r, c) for r, c, _ in cases]
