@@ -84,3 +84,27 @@ def test_logged_term_sums_add_up_to_the_episode_return():
     assert log["/reward_tracking_lin_vel"] > 0 and log["/reward_action_rate"] < 0
     assert "/reward_orientation" not in log  # zero-weight terms are left out
 
+
+
+def test_checkpoints_keep_the_terrain_levels_and_a_resume_restores_them(tmp_path):
+    import torch
+    from locobench.training.config import PPOConfig, rsl_rl_train_config
+    from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
+    from locobench.training.train import _rsl_rl_runner_class, training_env
+
+    cur = training_curriculum("quadruped", "rough")
+    n = len(cur.types)
+
+    def runner():
+        env = LocomotionRslRlVecEnv(training_env("quadruped", "rough"), n, seed=0, curriculum=cur)
+        return _rsl_rl_runner_class()(env, rsl_rl_train_config(PPOConfig(hidden=(16,))), log_dir=None, device="cpu")
+
+    first = runner()
+    first.env.task.curriculum.level[:] = np.arange(n)
+    first.save(str(tmp_path / "model_0.pt"))
+    infos = torch.load(tmp_path / "model_0.pt", weights_only=False)["infos"]
+    assert infos["terrain_levels"] == list(range(n)) and infos["wall_s"] >= 0
+    second = runner()
+    second.restore_levels(second.load(str(tmp_path / "model_0.pt")))
+    assert second.env.task.curriculum.level.tolist() == list(range(n))
+    assert [s.terrain.config for s in second.env.task.core.slots] == [cur.terrain(i, i) for i in range(n)]

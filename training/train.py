@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from locobench.controllers.ppo import ACTIVATIONS, save_policy
 from locobench.envs.core import EnvConfig
@@ -66,7 +67,8 @@ class RobotTraining:
     tracking_sigma: float = 0.25
     # weights of gait_contact and feet_clearance. Standing matches the biped's walk clock 60 % of the
     # time (duty 0.6), so (0.6, 0.3) paid stepping 0.24/s over standing and it shuffled (feet_clearance
-    # sum 0.15 per episode, measured); the quadruped needs lifted feet for stairs
+    # sum 0.15 per episode, measured); the quadruped needs lifted feet for stairs: at (0.6, 0.6) its
+    # swing feet reached ~30 % of the 8 cm target and it stuck at the third 2 cm stair (measured)
     gait_weights: tuple[float, float] = (0.6, 0.3)
 
 
@@ -78,7 +80,7 @@ QUADRUPED_CURRICULUM = TerrainCurriculum(types=("flat", "rough", "slope", "stair
 ROBOT_TRAINING = {
     4: RobotTraining(gait="trot", command_ranges=((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), clearance=0.08,
                      push_dv=(0.1, 0.7), curriculum=QUADRUPED_CURRICULUM, tracking_sigma=0.15,
-                     gait_weights=(0.6, 0.6)),
+                     gait_weights=(0.6, 1.2)),
     2: RobotTraining(gait="walk", command_ranges=((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), clearance=0.10,
                      push_dv=(0.1, 0.4),
                      curriculum=TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02),
@@ -176,7 +178,8 @@ def _rsl_rl_runner_class() -> type:
 
     class TimedRunner(OnPolicyRunner):
         """rsl-rl's runner whose checkpoints also carry the training wall time so far (resumed
-        segments included), so a policy trained in several sittings reports its whole cost."""
+        segments included), so a policy trained in several sittings reports its whole cost, and
+        the terrain curriculum's levels, so a resumed rough run does not start again at level 0."""
 
         prior_wall_s: float = 0.0
         started: float = 0.0
@@ -185,7 +188,18 @@ def _rsl_rl_runner_class() -> type:
             return self.prior_wall_s + time.perf_counter() - self.started
 
         def save(self, path: str, infos: dict | None = None) -> None:
-            super().save(path, {**(infos or {}), "wall_s": self.wall_s()})
+            extra: dict = {"wall_s": self.wall_s()}
+            curriculum = self.env.task.curriculum
+            if curriculum is not None:
+                extra["terrain_levels"] = curriculum.level.tolist()
+            super().save(path, {**(infos or {}), **extra})
+
+        def restore_levels(self, infos: dict) -> None:
+            curriculum, levels = self.env.task.curriculum, infos.get("terrain_levels")
+            if curriculum is not None and levels is not None and len(levels) == len(curriculum.level):
+                top = curriculum.curriculum.levels - 1
+                curriculum.level[:] = np.clip(levels, 0, top)
+                self.env.task.reset()  # the first episodes on the restored levels
 
     return TimedRunner
 
@@ -204,6 +218,7 @@ def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path 
         infos = runner.load(str(resume)) or {}
         wall_known = "wall_s" in infos
         runner.prior_wall_s = float(infos.get("wall_s", 0.0))
+        runner.restore_levels(infos)
         start = runner.current_learning_iteration
     per_iteration = cfg.ppo.num_envs * cfg.ppo.steps_per_env
     progress = _Progress((start + iterations) * per_iteration, start * per_iteration)
