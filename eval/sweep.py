@@ -26,15 +26,33 @@ class Job:
     scenario: str
     seed: int
     quick: bool = False
+    fingerprint: str = ""  # what the controller string does not say (a policy file's content)
 
     @property
-    def key(self) -> tuple[str, str, str, int, bool]:
-        return (self.robot, self.controller, self.scenario, self.seed, self.quick)
+    def key(self) -> tuple[str, str, str, int, bool, str]:
+        return (self.robot, self.controller, self.scenario, self.seed, self.quick, self.fingerprint)
 
 
-def record_key(record: dict[str, Any]) -> tuple[str, str, str, int, bool]:
+def record_key(record: dict[str, Any]) -> tuple[str, str, str, int, bool, str]:
     return (record["robot"], record["controller"], record["scenario"], int(record["seed"]),
-            bool(record.get("quick", False)))
+            bool(record.get("quick", False)), record.get("fingerprint", ""))
+
+
+def controller_fingerprint(robot: str, controller: str) -> str:
+    """The sha256 (16 hex digits) of the policy a `ppo` controller string loads, '' for the rest:
+    part of a result's resume key, so a retrained policy at the same path is evaluated again
+    rather than answered from an old results.jsonl."""
+    import hashlib
+
+    from locobench.controllers.ppo import shipped_policy
+    from locobench.controllers.registry import parse_spec_string
+    from locobench.envs.robots import load_robot
+
+    name, options = parse_spec_string(controller)
+    if name != "ppo":
+        return ""
+    path = Path(str(options["policy"])) if "policy" in options else shipped_policy(load_robot(robot))
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path.exists() else ""
 
 
 def load_results(path: Path) -> list[dict[str, Any]]:
@@ -63,10 +81,11 @@ def _run(job: Job) -> dict[str, Any]:
     failed record too, so one bad case never costs the sweep its other episodes."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
-        return run_episode(job.robot, job.controller, job.scenario, seed=job.seed, quick=job.quick)
+        record = run_episode(job.robot, job.controller, job.scenario, seed=job.seed, quick=job.quick)
     except Exception as exc:
         error = f"{type(exc).__name__}: {exc}"
-        return failed_record(job.robot, job.controller, job.scenario, job.seed, job.quick, error)
+        record = failed_record(job.robot, job.controller, job.scenario, job.seed, job.quick, error)
+    return {**record, "fingerprint": job.fingerprint} if job.fingerprint else record
 
 
 def _results(jobs: list[Job], workers: int, backend: str) -> Iterator[dict[str, Any]]:

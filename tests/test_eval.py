@@ -57,6 +57,25 @@ def test_resume_skips_finished_episodes(tmp_path):
     assert [r["wall_s"] for r in again[:2]] == [r["wall_s"] for r in first[:2]]  # not rerun
 
 
+def test_a_retrained_policy_at_the_same_path_is_evaluated_again(tmp_path):
+    import torch
+    from locobench.controllers.ppo import PolicyNetwork, save_policy
+
+    policy = tmp_path / "p.pt"
+    meta = {"robot": "quadruped", "control_dt": 0.02}
+    torch.manual_seed(0)
+    save_policy(policy, PolicyNetwork(45, 12, [8], "elu"), meta)
+    args = ["eval", "--robot", "quadruped", "--controller", f"ppo:policy={policy}", "--scenario",
+            "flat:vx=0,duration=0.2", "--out", str(tmp_path / "out"), "--no-progress"]
+    assert main(args) == 0
+    assert main(args) == 0  # same file: resumed, nothing rerun
+    assert len(_records(tmp_path / "out")) == 1
+    save_policy(policy, PolicyNetwork(45, 12, [16], "elu"), meta)  # retrained, same path
+    assert main(args) == 0
+    records = _records(tmp_path / "out")
+    assert len(records) == 2 and records[0]["fingerprint"] != records[1]["fingerprint"]
+
+
 def test_parallel_workers_give_the_same_records(tmp_path):
     base = ["eval", "--robot", "biped", "--controller", "stand", "--scenario", "push:dv=0.1,dir=90",
             "flat:vx=0,duration=1", "--no-progress"]
