@@ -31,7 +31,9 @@ class SwingGains:
 def scale_into_limits(tau: np.ndarray, limits: np.ndarray) -> np.ndarray:
     """tau scaled down as a whole until every joint is within its limit. The actuators clip each
     joint on its own, which turns a Cartesian swing force into a force in another direction (the
-    foot then scuffs or lands off target); one common factor keeps the direction."""
+    foot then scuffs or lands off target); one common factor keeps the joint-torque direction. It
+    scales the gravity compensation in tau too, so a saturated swing foot also sags a little: the
+    alternative (scale only the PD part) was not tried."""
     k = float(np.max(np.abs(tau) / limits))
     return tau / k if k > 1.0 else tau
 

@@ -91,7 +91,10 @@ class PPOController:
         if self.network.linear_layers()[-1].out_features != spec.n_joints:
             raise ValueError(f"policy {path} outputs {self.network.linear_layers()[-1].out_features} actions, "
                              f"robot {spec.name!r} has {spec.n_joints} joints")
-        trained_scale = self.meta.get("action_scale", spec.action_scale)
+        trained_scale = self.meta.get("action_scale")
+        if trained_scale is None:  # written before policies recorded it (the biped's scale changed then)
+            raise ValueError(f"policy {path} does not record the action_scale it was trained with; retrain it "
+                             f"(policies record it since the biped's scale changed from 0.25 to 0.5)")
         if not np.isclose(trained_scale, spec.action_scale):
             raise ValueError(f"policy {path} was trained with action_scale {trained_scale}, robot {spec.name!r} "
                              f"now has {spec.action_scale}: retrain it or restore the scale")

@@ -120,7 +120,7 @@ def _interrupt(signum: int, frame: object) -> None:
 def _export(args: argparse.Namespace) -> int:
     from locobench.training.train import export_checkpoint
 
-    meta = export_checkpoint(args.robot, args.task, Path(args.checkpoint), Path(args.out), args.num_envs, args.seed)
+    meta = export_checkpoint(Path(args.checkpoint), Path(args.out), args.robot, args.task, args.num_envs, args.seed)
     print(json.dumps({"policy": args.out, **{k: meta[k] for k in ("framework", "iterations", "env_steps", "wall_s")}},
                      indent=2))
     return 0
@@ -166,11 +166,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(func=_train)
 
     x = sub.add_parser("export", help="policy.pt from a training checkpoint (a stopped run, or an earlier iteration)")
-    x.add_argument("--robot", required=True)
-    x.add_argument("--task", choices=["flat", "rough"], default="flat", help="the run's --task")
     x.add_argument("--checkpoint", required=True, help="rsl-rl model_N.pt or SB3 .zip from the run's logs/")
-    x.add_argument("--num-envs", type=int, default=64, help="the run's --num-envs (for the env-step count)")
-    x.add_argument("--seed", type=int, default=0, help="the run's --seed (recorded)")
+    x.add_argument("--robot", help="the run's --robot (read from rsl-rl checkpoints; needed for SB3 ones)")
+    x.add_argument("--task", choices=["flat", "rough"], help="the run's --task (read from rsl-rl checkpoints)")
+    x.add_argument("--num-envs", type=int, help="the run's --num-envs (env-step count)")
+    x.add_argument("--seed", type=int, help="the run's --seed (recorded; read from rsl-rl checkpoints)")
     x.add_argument("--out", required=True, help="where to write policy.pt")
     x.set_defaults(func=_export)
 

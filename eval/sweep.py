@@ -11,7 +11,7 @@ import multiprocessing
 import os
 from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -121,6 +121,11 @@ def run_sweep(jobs: Iterable[Job], out_dir: Path, workers: int = 1, backend: str
         raise ValueError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "results.jsonl"
+    fingerprints: dict[tuple[str, str], str] = {}
+    jobs = [j if j.fingerprint else
+            replace(j, fingerprint=fingerprints.setdefault((j.robot, j.controller),
+                                                           controller_fingerprint(j.robot, j.controller)))
+            for j in jobs]
     done = {record_key(r) for r in load_results(path)}
     todo = [j for j in jobs if j.key not in done]
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", disable=not progress)

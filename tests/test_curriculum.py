@@ -65,6 +65,9 @@ def test_each_env_trains_on_its_type_at_its_level():
     assert out.truncated.all()
     assert task.curriculum.level.tolist() == [0, 1, 7] + [0] * (n - 3)
     assert task.core.slots[1].terrain.config == cur.terrain(1, 1)
+    for _ in range(5):  # env 1's new episode starts back at x ~ 0: its furthest x was reset, no promotion
+        out = task.step(np.zeros((n, 12)))
+    assert out.truncated.all() and task.curriculum.level[1] == 1
     assert task.core.slots[2].terrain.config == cur.terrain(2, 7)
     assert task.core.slots[2].terrain.config.type == cur.types[2]
     log = task.episode_log(out)

@@ -62,7 +62,7 @@ def test_a_retrained_policy_at_the_same_path_is_evaluated_again(tmp_path):
     from locobench.controllers.ppo import PolicyNetwork, save_policy
 
     policy = tmp_path / "p.pt"
-    meta = {"robot": "quadruped", "control_dt": 0.02}
+    meta = {"robot": "quadruped", "control_dt": 0.02, "action_scale": 0.5}
     torch.manual_seed(0)
     save_policy(policy, PolicyNetwork(45, 12, [8], "elu"), meta)
     args = ["eval", "--robot", "quadruped", "--controller", f"ppo:policy={policy}", "--scenario",

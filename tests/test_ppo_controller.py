@@ -30,6 +30,9 @@ def test_a_policy_trained_with_another_action_scale_is_refused(tmp_path):
     save_policy(tmp_path / "p.pt", net, {"robot": "biped", "control_dt": 0.02, "action_scale": 0.25})
     with pytest.raises(ValueError, match="action_scale 0.25"):
         make_controller("ppo", "biped", policy=str(tmp_path / "p.pt"))
+    save_policy(tmp_path / "old.pt", net, {"robot": "biped", "control_dt": 0.02})  # before scales were recorded
+    with pytest.raises(ValueError, match="does not record the action_scale"):
+        make_controller("ppo", "biped", policy=str(tmp_path / "old.pt"))
     save_policy(tmp_path / "q.pt", net, {"robot": "biped", "control_dt": 0.02, "action_scale": 0.5})
     assert make_controller("ppo", "biped", policy=str(tmp_path / "q.pt")).control_dt == 0.02
 
@@ -48,7 +51,7 @@ def test_sb3_policy_exports_and_runs_as_a_controller(tmp_path):
     got = np.clip(net(torch.as_tensor(obs)).detach().numpy(), -1, 1)
     np.testing.assert_allclose(got, want, atol=1e-5)
     path = tmp_path / "sb3.pt"
-    save_policy(path, net, {"robot": "quadruped", "control_dt": 0.02, "framework": "sb3"})
+    save_policy(path, net, {"robot": "quadruped", "control_dt": 0.02, "framework": "sb3", "action_scale": 0.5})
     r = run_episode("quadruped", make_controller("ppo", "quadruped", policy=str(path)), "flat:vx=0,duration=1")
     assert r["error"] is None and r["act_ms_p95"] > 0
 
@@ -77,7 +80,7 @@ def test_controller_observation_matches_the_env_it_was_trained_in(tmp_path):
     torch.manual_seed(1)
     net = PolicyNetwork(45, 12, [16], "tanh")
     path = tmp_path / "p.pt"
-    save_policy(path, net, {"robot": "biped", "control_dt": 0.02})
+    save_policy(path, net, {"robot": "biped", "control_dt": 0.02, "action_scale": 0.5})
     ctrl = make_controller("ppo", "biped", policy=str(path))
     env = LocomotionEnv(robot="biped", command={"vx": 0.2})
     obs, _ = env.reset(seed=0)

@@ -76,14 +76,25 @@ def test_export_makes_the_same_policy_as_the_run(tmp_path, framework):
     suffix = "*.pt" if framework == "rsl_rl" else "*_steps.zip"
     checkpoint = max((out / "logs").glob(suffix), key=lambda p: p.stat().st_mtime)
     exported = tmp_path / "exported.pt"
-    assert main(["export", "--robot", "quadruped", "--task", "rough", "--checkpoint", str(checkpoint),
-                 "--num-envs", "16", "--out", str(exported)]) == 0
+    # rsl-rl checkpoints say how they were trained; SB3 ones need the robot and task
+    told = [] if framework == "rsl_rl" else ["--robot", "quadruped", "--task", "rough"]
+    assert main(["export", "--checkpoint", str(checkpoint), "--out", str(exported), *told]) == 0
     a = torch.load(out / "policy.pt", weights_only=True)
     b = torch.load(exported, weights_only=True)
     assert b["meta"]["iterations"] == a["meta"]["iterations"] and b["meta"]["task"] == "rough"
     assert b["meta"]["observation"] == a["meta"]["observation"] and b["meta"]["gait_clock"] == a["meta"]["gait_clock"]
     for key, value in a["state_dict"].items():
         torch.testing.assert_close(b["state_dict"][key], value, rtol=0, atol=1e-6)
+
+
+def test_export_refuses_values_that_contradict_the_checkpoint(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "--robot", "biped", "--steps", "384", "--num-envs", "16", "--out", str(out),
+                 "--no-eval"]) == 0
+    checkpoint = next((out / "logs").glob("model_*.pt"))
+    assert main(["export", "--checkpoint", str(checkpoint), "--robot", "quadruped",
+                 "--out", str(tmp_path / "p.pt")]) == 2
+    assert "robot='biped'" in capsys.readouterr().err
 
 
 def test_train_rejects_bad_values(tmp_path, capsys):

@@ -35,9 +35,9 @@ class TrainingSegment:
 FINAL_METRICS = ("Train/mean_reward", "Train/mean_episode_length", "Policy/mean_std", "Loss/value")
 
 
-def final_training_metrics(log_dir: Path, tags: tuple[str, ...] = FINAL_METRICS) -> dict[str, float]:
-    """The last logged value of each tag over a run's TensorBoard event files (all its segments):
-    what a card reports as the final training metrics."""
+def final_training_metrics(log_dir: Path, up_to_step: int, tags: tuple[str, ...] = FINAL_METRICS) -> dict[str, float]:
+    """The last value of each tag logged at or before iteration `up_to_step` (the shipped one), over
+    a run's rsl-rl TensorBoard event files (all its segments): a card's final training metrics."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     last: dict[str, tuple[int, float]] = {}
@@ -45,9 +45,11 @@ def final_training_metrics(log_dir: Path, tags: tuple[str, ...] = FINAL_METRICS)
         acc = EventAccumulator(str(events), size_guidance={"scalars": 0})
         acc.Reload()
         for tag in set(tags) & set(acc.Tags()["scalars"]):
-            point = acc.Scalars(tag)[-1]
-            if tag not in last or point.step >= last[tag][0]:
-                last[tag] = (point.step, float(point.value))
+            points = [p for p in acc.Scalars(tag) if p.step <= up_to_step]
+            if points and (tag not in last or points[-1].step >= last[tag][0]):
+                last[tag] = (points[-1].step, float(points[-1].value))
+    if not last:
+        raise ValueError(f"no training metrics up to iteration {up_to_step} in {log_dir} (an rsl-rl run's logs/)")
     return {tag: round(value, 4) for tag, (_, value) in sorted(last.items())}
 
 
@@ -58,12 +60,13 @@ def policy_card(summary: dict[str, Any], records: list[dict[str, Any]], command:
     if (command is None) == (segments is None):
         raise ValueError("give the training command or its segments (exactly one)")
     wall = summary["wall_s"] if segments is None else sum(s.wall_s for s in segments)
+    wall_text = "unknown" if wall is None else f"{wall / 60:.1f} min"
     lines = [f"# {summary['robot']} PPO policy ({summary['framework']})", ""]
     if segments is None:
         lines.append(f"- trained with: `{command}`")
     lines += [
         f"- environment steps: {summary['env_steps']:,} ({summary['iterations']} iterations), seed {summary['seed']}",
-        f"- wall time: {wall / 60:.1f} min on {summary['machine']}",
+        f"- wall time: {wall_text} on {summary['machine']}",
         f"- task: {summary['task']}; final training metrics: {summary.get('metrics', {})}",
         f"- control: {1 / summary['control_dt']:.0f} Hz position targets, evaluated at the benchmark's 0.002 s physics",
     ]
@@ -93,7 +96,8 @@ def ship_policy(policy: Path, segments: list[TrainingSegment], out_dir: Path | N
 
     _, meta = load_policy(policy)
     if log_dir is not None:
-        meta = {**meta, "metrics": {**meta.get("metrics", {}), **final_training_metrics(log_dir)}}
+        metrics = final_training_metrics(log_dir, up_to_step=int(meta["iterations"]) - 1)
+        meta = {**meta, "metrics": {**meta.get("metrics", {}), **metrics}}
     spec = load_robot(meta["robot"])
     target = shipped_policy(spec) if out_dir is None else out_dir / f"{spec.name}.pt"
     target.parent.mkdir(parents=True, exist_ok=True)

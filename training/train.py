@@ -11,6 +11,7 @@ import json
 import math
 import os
 import platform
+import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -177,31 +178,48 @@ def _rsl_rl_runner_class() -> type:
     from rsl_rl.runners import OnPolicyRunner
 
     class TimedRunner(OnPolicyRunner):
-        """rsl-rl's runner whose checkpoints also carry the training wall time so far (resumed
-        segments included), so a policy trained in several sittings reports its whole cost, and
-        the terrain curriculum's levels, so a resumed rough run does not start again at level 0."""
+        """rsl-rl's runner whose checkpoints also carry
+        - the training wall time so far (resumed segments included; None once unknown), so a policy
+          trained in several sittings reports its whole cost;
+        - the run's identity (`run`: robot, task, env count, seed and the policy-meta fields the ppo
+          controller needs), so `export_checkpoint` describes the policy as it was trained;
+        - the terrain curriculum's levels, so a resumed rough run does not start again at level 0."""
 
-        prior_wall_s: float = 0.0
+        prior_wall_s: float | None = 0.0
         started: float = 0.0
+        run: dict | None = None
 
-        def wall_s(self) -> float:
-            return self.prior_wall_s + time.perf_counter() - self.started
+        def wall_s(self) -> float | None:
+            return None if self.prior_wall_s is None else self.prior_wall_s + time.perf_counter() - self.started
 
         def save(self, path: str, infos: dict | None = None) -> None:
-            extra: dict = {"wall_s": self.wall_s()}
+            extra: dict = {"wall_s": self.wall_s(), "run": self.run}
             curriculum = self.env.task.curriculum
             if curriculum is not None:
                 extra["terrain_levels"] = curriculum.level.tolist()
+                extra["terrain_types"] = list(curriculum.curriculum.types)
             super().save(path, {**(infos or {}), **extra})
 
         def restore_levels(self, infos: dict) -> None:
-            curriculum, levels = self.env.task.curriculum, infos.get("terrain_levels")
-            if curriculum is not None and levels is not None and len(levels) == len(curriculum.level):
-                top = curriculum.curriculum.levels - 1
-                curriculum.level[:] = np.clip(levels, 0, top)
-                self.env.task.reset()  # the first episodes on the restored levels
+            state, levels = self.env.task.curriculum, infos.get("terrain_levels")
+            if state is None or levels is None:
+                return
+            same = (len(levels) == len(state.level)
+                    and infos.get("terrain_types") == list(state.curriculum.types))
+            if not same:
+                print("locobench train: the checkpoint's terrain curriculum (types or env count) differs from "
+                      "this run's; levels start again at the start level", file=sys.stderr)
+                return
+            state.level[:] = np.clip(levels, 0, state.curriculum.levels - 1)
+            self.env.task.reset()  # the first episodes on the restored levels
 
     return TimedRunner
+
+
+def _run_identity(cfg: TrainConfig) -> dict[str, Any]:
+    meta = policy_meta(cfg.robot, cfg.framework, cfg.task, 0, 0, cfg.seed, None, {})
+    return {"robot": cfg.robot, "task": cfg.task, "num_envs": cfg.ppo.num_envs, "seed": cfg.seed,
+            **{k: meta[k] for k in ("action_scale", "control_dt", "observation", "gait_clock")}}
 
 
 def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | None,
@@ -212,12 +230,11 @@ def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path 
     env = LocomotionRslRlVecEnv(env_cfg, cfg.ppo.num_envs, seed=cfg.seed,
                                 curriculum=training_curriculum(cfg.robot, cfg.task))
     runner = _rsl_rl_runner_class()(env, rsl_rl_train_config(cfg.ppo), log_dir=str(out / "logs"), device="cpu")
+    runner.run = _run_identity(cfg)
     start = 0
-    wall_known = True
     if resume is not None:
         infos = runner.load(str(resume)) or {}
-        wall_known = "wall_s" in infos
-        runner.prior_wall_s = float(infos.get("wall_s", 0.0))
+        runner.prior_wall_s = infos.get("wall_s")  # None: a checkpoint that did not record it
         runner.restore_levels(infos)
         start = runner.current_learning_iteration
     per_iteration = cfg.ppo.num_envs * cfg.ppo.steps_per_env
@@ -237,7 +254,7 @@ def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path 
     actor.eval()
     metrics = {"action_std": _rsl_rl_action_std(actor)}
     return (from_rsl_rl(actor, cfg.ppo.activation), runner.current_learning_iteration + 1, metrics,
-            runner.wall_s() if wall_known else None, interrupted)
+            runner.wall_s(), interrupted)
 
 
 def _rsl_rl_action_std(actor: torch.nn.Module) -> float:
@@ -313,26 +330,42 @@ def _sb3_wall(checkpoint: Path) -> float | None:
     return float(json.loads(sidecar.read_text())["wall_s"])
 
 
-def export_checkpoint(robot: str, task: str, checkpoint: Path, out: Path, num_envs: int = PPOConfig.num_envs,
-                      seed: int = 0) -> dict[str, Any]:
+def export_checkpoint(checkpoint: Path, out: Path, robot: str | None = None, task: str | None = None,
+                      num_envs: int | None = None, seed: int | None = None) -> dict[str, Any]:
     """policy.pt from a framework checkpoint (rsl-rl model_N.pt or SB3 .zip) of a `locobench train`
-    run: for a run that was stopped, or to ship an earlier iteration. Returns the meta it wrote."""
+    run: for a run that was stopped, or to ship an earlier iteration. Returns the meta it wrote.
+
+    rsl-rl checkpoints of this version describe their run (robot, task, env count, seed and the
+    observation and action scale the policy was trained with), and those win: a value given here
+    that contradicts them is an error. Older rsl-rl and SB3 checkpoints do not, so `robot` is then
+    required and the rest is the current code's (SB3's env count comes from the model)."""
     from locobench.training.export import from_rsl_rl_checkpoint
 
-    p = PPOConfig(num_envs=num_envs)  # the run's --num-envs: how many env steps an iteration was
-    per_iteration = p.num_envs * p.steps_per_env
+    given = {"robot": robot, "task": task, "num_envs": num_envs, "seed": seed}
     if checkpoint.suffix == ".zip":
         from locobench.training.export import from_sb3
         from stable_baselines3 import PPO
 
         model = PPO.load(str(checkpoint), device="cpu")
-        network, framework = from_sb3(model, p.activation), "sb3"
-        iterations, wall = model.num_timesteps // per_iteration, _sb3_wall(checkpoint)
+        network, framework, run = from_sb3(model, PPOConfig.activation), "sb3", {"num_envs": model.n_envs}
+        done_steps, wall = model.num_timesteps, _sb3_wall(checkpoint)
     else:
         saved = torch.load(str(checkpoint), map_location="cpu", weights_only=False)
-        network, framework = from_rsl_rl_checkpoint(str(checkpoint), p.activation), "rsl_rl"
-        iterations, wall = int(saved["iter"]) + 1, (saved.get("infos") or {}).get("wall_s")
-    meta = policy_meta(robot, framework, task, iterations, per_iteration, seed, wall, {})
+        infos = saved.get("infos") or {}
+        network, framework = from_rsl_rl_checkpoint(str(checkpoint), PPOConfig.activation), "rsl_rl"
+        run, wall, done_steps = dict(infos.get("run") or {}), infos.get("wall_s"), None
+    for key, value in given.items():
+        if value is not None and key in run and run[key] != value:
+            raise ValueError(f"{checkpoint} was trained with {key}={run[key]!r}, not {value!r}")
+    settings = {"task": "flat", "num_envs": PPOConfig.num_envs, "seed": 0,
+                **{k: v for k, v in given.items() if v is not None}, **run}
+    if settings.get("robot") is None:
+        raise ValueError(f"{checkpoint} does not say which robot it was trained on: give robot (--robot)")
+    per_iteration = settings["num_envs"] * PPOConfig.steps_per_env
+    iterations = done_steps // per_iteration if done_steps is not None else int(saved["iter"]) + 1
+    meta = policy_meta(settings["robot"], framework, settings["task"], iterations, per_iteration, settings["seed"],
+                       wall, {})
+    meta.update({k: run[k] for k in ("action_scale", "control_dt", "observation", "gait_clock") if k in run})
     meta["checkpoint"] = str(checkpoint)
     out.parent.mkdir(parents=True, exist_ok=True)
     save_policy(out, network, meta)
