@@ -68,20 +68,16 @@ class RobotTraining:
     tracking_sigma: float = 0.25
     # weights of gait_contact and feet_clearance. Standing matches the biped's walk clock 60 % of the
     # time (duty 0.6), so (0.6, 0.3) paid stepping 0.24/s over standing and it shuffled (feet_clearance
-    # sum 0.15 per episode, measured); the quadruped needs lifted feet for stairs: at (0.6, 0.6) its
-    # swing feet reached ~30 % of the 8 cm target and it stuck at the third 2 cm stair (measured)
+    # sum 0.15 per episode, measured); the quadruped's (0.6, 0.6) is its shipped policy's. Its swing
+    # feet reach ~30 % of the 8 cm target and it does not climb 5 cm stairs; a branch with feet_clearance
+    # 1.2 and stairs up twice in the curriculum did no better and lost the 10 deg slope (measured)
     gait_weights: tuple[float, float] = (0.6, 0.3)
 
 
-# stairs up twice: with one share of the envs the quadruped mastered 2 cm rough and 6 deg slopes
-# long before 3 cm stairs (levels after 2,800 iterations: rough 3.8, slope 2.0, stairs up 0.2)
-QUADRUPED_CURRICULUM = TerrainCurriculum(types=("flat", "rough", "slope", "stairs_up", "stairs_up", "stairs_down"),
-                                         size_min=(0.0, 0.01, 3.0, 0.02, 0.02, 0.02),
-                                         size_max=(0.0, 0.05, 15.0, 0.10, 0.10, 0.08))
 ROBOT_TRAINING = {
     4: RobotTraining(gait="trot", command_ranges=((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), clearance=0.08,
-                     push_dv=(0.1, 0.7), curriculum=QUADRUPED_CURRICULUM, tracking_sigma=0.15,
-                     gait_weights=(0.6, 1.2)),
+                     push_dv=(0.1, 0.7), curriculum=TerrainCurriculum(), tracking_sigma=0.15,
+                     gait_weights=(0.6, 0.6)),
     2: RobotTraining(gait="walk", command_ranges=((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), clearance=0.10,
                      push_dv=(0.1, 0.4),
                      curriculum=TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02),
