@@ -501,6 +501,7 @@ class LocomotionCore:
             touchdown=touchdown, n_collisions=self.n_collisions, fell=fell, dt=dt,
             foot_contact=self.foot_contact, desired_contact=desired,
             foot_clearance=self.foot_z - self.base_terrain_height[:, None],
+            base_height_error=self.qpos[:, 2] - self.base_terrain_height - self.spec.nominal_height,
         )
         return total_reward(self.config.reward, self._reward_weights, self.reward_terms, dt)
 

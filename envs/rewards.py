@@ -13,7 +13,7 @@ import numpy as np
 # Terms that are a row-wise sum of squares, in the order reward_terms() stacks them.
 SQUARED_TERMS = ("tracking_lin_vel", "tracking_ang_vel", "lin_vel_z", "ang_vel_xy", "orientation", "torques",
                  "dof_acc", "action_rate")
-OTHER_TERMS = ("feet_air_time", "collision", "termination", "gait_contact", "feet_clearance")
+OTHER_TERMS = ("feet_air_time", "collision", "termination", "gait_contact", "feet_clearance", "base_height")
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,7 @@ class RewardConfig:
     gait_contact: float = 0.0  # fraction of feet whose contact matches the env's gait clock (needs one)
     feet_clearance: float = 0.0  # mean over the clock's swing feet of min(height / clearance_target, 1)
     clearance_target: float = 0.08  # m, foot site above the terrain under the base
+    base_height: float = 0.0  # (base height over the terrain - the robot's nominal height)^2, m^2
     tracking_sigma: float = 0.25
     air_time_target: float = 0.5
     only_positive: bool = True
@@ -62,6 +63,7 @@ def reward_terms(
     foot_contact: np.ndarray | None = None,
     desired_contact: np.ndarray | None = None,
     foot_clearance: np.ndarray | None = None,
+    base_height_error: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N, n_terms) unweighted terms, columns in SQUARED_TERMS + OTHER_TERMS order.
 
@@ -92,12 +94,13 @@ def reward_terms(
     terms[:, k + 1] = n_collisions
     terms[:, k + 2] = fell
     if desired_contact is None:
-        terms[:, k + 3 :] = 0.0
+        terms[:, k + 3 : k + 5] = 0.0
     else:
         terms[:, k + 3] = np.mean(foot_contact == desired_contact, axis=1)
         swing = ~desired_contact
         lifted = np.minimum(np.maximum(foot_clearance, 0.0) / cfg.clearance_target, 1.0)
         terms[:, k + 4] = np.sum(lifted * swing, axis=1) / np.maximum(np.sum(swing, axis=1), 1)
+    terms[:, k + 5] = 0.0 if base_height_error is None else base_height_error * base_height_error
     return terms
 
 

@@ -72,6 +72,7 @@ class RobotTraining:
     # feet reach ~30 % of the 8 cm target and it does not climb 5 cm stairs; a branch with feet_clearance
     # 1.2 and stairs up twice in the curriculum did no better and lost the 10 deg slope (measured)
     gait_weights: tuple[float, float] = (0.6, 0.3)
+    base_height: float = 0.0  # weight of the squared base-height error (RewardConfig.base_height)
 
 
 ROBOT_TRAINING = {
@@ -112,7 +113,8 @@ def training_env(robot: str, task: str) -> EnvConfig:
         motor_strength=(0.9, 1.1),
         init_joint_noise=0.05, gait_clock=GaitClock(gait.period, gait.offsets, gait.duty),
         reward=replace(TRAINING_REWARD, clearance_target=choice.clearance, tracking_sigma=choice.tracking_sigma,
-                       gait_contact=choice.gait_weights[0], feet_clearance=choice.gait_weights[1]),
+                       gait_contact=choice.gait_weights[0], feet_clearance=choice.gait_weights[1],
+                       base_height=choice.base_height),
     )
 
 
