@@ -76,6 +76,18 @@ def test_standing_on_four_feet_matches_half_a_trot_schedule():
     assert terms["feet_clearance"] == pytest.approx(radius / 0.1, abs=0.03)  # soft contact: mm of penetration
 
 
+def test_base_height_term_is_the_squared_height_error_over_the_terrain():
+    only = {name: 0.0 for name in SQUARED_TERMS + OTHER_TERMS}
+    env = LocomotionEnv(robot="quadruped", reward=RewardConfig(**{**only, "base_height": -1.0}, only_positive=False))
+    env.reset(seed=0)
+    _, reward, *_ = env.step(np.zeros(12))
+    core = env.core
+    err = core.qpos[0, 2] - core.base_terrain_height[0] - env.robot.nominal_height
+    terms = dict(zip(SQUARED_TERMS + OTHER_TERMS, core.reward_terms[0], strict=True))
+    assert terms["base_height"] == pytest.approx(err * err) and err != 0.0
+    assert reward == pytest.approx(-err * err * core.control_dt)
+
+
 def test_coarser_training_physics_step():
     env = LocomotionEnv(robot="quadruped", physics_dt=0.004)
     assert env.core.n_substeps == 5 and env.model.opt.timestep == 0.004
