@@ -18,7 +18,7 @@ def _eval(args: argparse.Namespace) -> int:
     from locobench.envs.robots import load_robot
     from locobench.eval.report import write_reports
     from locobench.eval.scenarios import parse_scenario
-    from locobench.eval.sweep import Job, controller_fingerprint, record_key, run_sweep
+    from locobench.eval.sweep import Job, fingerprinted, record_key, run_sweep
 
     everything = args.controller == ["all"]
     pairs = []  # (robot, controller) to run; fail fast on a bad name or option
@@ -38,9 +38,8 @@ def _eval(args: argparse.Namespace) -> int:
             EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    fingerprints = {(r, c): controller_fingerprint(r, c) for r, c in pairs}
-    jobs = [Job(r, c, s, args.seed + e, args.quick, fingerprints[r, c]) for r, c in pairs for s in args.scenario
-            for e in range(args.episodes)]
+    jobs = fingerprinted(Job(r, c, s, args.seed + e, args.quick) for r, c in pairs for s in args.scenario
+                         for e in range(args.episodes))
     out = Path(args.out)
     records = run_sweep(jobs, out, workers=args.workers, backend=args.backend, progress=not args.no_progress)
     keys = {j.key for j in jobs}

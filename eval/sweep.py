@@ -114,6 +114,20 @@ def _ray_results(jobs: list[Job]) -> Iterator[dict[str, Any]]:
         yield ray.get(done[0])
 
 
+def fingerprinted(jobs: Iterable[Job]) -> list[Job]:
+    """The jobs with their controller fingerprints filled in (each policy file hashed once)."""
+    cache: dict[tuple[str, str], str] = {}
+    out = []
+    for j in jobs:
+        if not j.fingerprint:
+            key = (j.robot, j.controller)
+            if key not in cache:
+                cache[key] = controller_fingerprint(j.robot, j.controller)
+            j = replace(j, fingerprint=cache[key])
+        out.append(j)
+    return out
+
+
 def run_sweep(jobs: Iterable[Job], out_dir: Path, workers: int = 1, backend: str = "local",
               progress: bool = True) -> list[dict[str, Any]]:
     """Run every job not already in out_dir/results.jsonl; return all records of the file."""
@@ -121,11 +135,7 @@ def run_sweep(jobs: Iterable[Job], out_dir: Path, workers: int = 1, backend: str
         raise ValueError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "results.jsonl"
-    fingerprints: dict[tuple[str, str], str] = {}
-    jobs = [j if j.fingerprint else
-            replace(j, fingerprint=fingerprints.setdefault((j.robot, j.controller),
-                                                           controller_fingerprint(j.robot, j.controller)))
-            for j in jobs]
+    jobs = fingerprinted(jobs)
     done = {record_key(r) for r in load_results(path)}
     todo = [j for j in jobs if j.key not in done]
     bar = tqdm(total=len(todo), desc="episodes", unit="ep", disable=not progress)
