@@ -214,7 +214,7 @@ class LocomotionCore:
         self._qi, self._vi = _fast_index(spec.qpos_idx), _fast_index(spec.dof_idx)
         self._ai = _fast_index(spec.actuator_idx)
         self._compiled: dict[tuple, tuple[mujoco.MjModel, Terrain, ModelIndex]] = {}
-        ranges = np.array(cfg.command.ranges or spec.command_ranges, dtype=np.float64)
+        ranges = self._command_ranges(cfg.command)
         self.slots: list[Slot] = []
         for _ in range(n):
             model, terrain, index, key = self._model_for(cfg.terrain, 0)
@@ -245,6 +245,9 @@ class LocomotionCore:
         self._obs_scales = actor_scales(cfg.observation, nj, nj, clock is not None)
         self.reward_terms = np.zeros((n, 0))  # (N, n_terms) of the last step; names: rewards.term_dict
 
+    def _command_ranges(self, command: CommandConfig) -> np.ndarray:
+        return np.array(command.ranges or self.spec.command_ranges, dtype=np.float64)
+
     # ---- models -------------------------------------------------------------------------------
     def _model_for(self, terrain_cfg: TerrainConfig, seed: int) -> tuple[mujoco.MjModel, Terrain, ModelIndex, tuple]:
         """A private robot + terrain model for one slot. Terrains that are the same for every seed
@@ -271,11 +274,15 @@ class LocomotionCore:
     def seed(self, i: int, seed: int | None) -> None:
         self.slots[i].rng = np.random.default_rng(seed)
 
-    def reset(self, i: int, terrain: TerrainConfig | None = None) -> None:
+    def reset(self, i: int, terrain: TerrainConfig | None = None, command: CommandConfig | None = None) -> None:
         """Start a new episode in slot i, drawing everything random from the slot's generator.
 
-        `terrain` replaces the config's terrain for this episode (an RL terrain curriculum)."""
+        `terrain` and `command` replace the config's for this episode (an RL terrain curriculum
+        sends its obstacle crossings forward)."""
         cfg, spec, slot = self.config, self.spec, self.slots[i]
+        command = cfg.command if command is None else command
+        if command is not slot.command.config:
+            slot.command = CommandState(command, self._command_ranges(command))
         rng = slot.rng
         terrain = cfg.terrain if terrain is None else terrain
         terrain_seed = int(rng.integers(2**31))
@@ -492,7 +499,9 @@ class LocomotionCore:
         air_at_touchdown = self.air_time * touchdown
         self.air_time *= ~self.foot_contact
         clock = self.config.gait_clock
-        desired = None if clock is None else clock.desired_contact(self.episode_steps * dt)
+        t = self.episode_steps * dt
+        desired = None if clock is None else clock.desired_contact(t)
+        reference = None if clock is None else clock.swing_height(t, self.config.reward.clearance_target)
         self.reward_terms = reward_terms(
             self.config.reward, lin_vel_heading=self.v_heading, ang_vel_body=self.w_body,
             yaw_rate=self.yaw_rate, gravity_body=self.gravity_body, command=self.command,
@@ -502,6 +511,7 @@ class LocomotionCore:
             foot_contact=self.foot_contact, desired_contact=desired,
             foot_clearance=self.foot_z - self.base_terrain_height[:, None],
             base_height_error=self.qpos[:, 2] - self.base_terrain_height - self.spec.nominal_height,
+            swing_reference=reference,
         )
         return total_reward(self.config.reward, self._reward_weights, self.reward_terms, dt)
 

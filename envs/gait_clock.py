@@ -38,7 +38,18 @@ class GaitClock:
         angle = 2.0 * np.pi * self.phase(t)
         return np.stack([np.sin(angle), np.cos(angle)], axis=-1)
 
+    def leg_phase(self, t: np.ndarray) -> np.ndarray:
+        """(N, n_legs) phase of each leg's own cycle in [0, 1): stance on [0, duty), then swing."""
+        return np.mod(self.phase(t)[..., None] - np.asarray(self.offsets), 1.0)
+
     def desired_contact(self, t: np.ndarray) -> np.ndarray:
         """(N, n_legs) bool: which feet the schedule has on the ground at times t."""
-        leg_phase = np.mod(self.phase(t)[..., None] - np.asarray(self.offsets), 1.0)
-        return leg_phase < self.duty
+        return self.leg_phase(t) < self.duty
+
+    def swing_height(self, t: np.ndarray, apex: float) -> np.ndarray:
+        """(N, n_legs) reference foot height: apex * sin(pi * swing progress) in swing, 0 in stance
+        (the phase-tied swing trajectory that MuJoCo Playground's feet-phase reward tracks)."""
+        if self.duty >= 1:
+            return np.zeros(np.shape(self.leg_phase(t)))
+        progress = (self.leg_phase(t) - self.duty) / (1.0 - self.duty)
+        return np.where(progress > 0, apex * np.sin(np.pi * np.clip(progress, 0.0, 1.0)), 0.0)

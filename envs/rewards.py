@@ -13,7 +13,8 @@ import numpy as np
 # Terms that are a row-wise sum of squares, in the order reward_terms() stacks them.
 SQUARED_TERMS = ("tracking_lin_vel", "tracking_ang_vel", "lin_vel_z", "ang_vel_xy", "orientation", "torques",
                  "dof_acc", "action_rate")
-OTHER_TERMS = ("feet_air_time", "collision", "termination", "gait_contact", "feet_clearance", "base_height")
+OTHER_TERMS = ("feet_air_time", "collision", "termination", "gait_contact", "feet_clearance", "base_height",
+               "feet_swing_height")
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,11 @@ class RewardConfig:
     feet_clearance: float = 0.0  # mean over the clock's swing feet of min(height / clearance_target, 1)
     clearance_target: float = 0.08  # m, foot site above the terrain under the base
     base_height: float = 0.0  # (base height over the terrain - the robot's nominal height)^2, m^2
+    # mean over the clock's swing feet of exp(-((height - reference) / swing_height_sigma)^2), the
+    # reference rising to clearance_target mid-swing (GaitClock.swing_height): unlike feet_clearance,
+    # it pays for lifting early and for the whole target, which stepping onto a stair needs
+    feet_swing_height: float = 0.0
+    swing_height_sigma: float = 0.05  # m
     tracking_sigma: float = 0.25
     air_time_target: float = 0.5
     only_positive: bool = True
@@ -64,6 +70,7 @@ def reward_terms(
     desired_contact: np.ndarray | None = None,
     foot_clearance: np.ndarray | None = None,
     base_height_error: np.ndarray | None = None,
+    swing_reference: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N, n_terms) unweighted terms, columns in SQUARED_TERMS + OTHER_TERMS order.
 
@@ -101,6 +108,12 @@ def reward_terms(
         lifted = np.minimum(np.maximum(foot_clearance, 0.0) / cfg.clearance_target, 1.0)
         terms[:, k + 4] = np.sum(lifted * swing, axis=1) / np.maximum(np.sum(swing, axis=1), 1)
     terms[:, k + 5] = 0.0 if base_height_error is None else base_height_error * base_height_error
+    if desired_contact is None or swing_reference is None:
+        terms[:, k + 6] = 0.0
+    else:
+        swing = ~desired_contact
+        match = np.exp(-np.square((foot_clearance - swing_reference) / cfg.swing_height_sigma))
+        terms[:, k + 6] = np.sum(match * swing, axis=1) / np.maximum(np.sum(swing, axis=1), 1)
     return terms
 
 

@@ -54,7 +54,10 @@ class BatchedTask:
         self.reset(seed)
 
     def _reset_env(self, i: int) -> None:
-        self.core.reset(i, None if self.curriculum is None else self.curriculum.terrain(i))
+        if self.curriculum is None:
+            self.core.reset(i)
+        else:
+            self.core.reset(i, self.curriculum.terrain(i), self.curriculum.command(i))
 
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
         for i in range(self.num_envs):

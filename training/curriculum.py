@@ -5,6 +5,12 @@ ladder on its own: an episode in which the base got half way along the obstacle 
 one level up (even if it fell later), a fall short of that moves the env one level down. Levels
 interpolate each type's size from `size_min` to `size_max`, so the hardest level is the most the
 policy is asked to master, not the benchmark's ladder.
+
+Envs on a `crossing_types` terrain get `crossing_command` instead of the training's sampled
+commands: forward with heading hold, as the benchmark crosses a patch. The stairs run along x only,
+so under commands sampled in every direction (and yaw rates up to 0.8 rad/s) an episode on stairs
+hardly ever climbed them: the quadruped's stairs-up level stayed at 0.1-0.2 over 4,000 iterations
+while rough reached 4.7 (measured).
 """
 
 from __future__ import annotations
@@ -12,7 +18,12 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from locobench.envs.tasks import CommandConfig
 from locobench.envs.terrain import TERRAIN_KEYS, TerrainConfig
+
+# forward at 0.3-0.8 m/s (the benchmark crosses terrain at 0.4), a little sideways, heading held
+CROSSING_COMMAND = CommandConfig(sample=True, ranges=((0.3, 0.8), (-0.1, 0.1), (0.0, 0.0)), resample_s=5.0,
+                                 ramp_s=0.5, heading_hold=True)
 
 
 @dataclass(frozen=True)
@@ -26,6 +37,8 @@ class TerrainCurriculum:
     size_max: tuple[float, ...] = (0.0, 0.05, 15.0, 0.10, 0.08)
     levels: int = 10
     start_level: int = 0
+    crossing_types: tuple[str, ...] = ()  # types whose episodes get crossing_command
+    crossing_command: CommandConfig = CROSSING_COMMAND
     # a wide, long course, so that sampled headings and backward commands stay on it
     base: TerrainConfig = TerrainConfig(type="flat", patch_start=0.5, patch_length=4.0, width=6.0,
                                         course_before=4.0, course_after=6.0)
@@ -42,6 +55,9 @@ class TerrainCurriculum:
                                  f"{', '.join(TERRAIN_KEYS)}")
             if t != "flat" and not 0 < lo <= hi:
                 raise ValueError(f"{t}: sizes must satisfy 0 < size_min <= size_max, got {lo!r}, {hi!r}")
+        unknown = [t for t in self.crossing_types if t not in self.types]
+        if unknown:
+            raise ValueError(f"crossing_types {unknown!r} are not in the curriculum's types {self.types!r}")
         if self.levels < 1:
             raise ValueError(f"levels must be >= 1, got {self.levels}")
         if not 0 <= self.start_level < self.levels:
@@ -73,6 +89,11 @@ class CurriculumState:
 
     def terrain(self, i: int) -> TerrainConfig:
         return self.curriculum.terrain(int(self.type_index[i]), int(self.level[i]))
+
+    def command(self, i: int) -> CommandConfig | None:
+        """Env i's command config: the crossing command on a crossing type, else None (the training's)."""
+        c = self.curriculum
+        return c.crossing_command if c.types[self.type_index[i]] in c.crossing_types else None
 
     def episode_ended(self, i: int, fell: bool, max_base_x: float) -> None:
         """Up a level if the base got past `promotion_x` (`max_base_x`: the episode's furthest x),

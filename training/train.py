@@ -73,12 +73,13 @@ class RobotTraining:
     # 1.2 and stairs up twice in the curriculum did no better and lost the 10 deg slope (measured)
     gait_weights: tuple[float, float] = (0.6, 0.3)
     base_height: float = 0.0  # weight of the squared base-height error (RewardConfig.base_height)
+    swing_height: float = 0.0  # weight of the phase-tied swing-height reward (RewardConfig.feet_swing_height)
 
 
 ROBOT_TRAINING = {
-    4: RobotTraining(gait="trot", command_ranges=((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), clearance=0.08,
-                     push_dv=(0.1, 0.7), curriculum=TerrainCurriculum(), tracking_sigma=0.15,
-                     gait_weights=(0.6, 0.6)),
+    4: RobotTraining(gait="trot", command_ranges=((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), clearance=0.10,
+                     push_dv=(0.1, 0.7), curriculum=TerrainCurriculum(crossing_types=("stairs_up", "stairs_down")),
+                     tracking_sigma=0.15, gait_weights=(0.6, 0.6), swing_height=1.0),
     2: RobotTraining(gait="walk", command_ranges=((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), clearance=0.10,
                      push_dv=(0.1, 0.4),
                      curriculum=TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02),
@@ -114,7 +115,7 @@ def training_env(robot: str, task: str) -> EnvConfig:
         init_joint_noise=0.05, gait_clock=GaitClock(gait.period, gait.offsets, gait.duty),
         reward=replace(TRAINING_REWARD, clearance_target=choice.clearance, tracking_sigma=choice.tracking_sigma,
                        gait_contact=choice.gait_weights[0], feet_clearance=choice.gait_weights[1],
-                       base_height=choice.base_height),
+                       base_height=choice.base_height, feet_swing_height=choice.swing_height),
     )
 
 
