@@ -111,3 +111,22 @@ def test_checkpoints_keep_the_terrain_levels_and_a_resume_restores_them(tmp_path
     second.restore_levels(second.load(str(tmp_path / "model_0.pt")))
     assert second.env.task.curriculum.level.tolist() == list(range(n))
     assert [s.terrain.config for s in second.env.task.core.slots] == [cur.terrain(i, i) for i in range(n)]
+
+
+def test_crossing_types_walk_forward_with_the_heading_held_and_the_others_keep_the_training_commands():
+    cur = TerrainCurriculum(types=("flat", "stairs_up"), size_min=(0.0, 0.02), size_max=(0.0, 0.10),
+                            crossing_types=("stairs_up",))
+    sampled = {"sample": True, "ranges": ((-0.5, -0.4), (0.0, 0.0), (0.5, 0.6)), "ramp_s": 0.0}
+    task = BatchedTask(EnvConfig(robot="quadruped", max_episode_s=0.2, command=sampled), num_envs=4, seed=0,
+                       curriculum=cur)
+    for _ in range(12):  # past the first time limit: the resets inside step keep each env's command
+        task.step(np.zeros((4, 12)))
+    cmd = task.core.command
+    assert (cmd[[0, 2], 0] <= -0.4).all() and (cmd[[0, 2], 2] >= 0.5).all()  # flat: the training's
+    hi = cur.crossing_command.ranges[0][1]
+    assert ((cmd[[1, 3], 0] > 0) & (cmd[[1, 3], 0] <= hi)).all()  # stairs: forward (still ramping up)
+    assert (np.abs(cmd[[1, 3], 2]) < 0.2).all()  # heading hold steers back to yaw 0, no sampled yaw rate
+    assert all(task.core.slots[i].command.config.heading_hold for i in (1, 3))
+    with pytest.raises(ValueError, match="stairs_down"):
+        TerrainCurriculum(crossing_types=("stairs_down", "lava"), types=("flat", "rough"), size_min=(0.0, 0.01),
+                          size_max=(0.0, 0.05))

@@ -97,3 +97,32 @@ def test_coarser_training_physics_step():
         assert not terminated
     with pytest.raises(ValueError, match="-0.001"):
         LocomotionEnv(robot="quadruped", physics_dt=-0.001)
+
+
+def test_swing_reference_rises_to_the_apex_mid_swing_and_is_zero_in_stance():
+    period, duty = TROT.period, TROT.duty
+    t = np.array([0.0, 0.5 * duty * period, (duty + 0.5 * (1 - duty)) * period, (duty + 0.25 * (1 - duty)) * period])
+    ref = TROT_CLOCK.swing_height(t, apex=0.1)[:, 0]  # leg FL: stance from phase 0, then swing
+    np.testing.assert_allclose(ref, [0.0, 0.0, 0.1, 0.1 * np.sin(np.pi / 4)], atol=1e-12)
+    stance = TROT_CLOCK.desired_contact(t)
+    assert (TROT_CLOCK.swing_height(t, 0.1)[stance] == 0.0).all()
+
+
+def test_swing_height_term_is_one_on_the_reference_and_falls_off_with_the_error():
+    from locobench.envs.rewards import reward_terms
+
+    only = {name: 0.0 for name in SQUARED_TERMS + OTHER_TERMS}
+    cfg = RewardConfig(**{**only, "feet_swing_height": 1.0}, swing_height_sigma=0.05)
+    n, z = 3, np.zeros((3, 12))
+    desired = np.array([[True, False, False, True]] * n)  # FR and RL swing
+    reference = np.array([[0.0, 0.08, 0.08, 0.0]] * n)
+    clearance = np.array([[0.0, 0.08, 0.08, 0.0], [0.5, 0.03, 0.08, 0.5], [0.0, 0.03, 0.13, 0.0]])
+    terms = reward_terms(cfg, lin_vel_heading=np.zeros((n, 3)), ang_vel_body=np.zeros((n, 3)), yaw_rate=np.zeros(n),
+                         gravity_body=np.zeros((n, 3)), command=np.zeros((n, 3)), tau_rel=z, dq=z, dq_prev=z,
+                         action=z, action_prev=z, air_time_at_touchdown=np.zeros((n, 4)),
+                         touchdown=np.zeros((n, 4), bool), n_collisions=np.zeros(n), fell=np.zeros(n), dt=0.02,
+                         foot_contact=desired, desired_contact=desired, foot_clearance=clearance,
+                         swing_reference=reference)
+    got = dict(zip(SQUARED_TERMS + OTHER_TERMS, terms.T, strict=True))["feet_swing_height"]
+    # stance feet do not count; one swing foot 5 cm low is exp(-1), as is 5 cm high
+    np.testing.assert_allclose(got, [1.0, (1 + np.exp(-1)) / 2, np.exp(-1)], rtol=1e-12)
