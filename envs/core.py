@@ -33,6 +33,7 @@ from locobench.envs.types import Command, RobotState
 
 TASKS = ("flat", "push", "terrain")
 ACTION_MODES = ("position", "motor")
+STUMBLE_NORMAL_Z = 0.5  # a foot contact whose normal is within 60 deg of horizontal: the foot hit a riser
 FALL_HEIGHT_FRACTION = 0.5  # a fall: base height above the terrain under 50 % of nominal
 FALL_TILT_RAD = math.radians(60.0)  # ... or roll or pitch beyond 60 degrees
 _SIN_TILT, _TAN_TILT = math.sin(FALL_TILT_RAD), math.tan(FALL_TILT_RAD)
@@ -240,6 +241,8 @@ class LocomotionCore:
         self.air_time = np.zeros((n, nf))
         self.episode_steps = np.zeros(n, dtype=np.int64)
         self.foot_z = np.zeros((n, nf))  # foot site heights (world), one physics step behind qpos
+        self.foot_stumble = np.zeros((n, nf), dtype=bool)  # feet touching a near-vertical face
+        self._track_stumble = cfg.reward is not None and cfg.reward.feet_stumble != 0.0
         self._foot_sites = list(spec.foot_site_ids)
         self._gather_foot_z = clock is not None and cfg.reward is not None  # only the clock's rewards read it
         self._obs_scales = actor_scales(cfg.observation, nj, nj, clock is not None)
@@ -435,17 +438,22 @@ class LocomotionCore:
         mujoco.mju_quat2Mat(self._rot_flat[i], slot.qpos[3:7])  # xmat lags qpos by one mj_step
         self.tau[i] = slot.actuator_force[self._ai]
         flags = [False] * self.spec.n_legs
+        walls = [False] * self.spec.n_legs
         forbidden = collisions = 0
         if d.ncon:
-            for g1, g2 in d.contact.geom.tolist():
+            normal_z = d.contact.frame[:, 2].tolist() if self._track_stumble else None
+            for k, (g1, g2) in enumerate(d.contact.geom.tolist()):
                 robot = g2 if idx.terrain_list[g1] else g1
                 foot = idx.foot_list[robot]
                 if foot >= 0:
                     flags[foot] = True
+                    if normal_z is not None and abs(normal_z[k]) < STUMBLE_NORMAL_Z:
+                        walls[foot] = True
                 else:
                     collisions += 1
                     forbidden += idx.forbidden_list[robot]
         self.foot_contact[i] = flags
+        self.foot_stumble[i] = walls
         if self._gather_foot_z:
             self.foot_z[i] = d.site_xpos[self._foot_sites, 2]
         self.n_forbidden[i], self.n_collisions[i] = forbidden, collisions
@@ -511,7 +519,7 @@ class LocomotionCore:
             foot_contact=self.foot_contact, desired_contact=desired,
             foot_clearance=self.foot_z - self.base_terrain_height[:, None],
             base_height_error=self.qpos[:, 2] - self.base_terrain_height - self.spec.nominal_height,
-            swing_reference=reference,
+            swing_reference=reference, foot_stumble=self.foot_stumble,
         )
         return total_reward(self.config.reward, self._reward_weights, self.reward_terms, dt)
 

@@ -14,7 +14,7 @@ import numpy as np
 SQUARED_TERMS = ("tracking_lin_vel", "tracking_ang_vel", "lin_vel_z", "ang_vel_xy", "orientation", "torques",
                  "dof_acc", "action_rate")
 OTHER_TERMS = ("feet_air_time", "collision", "termination", "gait_contact", "feet_clearance", "base_height",
-               "feet_swing_height")
+               "feet_swing_height", "feet_stumble")
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,7 @@ class RewardConfig:
     # it pays for lifting early and for the whole target, which stepping onto a stair needs
     feet_swing_height: float = 0.0
     swing_height_sigma: float = 0.05  # m
+    feet_stumble: float = 0.0  # feet touching a near-vertical face (a riser), as legged_gym's feet_stumble
     tracking_sigma: float = 0.25
     air_time_target: float = 0.5
     only_positive: bool = True
@@ -71,6 +72,7 @@ def reward_terms(
     foot_clearance: np.ndarray | None = None,
     base_height_error: np.ndarray | None = None,
     swing_reference: np.ndarray | None = None,
+    foot_stumble: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N, n_terms) unweighted terms, columns in SQUARED_TERMS + OTHER_TERMS order.
 
@@ -114,6 +116,7 @@ def reward_terms(
         swing = ~desired_contact
         match = np.exp(-np.square((foot_clearance - swing_reference) / cfg.swing_height_sigma))
         terms[:, k + 6] = np.sum(match * swing, axis=1) / np.maximum(np.sum(swing, axis=1), 1)
+    terms[:, k + 7] = 0.0 if foot_stumble is None else np.sum(foot_stumble, axis=1)
     return terms
 
 

@@ -74,6 +74,7 @@ class RobotTraining:
     gait_weights: tuple[float, float] = (0.6, 0.3)
     base_height: float = 0.0  # weight of the squared base-height error (RewardConfig.base_height)
     swing_height: float = 0.0  # weight of the phase-tied swing-height reward (RewardConfig.feet_swing_height)
+    stumble: float = 0.0  # weight of feet touching risers (RewardConfig.feet_stumble)
 
 
 ROBOT_TRAINING = {
@@ -115,7 +116,8 @@ def training_env(robot: str, task: str) -> EnvConfig:
         init_joint_noise=0.05, gait_clock=GaitClock(gait.period, gait.offsets, gait.duty),
         reward=replace(TRAINING_REWARD, clearance_target=choice.clearance, tracking_sigma=choice.tracking_sigma,
                        gait_contact=choice.gait_weights[0], feet_clearance=choice.gait_weights[1],
-                       base_height=choice.base_height, feet_swing_height=choice.swing_height),
+                       base_height=choice.base_height, feet_swing_height=choice.swing_height,
+                       feet_stumble=choice.stumble),
     )
 
 
