@@ -34,11 +34,11 @@ class RewardConfig:
     feet_clearance: float = 0.0  # mean over the clock's swing feet of min(height / clearance_target, 1)
     clearance_target: float = 0.08  # m, foot site above the terrain under the base
     base_height: float = 0.0  # (base height over the terrain - the robot's nominal height)^2, m^2
-    # mean over the clock's swing feet of exp(-((height - reference) / swing_height_sigma)^2), the
-    # reference rising to clearance_target mid-swing (GaitClock.swing_height): unlike feet_clearance,
-    # it pays for lifting early and for the whole target, which stepping onto a stair needs
+    # sum over the clock's swing feet of (height - reference)^2 (m^2), the reference rising to
+    # clearance_target mid-swing (GaitClock.swing_height); a negative weight. Quadratic, so a foot that
+    # skims the ground is pulled up however far below the reference it is: an exp kernel of width
+    # 5 cm gave no gradient to the quadruped's front feet, which skimmed at 2 cm (measured)
     feet_swing_height: float = 0.0
-    swing_height_sigma: float = 0.05  # m
     feet_stumble: float = 0.0  # feet touching a near-vertical face (a riser), as legged_gym's feet_stumble
     tracking_sigma: float = 0.25
     air_time_target: float = 0.5
@@ -113,9 +113,7 @@ def reward_terms(
     if desired_contact is None or swing_reference is None:
         terms[:, k + 6] = 0.0
     else:
-        swing = ~desired_contact
-        match = np.exp(-np.square((foot_clearance - swing_reference) / cfg.swing_height_sigma))
-        terms[:, k + 6] = np.sum(match * swing, axis=1) / np.maximum(np.sum(swing, axis=1), 1)
+        terms[:, k + 6] = np.sum(np.square(foot_clearance - swing_reference) * ~desired_contact, axis=1)
     terms[:, k + 7] = 0.0 if foot_stumble is None else np.sum(foot_stumble, axis=1)
     return terms
 

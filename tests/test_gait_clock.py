@@ -108,11 +108,11 @@ def test_swing_reference_rises_to_the_apex_mid_swing_and_is_zero_in_stance():
     assert (TROT_CLOCK.swing_height(t, 0.1)[stance] == 0.0).all()
 
 
-def test_swing_height_term_is_one_on_the_reference_and_falls_off_with_the_error():
+def test_swing_height_term_is_the_squared_error_of_the_swing_feet():
     from locobench.envs.rewards import reward_terms
 
     only = {name: 0.0 for name in SQUARED_TERMS + OTHER_TERMS}
-    cfg = RewardConfig(**{**only, "feet_swing_height": 1.0}, swing_height_sigma=0.05)
+    cfg = RewardConfig(**{**only, "feet_swing_height": -1.0})
     n, z = 3, np.zeros((3, 12))
     desired = np.array([[True, False, False, True]] * n)  # FR and RL swing
     reference = np.array([[0.0, 0.08, 0.08, 0.0]] * n)
@@ -124,5 +124,5 @@ def test_swing_height_term_is_one_on_the_reference_and_falls_off_with_the_error(
                          foot_contact=desired, desired_contact=desired, foot_clearance=clearance,
                          swing_reference=reference)
     got = dict(zip(SQUARED_TERMS + OTHER_TERMS, terms.T, strict=True))["feet_swing_height"]
-    # stance feet do not count; one swing foot 5 cm low is exp(-1), as is 5 cm high
-    np.testing.assert_allclose(got, [1.0, (1 + np.exp(-1)) / 2, np.exp(-1)], rtol=1e-12)
+    # stance feet do not count (row 1's are 0.5 m off); 5 cm low costs as much as 5 cm high
+    np.testing.assert_allclose(got, [0.0, 0.05**2, 2 * 0.05**2], rtol=1e-12)

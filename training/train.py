@@ -78,9 +78,9 @@ class RobotTraining:
 
 
 ROBOT_TRAINING = {
-    4: RobotTraining(gait="trot", command_ranges=((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), clearance=0.10,
+    4: RobotTraining(gait="trot", command_ranges=((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), clearance=0.12,
                      push_dv=(0.1, 0.7), curriculum=TerrainCurriculum(crossing_types=("stairs_up", "stairs_down")),
-                     tracking_sigma=0.15, gait_weights=(0.6, 0.6), swing_height=1.0),
+                     tracking_sigma=0.15, gait_weights=(0.6, 0.6), swing_height=-30.0, stumble=-1.0),
     2: RobotTraining(gait="walk", command_ranges=((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), clearance=0.10,
                      push_dv=(0.1, 0.4),
                      curriculum=TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02),
