@@ -68,9 +68,9 @@ class RobotTraining:
     tracking_sigma: float = 0.25
     # weights of gait_contact and feet_clearance. Standing matches the biped's walk clock 60 % of the
     # time (duty 0.6), so (0.6, 0.3) paid stepping 0.24/s over standing and it shuffled (feet_clearance
-    # sum 0.15 per episode, measured); the quadruped's (0.6, 0.6) is its shipped policy's. Its swing
-    # feet reach ~30 % of the 8 cm target and it does not climb 5 cm stairs; a branch with feet_clearance
-    # 1.2 and stairs up twice in the curriculum did no better and lost the 10 deg slope (measured)
+    # sum 0.15 per episode, measured); the quadruped's (0.6, 0.6) is its shipped policy's. Raising its
+    # feet_clearance to 1.2 did not lift its front feet, which skimmed at 2 cm and caught on a 5 cm
+    # riser: the squared swing-height error (swing_height) did (measured)
     gait_weights: tuple[float, float] = (0.6, 0.3)
     base_height: float = 0.0  # weight of the squared base-height error (RewardConfig.base_height)
     swing_height: float = 0.0  # weight of the phase-tied swing-height reward (RewardConfig.feet_swing_height)
