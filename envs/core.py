@@ -509,7 +509,9 @@ class LocomotionCore:
         clock = self.config.gait_clock
         t = self.episode_steps * dt
         desired = None if clock is None else clock.desired_contact(t)
-        reference = None if clock is None else clock.swing_height(t, self.config.reward.clearance_target)
+        reward = self.config.reward
+        reference = (None if clock is None or reward.feet_swing_height == 0.0
+                     else clock.swing_height(t, reward.clearance_target))
         self.reward_terms = reward_terms(
             self.config.reward, lin_vel_heading=self.v_heading, ang_vel_body=self.w_body,
             yaw_rate=self.yaw_rate, gravity_body=self.gravity_body, command=self.command,

@@ -48,7 +48,7 @@ class GaitClock:
 
     def swing_height(self, t: np.ndarray, apex: float) -> np.ndarray:
         """(N, n_legs) reference foot height: apex * sin(pi * swing progress) in swing, 0 in stance
-        (the phase-tied swing trajectory that MuJoCo Playground's feet-phase reward tracks)."""
+        (a phase-tied swing trajectory, as MuJoCo Playground's feet-phase reward tracks one)."""
         if self.duty >= 1:
             return np.zeros(np.shape(self.leg_phase(t)))
         progress = (self.leg_phase(t) - self.duty) / (1.0 - self.duty)

@@ -36,8 +36,9 @@ class RewardConfig:
     base_height: float = 0.0  # (base height over the terrain - the robot's nominal height)^2, m^2
     # sum over the clock's swing feet of (height - reference)^2 (m^2), the reference rising to
     # clearance_target mid-swing (GaitClock.swing_height); a negative weight. Quadratic, so a foot that
-    # skims the ground is pulled up however far below the reference it is: an exp kernel of width
-    # 5 cm gave no gradient to the quadruped's front feet, which skimmed at 2 cm (measured)
+    # skims the ground is pulled up however far below the reference it is. An exp kernel of width 5 cm
+    # is flat there (0.02 at a 10 cm error): with it (and feet_stumble) the front feet still skimmed at 2 cm
+    # and it climbed 4 cm stairs but not 5 cm; with the squared error it climbed 5 cm (measured)
     feet_swing_height: float = 0.0
     feet_stumble: float = 0.0  # feet touching a near-vertical face (a riser), as legged_gym's feet_stumble
     tracking_sigma: float = 0.25

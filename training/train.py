@@ -69,11 +69,12 @@ class RobotTraining:
     # weights of gait_contact and feet_clearance. Standing matches the biped's walk clock 60 % of the
     # time (duty 0.6), so (0.6, 0.3) paid stepping 0.24/s over standing and it shuffled (feet_clearance
     # sum 0.15 per episode, measured); the quadruped's (0.6, 0.6) is its shipped policy's. Raising its
-    # feet_clearance to 1.2 did not lift its front feet, which skimmed at 2 cm and caught on a 5 cm
-    # riser: the squared swing-height error (swing_height) did (measured)
+    # feet_clearance to 1.2 did not get it up 5 cm stairs; the squared swing-height error (swing_height,
+    # with crossing commands and stumbles) did. On the flat at 0.4 m/s its feet now peak at 4-5 cm
+    # (front) and 8-9 cm (hind) against 3-4 and 5 cm before (foot sites, measured)
     gait_weights: tuple[float, float] = (0.6, 0.3)
     base_height: float = 0.0  # weight of the squared base-height error (RewardConfig.base_height)
-    swing_height: float = 0.0  # weight of the phase-tied swing-height reward (RewardConfig.feet_swing_height)
+    swing_height: float = 0.0  # weight (<= 0) of the squared swing-height error (RewardConfig.feet_swing_height)
     stumble: float = 0.0  # weight of feet touching risers (RewardConfig.feet_stumble)
 
 
