@@ -241,7 +241,7 @@ class LocomotionCore:
         self.air_time = np.zeros((n, nf))
         self.episode_steps = np.zeros(n, dtype=np.int64)
         self.foot_z = np.zeros((n, nf))  # foot site heights (world), one physics step behind qpos
-        self.foot_stumble = np.zeros((n, nf), dtype=bool)  # feet touching a near-vertical face
+        self.foot_stumble = np.zeros((n, nf), dtype=bool)  # feet touching a near-vertical face (when tracked)
         self._track_stumble = cfg.reward is not None and cfg.reward.feet_stumble != 0.0
         self._foot_sites = list(spec.foot_site_ids)
         self._gather_foot_z = clock is not None and cfg.reward is not None  # only the clock's rewards read it
@@ -438,10 +438,10 @@ class LocomotionCore:
         mujoco.mju_quat2Mat(self._rot_flat[i], slot.qpos[3:7])  # xmat lags qpos by one mj_step
         self.tau[i] = slot.actuator_force[self._ai]
         flags = [False] * self.spec.n_legs
-        walls = [False] * self.spec.n_legs
+        walls = [False] * self.spec.n_legs if self._track_stumble else None
         forbidden = collisions = 0
         if d.ncon:
-            normal_z = d.contact.frame[:, 2].tolist() if self._track_stumble else None
+            normal_z = d.contact.frame[:, 2].tolist() if walls is not None else None
             for k, (g1, g2) in enumerate(d.contact.geom.tolist()):
                 robot = g2 if idx.terrain_list[g1] else g1
                 foot = idx.foot_list[robot]
@@ -453,7 +453,8 @@ class LocomotionCore:
                     collisions += 1
                     forbidden += idx.forbidden_list[robot]
         self.foot_contact[i] = flags
-        self.foot_stumble[i] = walls
+        if walls is not None:
+            self.foot_stumble[i] = walls
         if self._gather_foot_z:
             self.foot_z[i] = d.site_xpos[self._foot_sites, 2]
         self.n_forbidden[i], self.n_collisions[i] = forbidden, collisions
@@ -513,7 +514,7 @@ class LocomotionCore:
         reference = (None if clock is None or reward.feet_swing_height == 0.0
                      else clock.swing_height(t, reward.clearance_target))
         self.reward_terms = reward_terms(
-            self.config.reward, lin_vel_heading=self.v_heading, ang_vel_body=self.w_body,
+            reward, lin_vel_heading=self.v_heading, ang_vel_body=self.w_body,
             yaw_rate=self.yaw_rate, gravity_body=self.gravity_body, command=self.command,
             tau_rel=self.tau / self.spec.torque_limit, dq=self.qvel[:, self._vi], dq_prev=self.dq_prev,
             action=self.last_action, action_prev=self.prev_action, air_time_at_touchdown=air_at_touchdown,
@@ -521,9 +522,9 @@ class LocomotionCore:
             foot_contact=self.foot_contact, desired_contact=desired,
             foot_clearance=self.foot_z - self.base_terrain_height[:, None],
             base_height_error=self.qpos[:, 2] - self.base_terrain_height - self.spec.nominal_height,
-            swing_reference=reference, foot_stumble=self.foot_stumble,
+            swing_reference=reference, foot_stumble=self.foot_stumble if self._track_stumble else None,
         )
-        return total_reward(self.config.reward, self._reward_weights, self.reward_terms, dt)
+        return total_reward(reward, self._reward_weights, self.reward_terms, dt)
 
     # ---- observations -------------------------------------------------------------------------
     def observations(self) -> np.ndarray | dict[str, np.ndarray]:

@@ -52,4 +52,4 @@ class GaitClock:
         if self.duty >= 1:
             return np.zeros(np.shape(self.leg_phase(t)))
         progress = (self.leg_phase(t) - self.duty) / (1.0 - self.duty)
-        return np.where(progress > 0, apex * np.sin(np.pi * np.clip(progress, 0.0, 1.0)), 0.0)
+        return apex * np.sin(np.pi * np.clip(progress, 0.0, 1.0))  # stance: progress < 0, clipped to 0
