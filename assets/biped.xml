@@ -1,73 +1,80 @@
-<!-- locobench biped: a flat-footed 12-DoF humanoid lower body (35.2 kg, CoM 0.84 m at home).
-     The base body "pelvis" carries the pelvis and a torso block standing in for the upper body.
-     Per leg: hip yaw, roll, pitch, knee, ankle pitch, roll; thigh = shank = 0.40 m; the sole is a
-     0.22 x 0.10 m box whose centre is 3 cm ahead of the ankle, with a site at the sole centre.
-     Every inertia is computed by MuJoCo from the geoms and their masses.
+<!-- locobench biped: a Unitree G1-class 12-DoF humanoid lower body (33.3 kg).
+     Reference: Unitree G1 (MuJoCo Menagerie unitree_g1/g1.xml, rev 1.0). Link by link its masses
+     are the G1's: pelvis 3.813 kg; an upper-body block of 15.156 kg standing in for the G1's waist,
+     torso and arms (rigid here); per leg 1.35 / 1.52 / 1.702 / 1.932 / 0.074 / 0.608 kg from the
+     hip down (7.19 kg). Thigh 0.337 m, shank 0.300 m, ankle to sole 0.053 m as the G1's; the sole
+     is a 0.17 x 0.06 m box (the G1's contact span) whose centre is 3.5 cm ahead of the ankle, with a
+     site at the sole centre. Per leg: hip yaw, roll, pitch, knee, ankle pitch, roll; inertias are
+     computed by MuJoCo from the geoms and their masses.
      Joint order (qpos, dof and actuator order): L then R, each hip_yaw, hip_roll, hip_pitch, knee,
-     ankle_pitch, ankle_roll. Actuators are torque motors with the motor limits; the env turns each
-     into the JointCommand PD law at run time. Robot geoms: contype=1, conaffinity=0 (no
-     self-collision); links that cannot reach the ground (hip and ankle housings) do not collide. -->
+     ankle_pitch, ankle_roll. Motors are MuJoCo dcmotors with the G1's torque limits and rated
+     speeds (88 / 139 / 88 / 139 / 50 / 50 N m; 32 / 20 / 32 / 20 / 37 / 37 rad/s) and armature;
+     the PD law of the JointCommand runs in the motor's controller (envs/motors.py). Robot geoms:
+     contype=1, conaffinity=0 (no self-collision); links that cannot reach the ground (hip and ankle
+     housings) do not collide. -->
 <mujoco model="locobench_biped">
   <compiler angle="radian" autolimits="true" inertiafromgeom="true"/>
-  <option timestep="0.002" integrator="implicitfast"/>
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="100"/>
 
   <default>
     <geom contype="1" conaffinity="0" condim="3" friction="0.9 0.005 0.0001" rgba="0.55 0.57 0.62 1"/>
-    <joint damping="0.5" armature="0.05"/>
+    <joint damping="0.02" frictionloss="0.3"/>
     <default class="hip_yaw">
-      <joint axis="0 0 1" range="-0.6 0.6"/>
-      <motor forcerange="-60 60" ctrlrange="-60 60"/>
+      <joint axis="0 0 1" range="-0.6 0.6" armature="0.0102"/>
+      <dcmotor input="pos vel ff" nominal="48 88 32" saturation="88 0 0" controller="0 0 0 0 0 48"/>
     </default>
     <default class="hip_roll">
-      <joint axis="1 0 0" range="-0.5 0.5"/>
-      <motor forcerange="-120 120" ctrlrange="-120 120"/>
+      <joint axis="1 0 0" range="-0.5 0.5" armature="0.0251"/>
+      <dcmotor input="pos vel ff" nominal="48 139 20" saturation="139 0 0" controller="0 0 0 0 0 48"/>
     </default>
     <default class="hip_pitch">
-      <joint axis="0 1 0" range="-1.8 0.6"/>
-      <motor forcerange="-120 120" ctrlrange="-120 120"/>
+      <joint axis="0 1 0" range="-1.8 0.6" armature="0.0102"/>
+      <dcmotor input="pos vel ff" nominal="48 88 32" saturation="88 0 0" controller="0 0 0 0 0 48"/>
     </default>
     <default class="knee">
-      <joint axis="0 1 0" range="0 2.4"/>
-      <motor forcerange="-150 150" ctrlrange="-150 150"/>
+      <joint axis="0 1 0" range="0 2.4" armature="0.0251"/>
+      <dcmotor input="pos vel ff" nominal="48 139 20" saturation="139 0 0" controller="0 0 0 0 0 48"/>
     </default>
     <default class="ankle_pitch">
-      <joint axis="0 1 0" range="-0.9 0.7" armature="0.02"/>
-      <motor forcerange="-60 60" ctrlrange="-60 60"/>
+      <joint axis="0 1 0" range="-0.87 0.52" armature="0.0072"/>
+      <dcmotor input="pos vel ff" nominal="48 50 37" saturation="50 0 0" controller="0 0 0 0 0 48"/>
     </default>
     <default class="ankle_roll">
-      <joint axis="1 0 0" range="-0.4 0.4" armature="0.02"/>
-      <motor forcerange="-40 40" ctrlrange="-40 40"/>
+      <joint axis="1 0 0" range="-0.26 0.26" armature="0.0072"/>
+      <dcmotor input="pos vel ff" nominal="48 50 37" saturation="50 0 0" controller="0 0 0 0 0 48"/>
     </default>
   </default>
 
   <worldbody>
     <light name="sun" pos="0 0 5" dir="0 0 -1" directional="true"/>
-    <body name="pelvis" pos="0 0 0.9493">
+    <body name="pelvis" pos="0 0 0.7915">
       <freejoint name="root"/>
       <camera name="track" pos="0 -3.0 0.2" xyaxes="1 0 0 0 0.2 1" mode="trackcom"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
-      <geom name="pelvis" type="box" size="0.08 0.14 0.06" mass="6.0" rgba="0.2 0.45 0.75 1"/>
-      <geom name="torso" type="box" pos="0 0 0.18" size="0.10 0.15 0.13" mass="14.0" rgba="0.2 0.45 0.75 1"/>
+      <geom name="pelvis" type="box" size="0.07 0.13 0.05" mass="3.813" rgba="0.2 0.45 0.75 1"/>
+      <body name="upper_body" pos="0 0 0.2">
+        <geom name="torso" type="box" size="0.09 0.15 0.15" mass="15.156" rgba="0.2 0.45 0.75 1"/>
+      </body>
 
-      <body name="L_hip_yaw_link" pos="0 0.1 -0.08">
+      <body name="L_hip_yaw_link" pos="0 0.118 -0.09">
         <joint name="L_hip_yaw" class="hip_yaw"/>
-        <geom type="cylinder" pos="0 0 -0.02" size="0.05 0.025" mass="1.0" contype="0"/>
+        <geom type="cylinder" pos="0 0 -0.02" size="0.05 0.025" mass="1.35" contype="0"/>
         <body name="L_hip_roll_link" pos="0 0 -0.04">
           <joint name="L_hip_roll" class="hip_roll"/>
-          <geom type="cylinder" size="0.05 0.04" quat="0.7071068 0 0.7071068 0" mass="1.0" contype="0"/>
+          <geom type="cylinder" size="0.05 0.04" quat="0.7071068 0 0.7071068 0" mass="1.52" contype="0"/>
           <body name="L_thigh" pos="0 0 0">
             <joint name="L_hip_pitch" class="hip_pitch"/>
-            <geom name="L_thigh" type="capsule" fromto="0 0 -0.05 0 0 -0.35" size="0.05" mass="3.0"/>
-            <body name="L_shank" pos="0 0 -0.40">
+            <geom name="L_thigh" type="capsule" fromto="0 0 -0.05 0 0 -0.29" size="0.05" mass="1.702"/>
+            <body name="L_shank" pos="0 0 -0.337">
               <joint name="L_knee" class="knee"/>
-              <geom name="L_shank" type="capsule" fromto="0 0 -0.04 0 0 -0.36" size="0.04" mass="1.6"/>
-              <body name="L_ankle_link" pos="0 0 -0.40">
+              <geom name="L_shank" type="capsule" fromto="0 0 -0.04 0 0 -0.26" size="0.04" mass="1.932"/>
+              <body name="L_ankle_link" pos="0 0 -0.30">
                 <joint name="L_ankle_pitch" class="ankle_pitch"/>
-                <geom type="sphere" size="0.03" mass="0.2" contype="0"/>
+                <geom type="sphere" size="0.02" mass="0.074" contype="0"/>
                 <body name="L_foot" pos="0 0 0">
                   <joint name="L_ankle_roll" class="ankle_roll"/>
-                  <geom name="L_foot" type="box" pos="0.03 0 -0.05" size="0.11 0.05 0.015" mass="0.8" rgba="0.1 0.1 0.1 1"/>
-                  <site name="L_foot" pos="0.03 0 -0.065" size="0.01"/>
+                  <geom name="L_foot" type="box" pos="0.035 0 -0.043" size="0.085 0.03 0.01" mass="0.608" rgba="0.1 0.1 0.1 1"/>
+                  <site name="L_foot" pos="0.035 0 -0.053" size="0.01"/>
                 </body>
               </body>
             </body>
@@ -75,25 +82,25 @@
         </body>
       </body>
 
-      <body name="R_hip_yaw_link" pos="0 -0.1 -0.08">
+      <body name="R_hip_yaw_link" pos="0 -0.118 -0.09">
         <joint name="R_hip_yaw" class="hip_yaw"/>
-        <geom type="cylinder" pos="0 0 -0.02" size="0.05 0.025" mass="1.0" contype="0"/>
+        <geom type="cylinder" pos="0 0 -0.02" size="0.05 0.025" mass="1.35" contype="0"/>
         <body name="R_hip_roll_link" pos="0 0 -0.04">
           <joint name="R_hip_roll" class="hip_roll"/>
-          <geom type="cylinder" size="0.05 0.04" quat="0.7071068 0 0.7071068 0" mass="1.0" contype="0"/>
+          <geom type="cylinder" size="0.05 0.04" quat="0.7071068 0 0.7071068 0" mass="1.52" contype="0"/>
           <body name="R_thigh" pos="0 0 0">
             <joint name="R_hip_pitch" class="hip_pitch"/>
-            <geom name="R_thigh" type="capsule" fromto="0 0 -0.05 0 0 -0.35" size="0.05" mass="3.0"/>
-            <body name="R_shank" pos="0 0 -0.40">
+            <geom name="R_thigh" type="capsule" fromto="0 0 -0.05 0 0 -0.29" size="0.05" mass="1.702"/>
+            <body name="R_shank" pos="0 0 -0.337">
               <joint name="R_knee" class="knee"/>
-              <geom name="R_shank" type="capsule" fromto="0 0 -0.04 0 0 -0.36" size="0.04" mass="1.6"/>
-              <body name="R_ankle_link" pos="0 0 -0.40">
+              <geom name="R_shank" type="capsule" fromto="0 0 -0.04 0 0 -0.26" size="0.04" mass="1.932"/>
+              <body name="R_ankle_link" pos="0 0 -0.30">
                 <joint name="R_ankle_pitch" class="ankle_pitch"/>
-                <geom type="sphere" size="0.03" mass="0.2" contype="0"/>
+                <geom type="sphere" size="0.02" mass="0.074" contype="0"/>
                 <body name="R_foot" pos="0 0 0">
                   <joint name="R_ankle_roll" class="ankle_roll"/>
-                  <geom name="R_foot" type="box" pos="0.03 0 -0.05" size="0.11 0.05 0.015" mass="0.8" rgba="0.1 0.1 0.1 1"/>
-                  <site name="R_foot" pos="0.03 0 -0.065" size="0.01"/>
+                  <geom name="R_foot" type="box" pos="0.035 0 -0.043" size="0.085 0.03 0.01" mass="0.608" rgba="0.1 0.1 0.1 1"/>
+                  <site name="R_foot" pos="0.035 0 -0.053" size="0.01"/>
                 </body>
               </body>
             </body>
@@ -104,22 +111,22 @@
   </worldbody>
 
   <actuator>
-    <motor name="L_hip_yaw" joint="L_hip_yaw" class="hip_yaw"/>
-    <motor name="L_hip_roll" joint="L_hip_roll" class="hip_roll"/>
-    <motor name="L_hip_pitch" joint="L_hip_pitch" class="hip_pitch"/>
-    <motor name="L_knee" joint="L_knee" class="knee"/>
-    <motor name="L_ankle_pitch" joint="L_ankle_pitch" class="ankle_pitch"/>
-    <motor name="L_ankle_roll" joint="L_ankle_roll" class="ankle_roll"/>
-    <motor name="R_hip_yaw" joint="R_hip_yaw" class="hip_yaw"/>
-    <motor name="R_hip_roll" joint="R_hip_roll" class="hip_roll"/>
-    <motor name="R_hip_pitch" joint="R_hip_pitch" class="hip_pitch"/>
-    <motor name="R_knee" joint="R_knee" class="knee"/>
-    <motor name="R_ankle_pitch" joint="R_ankle_pitch" class="ankle_pitch"/>
-    <motor name="R_ankle_roll" joint="R_ankle_roll" class="ankle_roll"/>
+    <dcmotor name="L_hip_yaw" joint="L_hip_yaw" class="hip_yaw"/>
+    <dcmotor name="L_hip_roll" joint="L_hip_roll" class="hip_roll"/>
+    <dcmotor name="L_hip_pitch" joint="L_hip_pitch" class="hip_pitch"/>
+    <dcmotor name="L_knee" joint="L_knee" class="knee"/>
+    <dcmotor name="L_ankle_pitch" joint="L_ankle_pitch" class="ankle_pitch"/>
+    <dcmotor name="L_ankle_roll" joint="L_ankle_roll" class="ankle_roll"/>
+    <dcmotor name="R_hip_yaw" joint="R_hip_yaw" class="hip_yaw"/>
+    <dcmotor name="R_hip_roll" joint="R_hip_roll" class="hip_roll"/>
+    <dcmotor name="R_hip_pitch" joint="R_hip_pitch" class="hip_pitch"/>
+    <dcmotor name="R_knee" joint="R_knee" class="knee"/>
+    <dcmotor name="R_ankle_pitch" joint="R_ankle_pitch" class="ankle_pitch"/>
+    <dcmotor name="R_ankle_roll" joint="R_ankle_roll" class="ankle_roll"/>
   </actuator>
 
   <keyframe>
-    <key name="home" qpos="0 0 0.9493 1 0 0 0
+    <key name="home" qpos="0 0 0.7915 1 0 0 0
                           0 0 -0.3 0.6 -0.3 0  0 0 -0.3 0.6 -0.3 0"/>
   </keyframe>
 </mujoco>

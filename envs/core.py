@@ -1,9 +1,10 @@
 """The batched simulation core: N independent episodes of one robot, stepped in one process.
 
 Each env slot owns an MjModel (its terrain, friction and motor gains live there) and an MjData.
-The JointCommand motor law is MuJoCo's own affine actuator, set up once per model:
-force = clip(ctrl - kp * q - kd * dq, +-tau_max) with ctrl = kp * q_des + kd * dq_des + tau_ff, so
-`mj_step(m, d, k)` applies the command at every physics step without a Python round trip.
+The JointCommand motor law runs in MuJoCo's own `dcmotor` actuator: its inputs are (q_des, dq_des,
+tau_ff), its controller gains are kp and kd, and its voltage limit bounds the torque to the motor's
+torque-speed envelope, so `mj_step(m, d, k)` applies the command at every physics step without a
+Python round trip (README "Robots", envs/motors.py).
 Observations, rewards and terminations are computed with numpy over the whole batch. The
 single-env `LocomotionEnv` is this core with N = 1, so both give the same trajectories.
 """
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field, replace
 import mujoco
 import numpy as np
 from locobench.envs.gait_clock import GaitClock
+from locobench.envs.motors import INPUTS, KD, KP
 from locobench.envs.observations import (
     ObservationConfig,
     actor_obs,
@@ -179,8 +181,9 @@ class Slot:
     def bind(self) -> None:
         """Cache views into the model/data (each attribute access of the bindings builds a new array)."""
         m, d = self.model, self.data
-        self.qpos, self.qvel, self.ctrl, self.actuator_force = d.qpos, d.qvel, d.ctrl, d.actuator_force
-        self.neg_kp, self.neg_kd = m.actuator_biasprm[:, 1], m.actuator_biasprm[:, 2]
+        self.qpos, self.qvel, self.actuator_force = d.qpos, d.qvel, d.actuator_force
+        self.ctrl = d.ctrl.reshape(m.nu // INPUTS, INPUTS)  # per actuator: q_des, dq_des, tau_ff
+        self.kp, self.kd = m.actuator_gainprm[:, KP], m.actuator_gainprm[:, KD]
         self.terrain_floor = self.terrain.floor_z if self.terrain.config.type == "flat" else None
 
     # copy.deepcopy, pickle and spawned workers copy the model and data: the cached views must be
@@ -193,7 +196,7 @@ class Slot:
         self.bind()
 
 
-_SLOT_VIEWS = ("qpos", "qvel", "ctrl", "actuator_force", "neg_kp", "neg_kd")
+_SLOT_VIEWS = ("qpos", "qvel", "ctrl", "actuator_force", "kp", "kd")
 
 
 class LocomotionCore:
@@ -325,11 +328,11 @@ class LocomotionCore:
         m.body_mass[spec.torso_id] = spec.model.body_mass[spec.torso_id] + added
         slot.total_mass = spec.total_mass + added
         slot.motor_strength = _draw(cfg.motor_strength, 1.0, rng)
-        m.actuator_gainprm[self._ai, 0] = slot.motor_strength
         # motor mode leaves the last command's gains in the model: start every episode holding home
-        slot.neg_kp[self._ai] = -self._kp * slot.motor_strength
-        slot.neg_kd[self._ai] = -self._kd * slot.motor_strength
-        slot.ctrl[self._ai] = self._kp * spec.q_home
+        slot.kp[self._ai] = self._kp * slot.motor_strength
+        slot.kd[self._ai] = self._kd * slot.motor_strength
+        slot.ctrl[self._ai] = 0.0
+        slot.ctrl[self._ai, 0] = spec.q_home
         d.qpos[:] = spec.home_qpos
         d.qpos[2] = spec.nominal_height + float(slot.terrain.height(0.0, 0.0, include_hidden=True))
         if cfg.init_joint_noise > 0:
@@ -382,21 +385,23 @@ class LocomotionCore:
         ai, nj = self._ai, self.spec.n_joints
         motor = self.config.action_mode == "motor"
         if not motor:
-            ctrl = self._kp * (self.spec.q_home + self.spec.action_scale * np.clip(actions, -1.0, 1.0))
+            q_des = self.spec.q_home + self.spec.action_scale * np.clip(actions, -1.0, 1.0)
         else:
             q_des, dq_des = actions[:, :nj], actions[:, nj : 2 * nj]
-            kp, kd = actions[:, 2 * nj : 3 * nj], actions[:, 3 * nj : 4 * nj]
-            ctrl = kp * q_des + kd * dq_des + actions[:, 4 * nj :]
-            neg_kp, neg_kd = -kp, -kd
+            kp, kd, tau_ff = actions[:, 2 * nj : 3 * nj], actions[:, 3 * nj : 4 * nj], actions[:, 4 * nj :]
         envs = range(self.num_envs) if active is None else np.flatnonzero(active).tolist()
         self.dq_prev[:] = self.qvel[:, self._vi]
         self.prev_action[:] = self.last_action
         for i in envs:
             slot = self.slots[i]
-            if motor:
-                slot.neg_kp[ai] = neg_kp[i] * slot.motor_strength
-                slot.neg_kd[ai] = neg_kd[i] * slot.motor_strength
-            slot.ctrl[ai] = ctrl[i]
+            ctrl = slot.ctrl
+            if motor:  # motor strength scales the commanded torque: the gains and the feed-forward
+                strength = slot.motor_strength
+                slot.kp[ai] = kp[i] * strength
+                slot.kd[ai] = kd[i] * strength
+                ctrl[ai, 1] = dq_des[i]
+                ctrl[ai, 2] = tau_ff[i] * strength
+            ctrl[ai, 0] = q_des[i]
             self._advance(slot)
             slot.pushes.advance(slot.step, slot.rng)
             self._gather_one(i)
@@ -655,18 +660,8 @@ def _fast_index(idx: np.ndarray) -> slice | np.ndarray:
 
 
 def _install_motor_model(model: mujoco.MjModel, spec: RobotSpec) -> None:
-    """Turn each joint's torque motor into the JointCommand PD law (affine bias, torque-limited).
-
-    The default gains are installed for position mode; motor mode overwrites them every step.
-    """
+    """Install the default (position mode) gains in each joint's dcmotor; motor mode overwrites
+    them every step. The MJCF gives each motor its envelope (envs/motors.py checks it)."""
     a = spec.actuator_idx
-    model.actuator_gaintype[a] = mujoco.mjtGain.mjGAIN_FIXED
-    model.actuator_gainprm[a, :] = 0.0
-    model.actuator_gainprm[a, 0] = 1.0
-    model.actuator_biastype[a] = mujoco.mjtBias.mjBIAS_AFFINE
-    model.actuator_biasprm[a, :] = 0.0
-    model.actuator_biasprm[a, 1] = -np.asarray(spec.kp)
-    model.actuator_biasprm[a, 2] = -np.asarray(spec.kd)
-    model.actuator_ctrllimited[a] = 0  # ctrl carries kp*q_des + kd*dq_des + tau_ff, not a torque
-    model.actuator_forcelimited[a] = 1
-    model.actuator_forcerange[a] = np.stack([-spec.torque_limit, spec.torque_limit], axis=1)
+    model.actuator_gainprm[a, KP] = np.asarray(spec.kp)
+    model.actuator_gainprm[a, KD] = np.asarray(spec.kd)

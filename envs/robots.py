@@ -14,15 +14,16 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from locobench.assets import asset_path
+from locobench.envs.motors import check_motor, envelope, rated_speed
 
 
 @dataclass(frozen=True)
 class RobotSpec:
     """Describes one MJCF robot: names in a fixed order plus properties of the compiled model.
 
-    Requirements on the MJCF: a free-joint base body `torso_body`; one torque `motor` per joint in
-    `joint_names` (gear 1, `forcerange` = the motor's torque limit); a site at each foot centre; a
-    keyframe `home_key` where the robot stands on z = 0.
+    Requirements on the MJCF: a free-joint base body `torso_body`; one `dcmotor` per joint in
+    `joint_names` (gear 1, input "pos vel ff", a saturation torque and a controller Vmax: see
+    envs/motors.py); a site at each foot centre; a keyframe `home_key` where the robot stands on z = 0.
     """
 
     name: str
@@ -88,12 +89,13 @@ class RobotSpec:
             raise ValueError(f"RobotSpec {self.name!r}: torso body {self.torso_body!r} needs a free joint")
         for j in self.joint_names:
             jid = need(mujoco.mjtObj.mjOBJ_JOINT, j, "joint")
-            acts = [a for a in range(m.nu)
+            acts = [a for a in range(m.nactuator)
                     if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] == jid]
             if len(acts) != 1 or m.actuator_gear[acts[0], 0] != 1.0:
                 raise ValueError(f"RobotSpec {self.name!r}: joint {j!r} needs exactly one motor with gear 1")
-            if not m.actuator_forcelimited[acts[0]]:
-                raise ValueError(f"RobotSpec {self.name!r}: the motor of {j!r} needs a forcerange (torque limit)")
+            problem = check_motor(m, acts[0])
+            if problem:
+                raise ValueError(f"RobotSpec {self.name!r}: the motor of {j!r} {problem}")
         for s in self.foot_sites:
             need(mujoco.mjtObj.mjOBJ_SITE, s, "site")
         for g in self.foot_geoms:
@@ -127,7 +129,7 @@ class RobotSpec:
     def actuator_idx(self) -> np.ndarray:
         """Actuator of each joint, in joint order."""
         m = self.model
-        by_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)
+        by_joint = {int(m.actuator_trnid[a, 0]): a for a in range(m.nactuator)
                     if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
         return np.array([by_joint[int(j)] for j in self.joint_ids])
 
@@ -215,6 +217,15 @@ class RobotSpec:
     @cached_property
     def torque_limit(self) -> np.ndarray:
         return self.model.actuator_forcerange[self.actuator_idx, 1].copy()
+
+    @cached_property
+    def speed_limit(self) -> np.ndarray:
+        """Rated (no-load) speed of each joint's motor (rad/s), where its torque falls to zero."""
+        return rated_speed(self.model, self.actuator_idx)
+
+    def torque_envelope(self, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) torque of each joint's motor at joint speeds dq (N m)."""
+        return envelope(self.model, self.actuator_idx, np.asarray(dq, dtype=float))
 
     @cached_property
     def joint_range(self) -> np.ndarray:

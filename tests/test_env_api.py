@@ -66,7 +66,7 @@ def test_position_action_is_pd_around_home_with_default_gains():
     q, dq = d.qpos[spec.qpos_idx].copy(), d.qvel[spec.dof_idx].copy()
     env.step(a)
     kp, kd = np.asarray(spec.kp), np.asarray(spec.kd)
-    want = np.clip(kp * (spec.q_home + spec.action_scale * a - q) - kd * dq, -spec.torque_limit, spec.torque_limit)
+    want = np.clip(kp * (spec.q_home + spec.action_scale * a - q) - kd * dq, *spec.torque_envelope(dq))
     np.testing.assert_allclose(d.actuator_force[spec.actuator_idx], want, atol=1e-9)
 
     # out-of-range actions are clipped to [-1, 1]
@@ -107,7 +107,7 @@ def test_domain_randomisation_of_payload_and_motor_strength():
         q, dq = env.data.qpos[spec.qpos_idx].copy(), env.data.qvel[spec.dof_idx].copy()
         obs, *_ = env.step(np.full(12, 0.3))
         pd = np.asarray(spec.kp) * (spec.q_home + spec.action_scale * 0.3 - q) - np.asarray(spec.kd) * dq
-        want = np.clip(slot.motor_strength * pd, -spec.torque_limit, spec.torque_limit)
+        want = np.clip(slot.motor_strength * pd, *spec.torque_envelope(dq))
         np.testing.assert_allclose(env.data.actuator_force[spec.actuator_idx], want, atol=1e-9)
         assert np.linalg.norm(slot.push_force) == pytest.approx(slot.total_mass * 0.5 / 0.01)  # the heavier robot
         n = env.config.observation.n_scan

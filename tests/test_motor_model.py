@@ -1,4 +1,4 @@
-"""The JointCommand motor law is applied at every physics step, with torque clipping."""
+"""The JointCommand motor law is applied at every physics step, clipped to the motor's torque-speed envelope."""
 
 import mujoco
 import numpy as np
@@ -25,9 +25,9 @@ def test_actuator_force_is_the_clipped_pd_law_at_every_physics_step(robot):
             q, dq = d.qpos[spec.qpos_idx].copy(), d.qvel[spec.dof_idx].copy()
             mujoco.mj_step(env.model, d)
             want = cmd.kp * (cmd.q_des - q) + cmd.kd * (cmd.dq_des - dq) + cmd.tau_ff
-            limit = spec.torque_limit
-            clipped += int(np.sum(np.abs(want) > limit))
-            np.testing.assert_allclose(d.actuator_force[spec.actuator_idx], np.clip(want, -limit, limit), atol=1e-9)
+            low, high = spec.torque_envelope(dq)
+            clipped += int(np.sum((want < low) | (want > high)))
+            np.testing.assert_allclose(d.actuator_force[spec.actuator_idx], np.clip(want, low, high), atol=1e-9)
         assert slot.ctrl is d.ctrl or np.shares_memory(slot.ctrl, d.ctrl)
     assert clipped > 0  # the draw exercised the torque limits
 
@@ -45,5 +45,5 @@ def test_env_step_applies_the_command_it_was_given(robot):
                            rng.uniform(20, 200, spec.n_joints), rng.uniform(0, 3, spec.n_joints),
                            rng.uniform(-10, 10, spec.n_joints))
         env.advance(cmd)
-        want = np.clip(cmd.kp * (cmd.q_des - q) - cmd.kd * dq + cmd.tau_ff, -spec.torque_limit, spec.torque_limit)
+        want = np.clip(cmd.kp * (cmd.q_des - q) - cmd.kd * dq + cmd.tau_ff, *spec.torque_envelope(dq))
         np.testing.assert_allclose(d.actuator_force[spec.actuator_idx], want, atol=1e-9)

@@ -89,7 +89,9 @@ ROBOT_TRAINING = {
                                                   size_max=(0.0, 0.03, 8.0, 0.05, 0.04)),
                      tracking_sigma=0.10, gait_weights=(1.5, 1.0)),
 }
-TRAINING_PHYSICS_DT = 0.004  # s; evaluation always runs the benchmark's 0.002 s (MuJoCo Playground trains at 0.004)
+# s: the benchmark's own step. At 0.004 s (MuJoCo Playground's) riser contacts differed from the
+# benchmark's: one checkpoint covered 4.46 m at 0.004 s against 3.54 m at 0.002 s on 5 cm stairs
+TRAINING_PHYSICS_DT = 0.002
 TRAINING_REWARD = RewardConfig(feet_air_time=0.0)  # gait_contact, feet_clearance: per robot (RobotTraining)
 
 
@@ -99,8 +101,8 @@ def training_env(robot: str, task: str) -> EnvConfig:
     mass) and motor strength (legged_gym's ranges, REFERENCES.md). The ground is flat; `rough`
     adds the terrain curriculum (`training_curriculum`), which sets each episode's terrain.
 
-    The gait clock (envs/gait_clock.py) and the coarser physics step are what make stepping
-    learnable in tens of minutes on two CPU cores; the policy runs at the same 50 Hz either way."""
+    The gait clock (envs/gait_clock.py) is what makes stepping learnable on two CPU cores; the
+    physics step is the benchmark's, so the policy meets the contacts it is evaluated on."""
     from locobench.controllers.gait import gaits_for
 
     spec = load_robot(robot)

@@ -1,0 +1,58 @@
+"""The joint motors: MuJoCo `dcmotor` actuators with the JointCommand PD law in their controller.
+
+Each joint's motor in the MJCF is a `<dcmotor input="pos vel ff">` whose `nominal` is (voltage,
+stall torque, no-load speed) and whose controller's `Vmax` is that voltage. The motor then
+delivers the commanded torque kp (q_des - q) + kd (dq_des - dq) + tau_ff exactly until one of two
+limits is reached:
+- the current limit (`saturation`): |tau| <= tau_max;
+- the voltage limit: the back-EMF leaves tau within (K/R)(+-Vmax - K dq), i.e. full torque at rest
+  falling linearly to zero at the rated (no-load) speed, and braking only above it.
+Both run in MuJoCo's C step, so no Python sits between physics steps.
+
+The parameter layout of a dcmotor in `actuator_gainprm` is (R, K, -, -, kp, ki, kd, Vmax, ...).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+INPUTS = 3  # controls per motor: q_des, dq_des, tau_ff (MuJoCo's input signature "pos vel ff")
+R, K, KP, KD, VMAX = 0, 1, 4, 6, 7  # columns of actuator_gainprm
+_POS_VEL_FF = int(mujoco.mjtCtrlInput.mjINPUT_POS | mujoco.mjtCtrlInput.mjINPUT_VEL | mujoco.mjtCtrlInput.mjINPUT_FF)
+
+
+def check_motor(model: mujoco.MjModel, actuator: int) -> str | None:
+    """Why this actuator cannot carry a JointCommand, or None if it can."""
+    if model.actuator_gaintype[actuator] != mujoco.mjtGain.mjGAIN_DCMOTOR:
+        return "is not a dcmotor"
+    if model.actuator_ctrlspec[actuator] != _POS_VEL_FF or model.actuator_ctrlnum[actuator] != INPUTS:
+        return 'needs input="pos vel ff"'
+    if model.actuator_actnum[actuator]:
+        return "has internal state (inductance, integrator, thermal or LuGre): not supported"
+    if not model.actuator_forcelimited[actuator]:
+        return "needs a saturation torque (its current limit)"
+    if model.actuator_gainprm[actuator, VMAX] <= 0:
+        return "needs a controller Vmax (its voltage limit, which gives the torque-speed envelope)"
+    return None
+
+
+def rated_speed(model: mujoco.MjModel, actuators: np.ndarray) -> np.ndarray:
+    """No-load speed Vmax / K of each motor (rad/s): where the envelope reaches zero torque."""
+    return model.actuator_gainprm[actuators, VMAX] / model.actuator_gainprm[actuators, K]
+
+
+def envelope(model: mujoco.MjModel, actuators: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lowest, highest) torque each motor can give at joint speed dq (N m)."""
+    g = model.actuator_gainprm[actuators]
+    k_over_r, k, vmax = g[:, K] / g[:, R], g[:, K], g[:, VMAX]
+    limit = model.actuator_forcerange[actuators, 1]
+    high = np.minimum(limit, k_over_r * (vmax - k * dq))
+    low = np.maximum(-limit, k_over_r * (-vmax - k * dq))
+    return low, high
+
+
+def heating_coefficient(model: mujoco.MjModel, actuators: np.ndarray) -> np.ndarray:
+    """R / K^2 of each motor (W per (N m)^2): copper loss is this times tau^2."""
+    g = model.actuator_gainprm[actuators]
+    return g[:, R] / g[:, K] ** 2
