@@ -69,6 +69,11 @@ class ConvexMPCConfig:
     r_weight: float = 1e-5  # per N^2 (and per (N m)^2 of foot moments)
     swing_height: float = 0.08  # m above the higher end of the swing
     touchdown_depth: float = 0.01  # m: swing targets end this far below the ground, so feet land on time
+    # touch-down: a foot the gait has put in stance that has not touched down yet keeps reaching down
+    # at this speed instead of pushing (full stance force on an airborne foot slammed it into the
+    # ground at 2.9 m/s median, 26 mm penetration, on the Go1-mass legs); on contact its force ramps in
+    reach_speed: float = 0.3  # m/s
+    touchdown_ramp_s: float = 0.02  # s
     velocity_ki: float | None = None  # 1/s, integral gain on the heading-frame velocity error; None: per gait
     velocity_integral_max: float = 0.3  # m/s, clamp of that correction
     period_per_speed: float | None = None  # s per m/s: each cycle is this much shorter per commanded speed
@@ -99,6 +104,8 @@ class ConvexMPCConfig:
         check(o, "r_weight", self.r_weight, 0.0)
         check(o, "swing_height", self.swing_height, 0.0, 0.5)
         check(o, "touchdown_depth", self.touchdown_depth, 0.0, 0.1)
+        check(o, "reach_speed", self.reach_speed, 0.0, 5.0)
+        check(o, "touchdown_ramp_s", self.touchdown_ramp_s, 0.0, 1.0)
         check(o, "velocity_ki", self.velocity_ki, 0.0, 100.0, optional=True)
         check(o, "velocity_integral_max", self.velocity_integral_max, 0.0, 5.0)
         check(o, "period_per_speed", self.period_per_speed, 0.0, 5.0, optional=True)
@@ -172,6 +179,7 @@ class ConvexMPC:
         self._forces = self._static_forces(np.ones(self.spec.n_legs, dtype=bool))
         self._liftoff = state.foot_pos.copy()
         self._was_stance = np.ones(self.spec.n_legs, dtype=bool)
+        self._landed_at = np.full(self.spec.n_legs, state.time - 1.0)  # time of touch-down; NaN: not yet
         self._ground_z = float(np.mean(state.foot_pos[:, 2] - self._foot_site_height()))
         self._build_qp()  # a fresh OSQP workspace per episode
         self.stats.clear()
@@ -180,6 +188,7 @@ class ConvexMPC:
         t0 = time.perf_counter()
         self._adapt_period(state.time, command)
         stance, progress = self.scheduler.phases(state.time)
+        self._track_landing(state, stance)
         self._track_liftoff(state, stance)
         self.kin.update(state)  # Jacobians, bias forces and the CoM, once per tick
         footholds = self._footholds(state, command, stance)
@@ -219,6 +228,15 @@ class ConvexMPC:
     def _foot_site_height(self) -> np.ndarray:
         """Height of each foot site above the ground it stands on (sphere radius, or 0 for soles)."""
         return np.zeros(self.spec.n_legs) if self.flat_feet else self.spec.foot_size[:, 0].copy()
+
+    def _track_landing(self, state: RobotState, stance: np.ndarray) -> None:
+        """Note when each planned-stance foot first touches the ground (swing feet: not yet)."""
+        self._landed_at[~stance] = np.nan
+        hit = stance & np.isnan(self._landed_at) & state.foot_contact
+        self._landed_at[hit] = state.time
+
+    def _landed(self) -> np.ndarray:
+        return ~np.isnan(self._landed_at)
 
     def _track_liftoff(self, state: RobotState, stance: np.ndarray) -> None:
         lifted = self._was_stance & ~stance
@@ -308,6 +326,7 @@ class ConvexMPC:
             yaw_k = yaw if k == 0 else x_ref[k - 1, 2]
             a_d[k], b_d[k] = self.srb.discretize_exact(*self.srb.linear_continuous(yaw_k, com_k, feet), cfg.mpc_dt)
         table = self.scheduler.contact_table(state.time, cfg.mpc_dt, h)
+        table[0] &= self._landed()  # a foot still reaching for the ground carries nothing yet
         foot_yaw = np.array([np.arctan2(r[1, 0], r[0, 0]) for r in state.foot_rot])
         t_qp = time.perf_counter()
         result = self._qp.solve(a_d, b_d, x0, x_ref, table, foot_yaw)
@@ -323,13 +342,19 @@ class ConvexMPC:
                       footholds: np.ndarray) -> JointCommand:
         spec, cfg, g = self.spec, self.config, self.scheduler.gait
         tau = np.zeros(spec.n_joints)
+        landed = self._landed()
         for i, joints in enumerate(spec.leg_joint_slices):
-            if stance[i]:
-                tau[joints] = self.kin.stance_torque(i, self._forces[i])
+            if stance[i] and landed[i]:
+                since = state.time - self._landed_at[i]
+                ramp = 1.0 if cfg.touchdown_ramp_s <= 0 else min(1.0, since / cfg.touchdown_ramp_s)
+                tau[joints] = self.kin.stance_torque(i, ramp * self._forces[i])
+            elif stance[i]:  # late: keep reaching down over the foothold, slowly
+                p = np.array([footholds[i, 0], footholds[i, 1], state.foot_pos[i, 2] - 0.02])
+                tau[joints] = self.kin.swing_torque(i, state, p, np.array([0.0, 0.0, -cfg.reach_speed]), cfg.swing)
             else:
                 t = progress[i] * g.swing_s
                 target = footholds[i] - np.array([0.0, 0.0, cfg.touchdown_depth])
-                p, v, _ = swing_point(self._liftoff[i], target, cfg.swing_height, g.swing_s, t)
-                tau[joints] = self.kin.swing_torque(i, state, p, v, cfg.swing)
+                p, v, a = swing_point(self._liftoff[i], target, cfg.swing_height, g.swing_s, t)
+                tau[joints] = self.kin.swing_torque(i, state, p, v, cfg.swing, a_des=a)
         zeros = np.zeros(spec.n_joints)
         return JointCommand(state.q.copy(), zeros, zeros, zeros, tau)

@@ -4,7 +4,9 @@ The controller keeps its own MjData of the robot (no terrain), sets it from the 
 MuJoCo for foot Jacobians (`mj_jacSite`) and bias forces, so nothing here knows a link length.
 
 - stance legs: tau = -J^T w + bias, where w is the ground-on-robot force (and moment, for flat feet);
-- swing legs:  tau = J^T (Kp (p_des - p) + Kd (v_des - v)) + bias (gravity and Coriolis of the leg).
+- swing legs:  tau = J^T (Lambda a_des + Kp (p_des - p) + Kd (v_des - v)) + bias (gravity and
+  Coriolis of the leg), Lambda the leg's inertia seen at the foot: on Go1-mass legs the PD alone
+  lagged its trajectory by ~0.05 s and landed the foot at 1 m/s.
 """
 
 from __future__ import annotations
@@ -23,8 +25,11 @@ from locobench.envs.types import RobotState
 class SwingGains:
     """Cartesian PD of a swing foot (N/m, N s/m) and, for flat feet, of its orientation."""
 
-    kp: tuple[float, float, float] = (700.0, 700.0, 150.0)
-    kd: tuple[float, float, float] = (7.0, 7.0, 7.0)
+    # MIT's (700, 700, 150) / 7 with the acceleration fed forward; on the Go1-mass legs a stiffer,
+    # better damped vertical axis halved the touch-down speed (0.59 -> 0.31 m/s median at 0.5 m/s)
+    # and kept the 1 m/s trot up (measured, convex_mpc)
+    kp: tuple[float, float, float] = (700.0, 700.0, 400.0)
+    kd: tuple[float, float, float] = (10.0, 10.0, 15.0)
     kp_rot: float = 30.0
     kd_rot: float = 1.0
 
@@ -55,6 +60,7 @@ class LegKinematics:
         self.rows = 6 if spec.foot_type == "flat" else 3
         self._jac = np.zeros((spec.n_legs, 6, self.model.nv))
         self._dofs = [spec.dof_idx[s] for s in spec.leg_joint_slices]
+        self._mass = np.zeros((self.model.nv, self.model.nv))
 
     def update(self, state: RobotState) -> None:
         """Kinematics, Jacobians and bias forces at the state (one mj_forward, no contacts)."""
@@ -67,6 +73,18 @@ class LegKinematics:
         mujoco.mj_forward(self.model, d)
         for k, site in enumerate(spec.foot_site_ids):
             mujoco.mj_jacSite(self.model, d, self._jac[k, :3], self._jac[k, 3:], site)
+        if hasattr(d, "qM"):  # MuJoCo 3.x: mj_fullM(m, dst, qM); 4.x: mj_fullM(m, d, dst)
+            mujoco.mj_fullM(self.model, self._mass, d.qM)
+        else:
+            mujoco.mj_fullM(self.model, d, self._mass)
+
+    def foot_inertia(self, leg: int) -> np.ndarray:
+        """(rows, rows) inertia of the leg seen at its foot, the base held still: (J M^-1 J^T)^-1."""
+        dofs = self._dofs[leg]
+        jac = self.leg_jacobian(leg)
+        m_leg = self._mass[np.ix_(dofs, dofs)]
+        mobility = jac @ np.linalg.solve(m_leg, jac.T)
+        return np.linalg.inv(mobility + 1e-6 * np.eye(len(mobility)))
 
     def com(self) -> np.ndarray:
         """Whole-robot CoM (world) at the last update()."""
@@ -94,11 +112,15 @@ class LegKinematics:
         return -self.leg_jacobian(leg).T @ wrench[: self.rows] + self.leg_bias(leg)
 
     def swing_torque(self, leg: int, state: RobotState, p_des: np.ndarray, v_des: np.ndarray,
-                     gains: SwingGains, rot_des: np.ndarray | None = None) -> np.ndarray:
-        """Cartesian PD toward (p_des, v_des) (world) plus the leg's bias torques; flat feet also
-        hold `rot_des` (default: level, at the base's heading)."""
+                     gains: SwingGains, rot_des: np.ndarray | None = None,
+                     a_des: np.ndarray | None = None) -> np.ndarray:
+        """Cartesian PD toward (p_des, v_des) (world) plus the leg's bias torques, with the
+        trajectory's acceleration a_des fed forward through the leg's inertia; flat feet also hold
+        `rot_des` (default: level, at the base's heading)."""
         force = (np.asarray(gains.kp) * (p_des - state.foot_pos[leg])
                  + np.asarray(gains.kd) * (v_des - state.foot_vel[leg]))
+        if a_des is not None:
+            force = force + (self.foot_inertia(leg) @ np.concatenate([a_des, np.zeros(self.rows - 3)]))[:3]
         wrench = force
         if self.rows == 6:
             if rot_des is None:

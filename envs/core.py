@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 import mujoco
 import numpy as np
 from locobench.envs.gait_clock import GaitClock
+from locobench.envs.metering import ContactMeter
 from locobench.envs.motors import INPUTS, KD, KP
 from locobench.envs.observations import (
     ObservationConfig,
@@ -177,6 +178,7 @@ class Slot:
     pushing: bool = False
     total_mass: float = 0.0  # kg, this episode's (with any added torso mass)
     motor_strength: float = 1.0
+    meter: ContactMeter | None = None  # evaluation envs (measure_energy): contact and motor metrics
 
     def bind(self) -> None:
         """Cache views into the model/data (each attribute access of the bindings builds a new array)."""
@@ -339,6 +341,9 @@ class LocomotionCore:
             d.qpos[self._qi] += rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, spec.n_joints)
         mujoco.mj_forward(m, d)
         slot.step, slot.energy = 0, 0.0
+        if cfg.measure_energy:
+            slot.meter = ContactMeter(m, slot.index.foot_list, slot.index.terrain_list, spec.foot_site_ids,
+                                      spec.actuator_idx, self._vi, self.physics_dt)
         slot.push_force, slot.pushing = np.zeros(3), False
         slot.command.reset(rng)
         slot.pushes.reset(rng)
@@ -431,9 +436,11 @@ class LocomotionCore:
                 self._clear_push(slot)
                 n = (end if push is None else min(end, push.start_step)) - slot.step
             if self.config.measure_energy:
+                meter = slot.meter
                 for _ in range(n):
                     mujoco.mj_step(m, d)
                     slot.energy += float(np.abs(d.actuator_force[self._ai] * d.qvel[self._vi]).sum()) * self.physics_dt
+                    meter.step(d)
             else:
                 mujoco.mj_step(m, d, n)
             slot.step += n

@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from locobench.envs.core import EnvConfig, LocomotionCore
+from locobench.envs.metering import MeterSummary
 from locobench.envs.rendering import DEFAULT_CAMERA, SlotRenderer, available_render_modes
 from locobench.envs.types import Command, JointCommand, RobotState
 
@@ -148,6 +149,14 @@ class LocomotionEnv(gym.Env):
     def mechanical_energy(self) -> float:
         """J of |tau . dq| integrated this episode (with measure_energy=True)."""
         return self.core.slots[0].energy
+
+    def contact_metrics(self) -> MeterSummary:
+        """Touch-down speed, penetration, slip, envelope time and copper heat of this episode
+        (with measure_energy=True; envs/metering.py)."""
+        meter = self.core.slots[0].meter
+        if meter is None:
+            raise RuntimeError("contact_metrics() needs an env made with measure_energy=True")
+        return meter.summary()
 
     def base_height_above_terrain(self) -> float:
         return float(self.core.qpos[0, 2] - self.core.base_terrain_height[0])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 import traceback
+from dataclasses import asdict
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
@@ -97,6 +98,7 @@ def run_episode(
         error = f"{type(exc).__name__}: {exc}"
         traceback.print_exc()
     finally:
+        contact = env.contact_metrics()
         env.close()
     vel_rmse, yaw_rmse = trace.tracking_rmse()
     distance = float(np.linalg.norm(state.base_pos[:2] - start[:2]))
@@ -117,6 +119,9 @@ def run_episode(
         "vel_rmse": vel_rmse,
         "yaw_rate_rmse": yaw_rmse,
         "cost_of_transport": cost_of_transport(env.mechanical_energy, spec.total_mass, GRAVITY, distance),
+        # heat in the windings (sum R/K^2 tau^2 dt, the reference robot's motor constants) per m g d
+        "electrical_cost_of_transport": cost_of_transport(contact.copper_heat_j, spec.total_mass, GRAVITY, distance),
+        **{k: v for k, v in asdict(contact).items() if k != "copper_heat_j"},
         **summarise_stats(ctrl.stats),
         "state_source": state.source,
         "wall_s": time.perf_counter() - wall0,

@@ -1,0 +1,99 @@
+"""What an evaluated episode measures at every physics step, beyond the controller's view.
+
+The evaluation env (`measure_energy=True`) already steps the physics one step at a time to
+integrate mechanical energy; this meter rides on the same loop and records how the robot meets
+the ground and its motors:
+- touch-down speed: the downward speed of a foot site in the step before its first contact;
+- penetration: the deepest robot-terrain contact;
+- stance slip: the horizontal speed of foot sites in contact (after their first step of contact);
+- envelope time: the fraction of steps in which any joint's torque sits on a bound of its motor's
+  torque-speed envelope (current or voltage limit, envs/motors.py);
+- copper heat: the integral of R/K^2 tau^2 over the joints (an electrical cost of transport).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from locobench.envs.motors import envelope, heating_coefficient
+
+ON_BOUND_NM = 1e-6  # a torque this close to an envelope bound is on it
+
+
+@dataclass
+class MeterSummary:
+    touchdown_speed_median: float | None  # m/s, downward
+    touchdown_speed_max: float | None
+    penetration_max_mm: float
+    slip_speed_median: float | None  # m/s
+    envelope_frac: float  # of physics steps
+    copper_heat_j: float
+
+
+@dataclass
+class ContactMeter:
+    """One episode's accumulators; `step` is called after every mj_step."""
+
+    model: mujoco.MjModel
+    foot_of_geom: list[int]  # per geom: foot index, or -1
+    terrain_of_geom: list[bool]
+    foot_sites: np.ndarray
+    actuators: np.ndarray
+    dofs: slice | np.ndarray
+    dt: float
+    touchdown: list[float] = field(default_factory=list)
+    slip: list[float] = field(default_factory=list)
+    penetration: float = 0.0
+    on_envelope: int = 0
+    steps: int = 0
+    heat: float = 0.0
+
+    def __post_init__(self) -> None:
+        n = len(self.foot_sites)
+        self._prev_pos: np.ndarray | None = None
+        self._prev_dq: np.ndarray | None = None  # joint speeds the last step's torques were computed at
+        self._in_contact = np.zeros(n, dtype=bool)
+        self._heating = heating_coefficient(self.model, self.actuators)
+
+    def step(self, d: mujoco.MjData) -> None:
+        pos = d.site_xpos[self.foot_sites]
+        vel = None if self._prev_pos is None else (pos - self._prev_pos) / self.dt
+        contact = np.zeros(len(self.foot_sites), dtype=bool)
+        if d.ncon:
+            dist = d.contact.dist
+            for k, (g1, g2) in enumerate(d.contact.geom.tolist()):
+                robot = g2 if self.terrain_of_geom[g1] else g1
+                if self.terrain_of_geom[robot]:
+                    continue
+                self.penetration = max(self.penetration, -float(dist[k]))
+                foot = self.foot_of_geom[robot]
+                if foot >= 0:
+                    contact[foot] = True
+        if vel is not None:
+            for i in np.flatnonzero(contact & ~self._in_contact):
+                self.touchdown.append(max(0.0, -float(vel[i, 2])))
+            for i in np.flatnonzero(contact & self._in_contact):
+                self.slip.append(float(np.hypot(vel[i, 0], vel[i, 1])))
+        self._in_contact = contact
+        self._prev_pos = pos.copy()
+        tau = d.actuator_force[self.actuators]
+        if self._prev_dq is not None:
+            low, high = envelope(self.model, self.actuators, self._prev_dq)
+            if np.any((tau <= low + ON_BOUND_NM) | (tau >= high - ON_BOUND_NM)):
+                self.on_envelope += 1
+            self.steps += 1
+        self._prev_dq = d.qvel[self.dofs].copy()
+        self.heat += float(self._heating @ (tau * tau)) * self.dt
+
+    def summary(self) -> MeterSummary:
+        td = np.asarray(self.touchdown)
+        return MeterSummary(
+            touchdown_speed_median=float(np.median(td)) if td.size else None,
+            touchdown_speed_max=float(td.max()) if td.size else None,
+            penetration_max_mm=1e3 * self.penetration,
+            slip_speed_median=float(np.median(self.slip)) if self.slip else None,
+            envelope_frac=self.on_envelope / self.steps if self.steps else 0.0,
+            copper_heat_j=self.heat,
+        )
