@@ -43,7 +43,24 @@ GAIT_TUNING: dict[tuple[int, str], dict[str, float]] = {
     (4, "pronk"): {"period": 0.3, "duty": 0.6, "feedback_gain": 0.03},  # 0.4 duty (flights of 0.24 s) fell
     # biped walk: 0.6 s cycles and velocity integral action at every speed (0.3 m/s: vel RMSE
     # 0.116 -> 0.089 m/s over 30 s, and the 0.3 m/s sideways push is survived)
-    (2, "walk"): {"period": 0.6, "velocity_ki": 0.5, "quick_steps_above": 0.0},
+    # On the G1-class biped (0.3 m shank) 8 cm swings put the hip roll and knee on their speed
+    # limits 5 % of the time and the vx 0.3 RMSE at 0.126; 5 cm swings: 0.087 and 0 % (measured)
+    (2, "walk"): {"period": 0.6, "velocity_ki": 0.5, "quick_steps_above": 0.0, "swing_height": 0.05},
+}
+
+
+# Swing-foot gains per robot class where SwingGains' defaults (found on the quadruped) do not do:
+# the biped's heavier legs (7.2 kg each) lagged their swing at 400 N/m and reached planned
+# touch-down 2-4 cm in the air (measured); at 1500 N/m, 40 N s/m they land on time
+SWING_GAINS: dict[int, SwingGains] = {2: SwingGains(kp=(1500.0, 1500.0, 1500.0), kd=(40.0, 40.0, 40.0))}
+# MPC state weights per robot class: roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz. The
+# quadruped's are the Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5 (measured mean speed
+# at 1 m/s 0.83 -> 0.89 m/s; r weights the deviation from the shared weight, not the force itself).
+# The G1-class biped rolled 0.3 rad stepping out of a 0.3 m/s sideways push with roll weight 0.25
+# and fell; at 1 it passes that push, 0.35 m/s and the walking cases (2 and 4 fail some, measured)
+Q_WEIGHTS: dict[int, tuple[float, ...]] = {
+    4: (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
+    2: (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
 }
 
 
@@ -63,11 +80,9 @@ class ConvexMPCConfig:
     mu: float = 0.6  # friction coefficient the plan assumes (below the ground's, for margin)
     fz_max: float = 1.5  # max normal force per foot, in units of m g
     # state weights: roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz
-    # (Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5: measured mean speed at 1 m/s went
-    # from 0.83 to 0.89 m/s; r weights the deviation from the shared weight, not the force itself)
-    q_weights: tuple[float, ...] = (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1)
+    q_weights: tuple[float, ...] | None = None  # None: per robot class (Q_WEIGHTS)
     r_weight: float = 1e-5  # per N^2 (and per (N m)^2 of foot moments)
-    swing_height: float = 0.08  # m above the higher end of the swing
+    swing_height: float | None = None  # m above the higher end of the swing; None: per gait (0.08 unless tuned)
     touchdown_depth: float = 0.01  # m: swing targets end this far below the ground, so feet land on time
     # touch-down: a foot the gait has put in stance that has not touched down yet keeps reaching down
     # at this speed instead of pushing (full stance force on an airborne foot slammed it into the
@@ -81,7 +96,7 @@ class ConvexMPCConfig:
     quick_steps_above: float | None = None  # m/s: above it the period shortens and velocity integral
     # action runs; None: per gait (0.5 unless tuned)
     footstep: FootstepConfig = field(default_factory=FootstepConfig)
-    swing: SwingGains = field(default_factory=SwingGains)
+    swing: SwingGains | None = None  # None: per robot (SWING_GAINS), else SwingGains' defaults
     qp_input_scale: float = 10.0  # N per QP unit: forces near 1 condition ADMM well (25 vs 125 iterations)
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
@@ -100,9 +115,10 @@ class ConvexMPCConfig:
         check(o, "control_dt", self.control_dt, 0.0, 0.1, low_open=True)
         check(o, "mu", self.mu, 0.0, 2.0, low_open=True)
         check(o, "fz_max", self.fz_max, 0.0, 10.0, low_open=True)
-        check_each(o, "q_weights", self.q_weights, 12, 0.0)
+        if self.q_weights is not None:
+            check_each(o, "q_weights", self.q_weights, 12, 0.0)
         check(o, "r_weight", self.r_weight, 0.0)
-        check(o, "swing_height", self.swing_height, 0.0, 0.5)
+        check(o, "swing_height", self.swing_height, 0.0, 0.5, optional=True)
         check(o, "touchdown_depth", self.touchdown_depth, 0.0, 0.1)
         check(o, "reach_speed", self.reach_speed, 0.0, 5.0)
         check(o, "touchdown_ramp_s", self.touchdown_ramp_s, 0.0, 1.0)
@@ -135,6 +151,7 @@ class ConvexMPC:
         self.srb = SingleRigidBody(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=self.flat_feet)
         self.per_foot = self.srb.per_foot
         self._use_gait(cfg.gait or ("trot" if spec.n_legs == 4 else "walk"))  # an unknown gait is named here
+        self._swing = cfg.swing or SWING_GAINS.get(spec.n_legs, SwingGains())
 
     def _use_gait(self, name: str) -> None:
         """The gait and its tuning (GAIT_TUNING), each setting overridden by the config where given."""
@@ -150,6 +167,7 @@ class ConvexMPC:
         self._velocity_ki = pick(cfg.velocity_ki, "velocity_ki", 0.0)
         self._period_per_speed = pick(cfg.period_per_speed, "period_per_speed", 0.0)
         self._quick_above = pick(cfg.quick_steps_above, "quick_steps_above", 0.5)
+        self._swing_height = pick(cfg.swing_height, "swing_height", 0.08)
         gain = pick(cfg.footstep.feedback_gain, "feedback_gain", None)
         self._footstep = replace(cfg.footstep, feedback_gain=gain)
 
@@ -162,7 +180,8 @@ class ConvexMPC:
                                weight=self.srb.params.mass * GRAVITY,
                                input_scale=cfg.qp_input_scale, eps_abs=cfg.eps_abs,
                                eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
-        self._qp = ForceQP(qp_cfg, np.asarray(cfg.q_weights + (0.0,), dtype=np.float64))
+        weights = cfg.q_weights or Q_WEIGHTS.get(spec.n_legs, Q_WEIGHTS[4])
+        self._qp = ForceQP(qp_cfg, np.asarray(tuple(weights) + (0.0,), dtype=np.float64))
 
     # ---- Controller protocol ------------------------------------------------------------------
     def reset(self, spec: RobotSpec, state: RobotState) -> None:
@@ -350,11 +369,11 @@ class ConvexMPC:
                 tau[joints] = self.kin.stance_torque(i, ramp * self._forces[i])
             elif stance[i]:  # late: keep reaching down over the foothold, slowly
                 p = np.array([footholds[i, 0], footholds[i, 1], state.foot_pos[i, 2] - 0.02])
-                tau[joints] = self.kin.swing_torque(i, state, p, np.array([0.0, 0.0, -cfg.reach_speed]), cfg.swing)
+                tau[joints] = self.kin.swing_torque(i, state, p, np.array([0.0, 0.0, -cfg.reach_speed]), self._swing)
             else:
                 t = progress[i] * g.swing_s
                 target = footholds[i] - np.array([0.0, 0.0, cfg.touchdown_depth])
-                p, v, a = swing_point(self._liftoff[i], target, cfg.swing_height, g.swing_s, t)
-                tau[joints] = self.kin.swing_torque(i, state, p, v, cfg.swing, a_des=a)
+                p, v, a = swing_point(self._liftoff[i], target, self._swing_height, g.swing_s, t)
+                tau[joints] = self.kin.swing_torque(i, state, p, v, self._swing, a_des=a)
         zeros = np.zeros(spec.n_joints)
         return JointCommand(state.q.copy(), zeros, zeros, zeros, tau)

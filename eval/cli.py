@@ -130,7 +130,7 @@ def _train(args: argparse.Namespace) -> int:
     from locobench.training.train import TrainConfig, train
 
     cfg = TrainConfig(robot=args.robot, framework=args.framework, task=args.task, steps=args.steps, seed=args.seed,
-                      ppo=PPOConfig(num_envs=args.num_envs))
+                      ppo=PPOConfig(num_envs=args.num_envs), overrides=tuple(args.set))
     signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops training the way Ctrl-C does: checkpointed, exported
     summary = train(cfg, Path(args.out), resume=Path(args.resume) if args.resume else None,
                     evaluate=not args.no_eval)
@@ -200,6 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default="runs/train")
     t.add_argument("--resume", help="a checkpoint of the same framework (rsl-rl model_N.pt or SB3 .zip)")
     t.add_argument("--no-eval", action="store_true", help="skip the short evaluation at the end")
+    t.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="change one field of the recipe: ppo.*, reward.*, training.* (the robot's RobotTraining), "
+                        "env.* or curriculum.*; repeatable, e.g. --set reward.action_rate=-0.02")
     t.set_defaults(func=_train)
 
     x = sub.add_parser("export", help="policy.pt from a training checkpoint (a stopped run, or an earlier iteration)")

@@ -8,9 +8,7 @@ from locobench.envs import LocomotionEnv, RobotSpec, load_robot
 
 def test_quadruped_is_go1_class():
     s = load_robot("quadruped")
-    assert 10.5 <= s.total_mass <= 13.5
-    legs = s.total_mass - s.model.body_mass[s.torso_id]
-    assert 0.10 <= legs / s.total_mass <= 0.20
+    assert 10.8 <= s.total_mass <= 14.6  # Go1 12.7 kg +-15 % (link masses: test_robot_realism.py)
     assert 0.27 <= s.nominal_height <= 0.32
     np.testing.assert_allclose(np.abs(s.hip_pos[:, :2]), [[0.19, 0.05]] * 4)
     np.testing.assert_allclose(s.torque_limit, [23.7, 23.7, 35.55] * 4)
@@ -22,12 +20,12 @@ def test_biped_is_a_flat_footed_lower_body():
     assert 25 <= s.total_mass <= 40
     com_height = s.nominal_height + s.com_offset_home[2]
     assert 0.65 <= com_height <= 0.85
-    np.testing.assert_allclose(2 * s.foot_size[:, :2], [[0.22, 0.10]] * 2)
+    np.testing.assert_allclose(2 * s.foot_size[:, :2], [[0.17, 0.06]] * 2)  # a G1's contact span
     assert s.n_joints == 12 and s.foot_type == "flat"
 
 
 @pytest.mark.parametrize("robot", ["quadruped", "biped"])
-def test_inertias_are_from_geometry_and_home_stands_on_the_ground(robot):
+def test_inertias_are_positive_and_home_stands_on_the_ground(robot):
     s = load_robot(robot)
     m = s.model
     assert m.opt.timestep == 0.002
@@ -53,16 +51,16 @@ def test_spec_errors_name_the_missing_part():
 def test_a_variant_spec_runs_in_the_env(tmp_path):
     """Any MJCF robot described by a RobotSpec runs: a heavier quadruped from an edited copy."""
     s = load_robot("quadruped")
-    xml = open(s.mjcf).read().replace('name="trunk" type="box" size="0.188 0.047 0.057" mass="8.4"',
-                                      'name="trunk" type="box" size="0.188 0.047 0.057" mass="10.8"')
+    xml = open(s.mjcf).read()
+    assert xml.count('mass="5.204"') == 1  # the trunk's inertial
     path = tmp_path / "heavy.xml"
-    path.write_text(xml)
+    path.write_text(xml.replace('mass="5.204"', 'mass="7.604"'))
     heavy = s.with_changes(name="heavy", mjcf=str(path))
     assert isinstance(heavy, RobotSpec) and heavy.total_mass == pytest.approx(s.total_mass + 2.4)
     env = LocomotionEnv(robot=heavy)
     env.reset(seed=0)
     env.step(np.zeros(12))
-    assert env.robot.total_mass == pytest.approx(14.4)
+    assert env.robot.total_mass == pytest.approx(s.total_mass + 2.4)
 
 
 @pytest.mark.parametrize("ttype,height", [("stairs_down", 10 * 0.05), ("gaps", 0.0), ("slope", 0.0)])

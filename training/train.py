@@ -13,6 +13,7 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,7 @@ from locobench.envs.tasks import CommandConfig, PushConfig
 from locobench.envs.terrain import TerrainConfig
 from locobench.training.config import PPOConfig, rsl_rl_train_config
 from locobench.training.curriculum import TerrainCurriculum
+from locobench.training.overrides import apply, check_assignments
 from tqdm import tqdm
 
 FRAMEWORKS = ("sb3", "rsl_rl")
@@ -43,8 +45,14 @@ class TrainConfig:
     steps: int = 10_000_000  # environment steps (all envs together)
     seed: int = 0
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    # `--set section.field=value` (training/overrides.py): applied over the recipe's defaults, and
+    # recorded with the run so a resumed segment can be checked against the same recipe
+    overrides: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        check_assignments(self.overrides)
+        object.__setattr__(self, "overrides", tuple(self.overrides))
+        object.__setattr__(self, "ppo", apply(self.ppo, "ppo", self.overrides))
         if self.framework not in FRAMEWORKS:
             raise ValueError(f"unknown framework {self.framework!r}; expected one of: {', '.join(FRAMEWORKS)}")
         if self.task not in TASKS:
@@ -52,6 +60,8 @@ class TrainConfig:
         if self.steps < 1:
             raise ValueError(f"steps must be >= 1, got {self.steps}")
         load_robot(self.robot)
+        training_env(self.robot, self.task, self.overrides)  # every other section's fields, checked now
+        training_curriculum(self.robot, self.task, self.overrides)
 
 
 @dataclass(frozen=True)
@@ -95,7 +105,7 @@ TRAINING_PHYSICS_DT = 0.002
 TRAINING_REWARD = RewardConfig(feet_air_time=0.0)  # gait_contact, feet_clearance: per robot (RobotTraining)
 
 
-def training_env(robot: str, task: str) -> EnvConfig:
+def training_env(robot: str, task: str, overrides: Sequence[str] = ()) -> EnvConfig:
     """The training distribution: sampled commands, a gait clock, random pushes through the
     benchmark's push mechanism, and domain randomisation of friction, torso payload (+-8 % of the
     mass) and motor strength (legged_gym's ranges, REFERENCES.md). The ground is flat; `rough`
@@ -107,27 +117,40 @@ def training_env(robot: str, task: str) -> EnvConfig:
 
     spec = load_robot(robot)
     mass = spec.total_mass
-    choice = ROBOT_TRAINING[spec.n_legs]
-    gait = gaits_for(spec.n_legs)[choice.gait]
+    choice = robot_training(robot, overrides)
+    gaits = gaits_for(spec.n_legs)
+    if choice.gait not in gaits:
+        raise ValueError(f"training.gait {choice.gait!r} is not a gait of {spec.name!r}; expected one of: "
+                         f"{', '.join(gaits)}")
+    gait = gaits[choice.gait]
     if task not in TASKS:
         raise ValueError(f"unknown training task {task!r}; expected one of: {', '.join(TASKS)}")
-    return EnvConfig(
+    reward = replace(TRAINING_REWARD, clearance_target=choice.clearance, tracking_sigma=choice.tracking_sigma,
+                     gait_contact=choice.gait_weights[0], feet_clearance=choice.gait_weights[1],
+                     base_height=choice.base_height, feet_swing_height=choice.swing_height,
+                     feet_stumble=choice.stumble)
+    env = EnvConfig(
         robot=robot, task="push", control_dt=0.02, physics_dt=TRAINING_PHYSICS_DT, max_episode_s=20.0,
         command=CommandConfig(sample=True, resample_s=5.0, ranges=choice.command_ranges, ramp_s=0.5),
         push=PushConfig(random=True, interval_s=(4.0, 8.0), dv_range=choice.push_dv, duration_s=0.1),
         terrain=TerrainConfig(type="flat"), friction=(0.5, 1.25), added_mass=(-0.08 * mass, 0.08 * mass),
         motor_strength=(0.9, 1.1),
         init_joint_noise=0.05, gait_clock=GaitClock(gait.period, gait.offsets, gait.duty),
-        reward=replace(TRAINING_REWARD, clearance_target=choice.clearance, tracking_sigma=choice.tracking_sigma,
-                       gait_contact=choice.gait_weights[0], feet_clearance=choice.gait_weights[1],
-                       base_height=choice.base_height, feet_swing_height=choice.swing_height,
-                       feet_stumble=choice.stumble),
+        reward=apply(reward, "reward", overrides),
     )
+    return apply(env, "env", overrides)
 
 
-def training_curriculum(robot: str, task: str) -> TerrainCurriculum | None:
+def robot_training(robot: str, overrides: Sequence[str] = ()) -> RobotTraining:
+    """The robot's training choices (ROBOT_TRAINING) with any `training.*` overrides."""
+    return apply(ROBOT_TRAINING[load_robot(robot).n_legs], "training", overrides)
+
+
+def training_curriculum(robot: str, task: str, overrides: Sequence[str] = ()) -> TerrainCurriculum | None:
     """The terrain curriculum of `rough` (training/curriculum.py); `flat` has none."""
-    return ROBOT_TRAINING[load_robot(robot).n_legs].curriculum if task == "rough" else None
+    if task != "rough":
+        return None
+    return apply(robot_training(robot, overrides).curriculum, "curriculum", overrides)
 
 
 class _Progress:
@@ -155,12 +178,13 @@ def train(cfg: TrainConfig, out: Path, resume: Path | None = None, evaluate: boo
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(1)
-    env_cfg = training_env(cfg.robot, cfg.task)
+    env_cfg = training_env(cfg.robot, cfg.task, cfg.overrides)
     per_iteration = cfg.ppo.num_envs * cfg.ppo.steps_per_env
     iterations = max(1, math.ceil(cfg.steps / per_iteration))
     run = _train_rsl_rl if cfg.framework == "rsl_rl" else _train_sb3
     network, done_iterations, metrics, wall, interrupted = run(cfg, env_cfg, out, resume, iterations)
-    meta = policy_meta(cfg.robot, cfg.framework, cfg.task, done_iterations, per_iteration, cfg.seed, wall, metrics)
+    meta = policy_meta(cfg.robot, cfg.framework, cfg.task, done_iterations, per_iteration, cfg.seed, wall, metrics,
+                       cfg.overrides)
     save_policy(out / "policy.pt", network, meta)
     summary: dict[str, Any] = {**meta, "config": _jsonable(asdict(cfg)), "policy": str(out / "policy.pt"),
                                "resumed_from": None if resume is None else str(resume), "interrupted": interrupted}
@@ -171,11 +195,12 @@ def train(cfg: TrainConfig, out: Path, resume: Path | None = None, evaluate: boo
 
 
 def policy_meta(robot: str, framework: str, task: str, iterations: int, per_iteration: int, seed: int,
-                wall_s: float | None, metrics: dict[str, float]) -> dict[str, Any]:
+                wall_s: float | None, metrics: dict[str, float], overrides: Sequence[str] = ()) -> dict[str, Any]:
     """What policy.pt records about its training; `observation` and `gait_clock` are what the ppo
     controller rebuilds the policy's observation from."""
-    env_cfg = training_env(robot, task)
+    env_cfg = training_env(robot, task, overrides)
     return {"robot": robot, "framework": framework, "task": task, "control_dt": env_cfg.control_dt,
+            "overrides": list(overrides),
             "action_scale": load_robot(robot).action_scale,
             "iterations": iterations, "env_steps": iterations * per_iteration, "seed": seed,
             "wall_s": wall_s, "machine": f"{platform.machine()}, {os.cpu_count()} cores", "metrics": metrics,
@@ -226,9 +251,9 @@ def _rsl_rl_runner_class() -> type:
 
 
 def _run_identity(cfg: TrainConfig) -> dict[str, Any]:
-    meta = policy_meta(cfg.robot, cfg.framework, cfg.task, 0, 0, cfg.seed, None, {})
+    meta = policy_meta(cfg.robot, cfg.framework, cfg.task, 0, 0, cfg.seed, None, {}, cfg.overrides)
     return {"robot": cfg.robot, "task": cfg.task, "num_envs": cfg.ppo.num_envs, "seed": cfg.seed,
-            **{k: meta[k] for k in ("action_scale", "control_dt", "observation", "gait_clock")}}
+            **{k: meta[k] for k in ("action_scale", "control_dt", "observation", "gait_clock", "overrides")}}
 
 
 def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | None,
@@ -237,11 +262,12 @@ def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path 
     from locobench.training.rsl_rl_env import LocomotionRslRlVecEnv
 
     env = LocomotionRslRlVecEnv(env_cfg, cfg.ppo.num_envs, seed=cfg.seed,
-                                curriculum=training_curriculum(cfg.robot, cfg.task))
+                                curriculum=training_curriculum(cfg.robot, cfg.task, cfg.overrides))
     runner = _rsl_rl_runner_class()(env, rsl_rl_train_config(cfg.ppo), log_dir=str(out / "logs"), device="cpu")
     runner.run = _run_identity(cfg)
     if resume is not None:
         infos = _load_rsl_rl(runner, resume)
+        _check_same_recipe(resume, infos.get("run"), cfg)
         runner.prior_wall_s = infos.get("wall_s")  # None: a checkpoint that did not record it
         runner.restore_levels(infos)
     per_iteration = cfg.ppo.num_envs * cfg.ppo.steps_per_env
@@ -263,6 +289,18 @@ def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path 
     actor.eval()
     metrics = {"action_std": _rsl_rl_action_std(actor)}
     return from_rsl_rl(actor, cfg.ppo.activation), _completed(runner), metrics, runner.wall_s(), interrupted
+
+
+def _check_same_recipe(checkpoint: Path, run: Any, cfg: TrainConfig) -> None:
+    """A resumed segment must train the recipe its checkpoint was trained with (checkpoints from
+    before --set existed carry no overrides: the defaults)."""
+    if not isinstance(run, dict):
+        return
+    before = list(run.get("overrides") or [])
+    if before != list(cfg.overrides):
+        raise ValueError(f"{checkpoint} was trained with --set {before or 'nothing'}, this run has "
+                         f"{list(cfg.overrides) or 'nothing'}: a resumed run keeps its recipe (start a new --out "
+                         f"for a branch)")
 
 
 def _completed(runner: Any) -> int:
@@ -304,7 +342,8 @@ def _train_sb3(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | N
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
     p = cfg.ppo
-    venv = LocomotionSB3VecEnv(env_cfg, p.num_envs, seed=cfg.seed, curriculum=training_curriculum(cfg.robot, cfg.task))
+    venv = LocomotionSB3VecEnv(env_cfg, p.num_envs, seed=cfg.seed,
+                               curriculum=training_curriculum(cfg.robot, cfg.task, cfg.overrides))
 
     class EpisodeLog(BaseCallback):
         """The env's per-term reward and curriculum means into SB3's logger (TensorBoard)."""
@@ -391,10 +430,11 @@ def export_checkpoint(checkpoint: Path, out: Path, robot: str | None = None, tas
                 **{k: v for k, v in given.items() if v is not None}, **run}
     if settings.get("robot") is None:
         raise ValueError(f"{checkpoint} does not say which robot it was trained on: give robot (--robot)")
-    per_iteration = settings["num_envs"] * PPOConfig.steps_per_env
+    overrides = tuple(settings.get("overrides") or ())
+    per_iteration = settings["num_envs"] * apply(PPOConfig(), "ppo", overrides).steps_per_env
     iterations = done_steps // per_iteration if done_steps is not None else _iterations_done(checkpoint, last_iter)
     meta = policy_meta(settings["robot"], framework, settings["task"], iterations, per_iteration, settings["seed"],
-                       wall, {})
+                       wall, {}, overrides)
     meta.update({k: run[k] for k in ("action_scale", "control_dt", "observation", "gait_clock") if k in run})
     if framework == "sb3":  # the zip records no observation layout: the network's input size tells it
         meta.update(_sb3_observation(checkpoint, network.linear_layers()[0].in_features, settings["robot"], meta))

@@ -1,0 +1,75 @@
+"""`locobench train --set section.field=value`: change any field of the training recipe from the
+command line, so every branch of a training is one reproducible command.
+
+Sections: `ppo` (PPOConfig), `reward` (RewardConfig), `training` (the robot's RobotTraining),
+`env` (EnvConfig: physics_dt, friction, motor_strength, ...), `curriculum` (TerrainCurriculum).
+Values are Python literals (`0.5`, `(0.6, 0.6)`, `True`, `'walk'`); a bare word is a string.
+A value must have the field's type (an int where a float is expected is taken as a float).
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+from collections.abc import Sequence
+from typing import Any
+
+SECTIONS = ("ppo", "reward", "training", "env", "curriculum")
+
+
+def parse_assignment(text: str) -> tuple[str, str, Any]:
+    """'reward.action_rate=-0.01' -> ('reward', 'action_rate', -0.01); errors name the bad text."""
+    key, sep, raw = text.partition("=")
+    section, dot, name = key.strip().partition(".")
+    if not sep or not dot or not name:
+        raise ValueError(f"--set {text!r}: expected section.field=value, e.g. ppo.learning_rate=1e-4")
+    if section not in SECTIONS:
+        raise ValueError(f"--set {text!r}: unknown section {section!r}; expected one of: {', '.join(SECTIONS)}")
+    try:
+        value = ast.literal_eval(raw.strip())
+    except (ValueError, SyntaxError):
+        value = raw.strip()  # a bare word: a string
+    return section, name.strip(), _tuples(value)
+
+
+def check_assignments(assignments: Sequence[str]) -> None:
+    """Parse every assignment now, so a typo fails before any training starts."""
+    for text in assignments:
+        parse_assignment(text)
+
+
+def apply(obj: Any, section: str, assignments: Sequence[str]) -> Any:
+    """`obj` (a dataclass) with the assignments of `section` applied, each checked against the
+    field's current type."""
+    changes: dict[str, Any] = {}
+    fields = {f.name for f in dataclasses.fields(obj)}
+    for text in assignments:
+        sec, name, value = parse_assignment(text)
+        if sec != section:
+            continue
+        if name not in fields:
+            raise ValueError(f"--set {text!r}: {type(obj).__name__} has no field {name!r}; "
+                             f"fields: {', '.join(sorted(fields))}")
+        changes[name] = _typed(text, getattr(obj, name), value)
+    return dataclasses.replace(obj, **changes) if changes else obj
+
+
+def _typed(text: str, current: Any, value: Any) -> Any:
+    if isinstance(current, bool) or isinstance(value, bool):
+        if not isinstance(value, bool) or not isinstance(current, bool | type(None)):
+            raise ValueError(f"--set {text!r}: expected {type(current).__name__}, got {value!r}")
+        return value
+    if isinstance(current, float) and isinstance(value, int):
+        return float(value)
+    if current is None or isinstance(value, type(current)):
+        return value
+    if isinstance(current, tuple) and isinstance(value, tuple):
+        return value
+    raise ValueError(f"--set {text!r}: expected {type(current).__name__}, got {type(value).__name__} {value!r}")
+
+
+def _tuples(value: Any) -> Any:
+    """Lists as tuples (the configs are frozen dataclasses of tuples), recursively."""
+    if isinstance(value, list | tuple):
+        return tuple(_tuples(v) for v in value)
+    return value
