@@ -119,8 +119,6 @@ class LegKinematics:
         `rot_des` (default: level, at the base's heading)."""
         force = (np.asarray(gains.kp) * (p_des - state.foot_pos[leg])
                  + np.asarray(gains.kd) * (v_des - state.foot_vel[leg]))
-        if a_des is not None:
-            force = force + (self.foot_inertia(leg) @ np.concatenate([a_des, np.zeros(self.rows - 3)]))[:3]
         wrench = force
         if self.rows == 6:
             if rot_des is None:
@@ -131,4 +129,6 @@ class LegKinematics:
             err = rotation_error(rot, rot_des)
             omega = self._jac[leg, 3:] @ self.data.qvel
             wrench = np.concatenate([force, gains.kp_rot * err - gains.kd_rot * omega])
+        if a_des is not None:  # the whole wrench that gives the foot a_des and no angular acceleration
+            wrench = wrench + self.foot_inertia(leg) @ np.concatenate([a_des, np.zeros(self.rows - 3)])
         return self.leg_jacobian(leg).T @ wrench + self.leg_bias(leg)

@@ -19,6 +19,7 @@ by the number of legs.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -29,7 +30,7 @@ from locobench.controllers.leg_control import LegKinematics, SwingGains, scale_i
 from locobench.controllers.lip import StepAdjustment, StepAdjustmentConfig, dcm, lip_omega, nominal_dcm_offset
 from locobench.controllers.mpc_qp import ForceQPConfig
 from locobench.controllers.options import check, check_each, configure
-from locobench.controllers.srb import GRAVITY, rot_z
+from locobench.controllers.srb import GRAVITY, rot_z, rotation_error
 from locobench.controllers.swing import swing_point
 from locobench.controllers.wrench_qp import WrenchQP, torso_moment
 from locobench.envs.robots import RobotSpec
@@ -76,6 +77,16 @@ class LipDcmConfig:
     # the foot centimetres off target; these give about 0.7 damping
     swing: SwingGains = field(default_factory=lambda: SwingGains(kp=(1500.0, 1500.0, 800.0), kd=(80.0, 80.0, 50.0),
                                                                  kp_rot=60.0, kd_rot=3.0))
+    # the swing sole held level by the hip-yaw and ankle joints alone: as a Cartesian foot moment
+    # through J^T (every leg joint) the G1-shaped leg's moment-to-force coupling drove the lifting
+    # foot down (a 5-8 N m pitch moment cost ~30 m/s^2 of its lift, measured) and it scuffed.
+    # vx 0.3: vel_rmse 0.107 -> 0.097, touch-down speed 0.50 -> 0.33 m/s, envelope 0.005 -> 0.001
+    swing_orientation_joints: bool = True
+    # per axis, the share of the swing trajectory's acceleration fed forward through the leg's
+    # (base-held) inertia. Off: on this robot the heavy leg's reaction pitches and rolls the torso,
+    # which the 0.17 x 0.06 m sole cannot hold (vx 0.3 with (1, 1, 1): torso rate RMS 0.2 -> 1.5
+    # rad/s, envelope 0.27, vel_rmse 0.45; (0, 0, 0.5) alone: vel_rmse 0.15; measured)
+    swing_feedforward: tuple[float, float, float] = (0.0, 0.0, 0.0)
     control_dt: float = 0.002
 
     def __post_init__(self) -> None:
@@ -95,6 +106,7 @@ class LipDcmConfig:
         check(o, "mu", self.mu, 0.0, 2.0, low_open=True)
         check(o, "fz_max", self.fz_max, 0.0, 10.0, low_open=True)
         check_each(o, "wrench_weights", self.wrench_weights, 6, 0.0, low_open=True)
+        check_each(o, "swing_feedforward", self.swing_feedforward, 3, 0.0, 1.0)
         check(o, "control_dt", self.control_dt, 0.0, 0.1, low_open=True)
 
 
@@ -116,6 +128,9 @@ class LipDcmBiped:
         self.half_sole = spec.foot_size[0][:2] - cfg.sole_margin
         self.adjust = StepAdjustment(cfg.adjustment, self.omega)
         self.torque_limit = np.asarray(spec.torque_limit, dtype=np.float64)
+        self._swing_position_gains = dataclasses.replace(cfg.swing, kp_rot=0.0, kd_rot=0.0)
+        names = [n.split("_", 1)[1] for n in spec.joint_names[spec.leg_joint_slices[LEFT]]]
+        self._orientation_joints = [i for i, n in enumerate(names) if n in ("hip_yaw", "ankle_pitch", "ankle_roll")]
 
     # ---- Controller protocol ------------------------------------------------------------------
     def reset(self, spec: RobotSpec, state: RobotState) -> None:
@@ -301,8 +316,20 @@ class LipDcmBiped:
         ground = (float(state.terrain_height(*self.footstep)) if state.terrain_height is not None
                   else self.ground_z)
         target = np.array([self.footstep[0], self.footstep[1], ground - cfg.touchdown_depth])
-        p, v, _ = swing_point(self.liftoff[leg], target, cfg.swing_height, swing_s, t)
-        tau = self.kin.swing_torque(leg, state, p, v, cfg.swing, rot_des=rot_z(self.heading))
+        p, v, a = swing_point(self.liftoff[leg], target, cfg.swing_height, swing_s, t)
+        if cfg.swing_orientation_joints:
+            tau = self.kin.swing_torque(leg, state, p, v, self._swing_position_gains)
+            jac = self.kin.leg_jacobian(leg)[3:]
+            omega = state.base_ang_vel_world + jac @ state.dq[self.spec.leg_joint_slices[leg]]
+            moment = (cfg.swing.kp_rot * rotation_error(state.foot_rot[leg], rot_z(self.heading))
+                      - cfg.swing.kd_rot * omega)
+            own = self._orientation_joints
+            tau[own] += jac[:, own].T @ moment
+        else:
+            tau = self.kin.swing_torque(leg, state, p, v, cfg.swing, rot_des=rot_z(self.heading))
+        if any(cfg.swing_feedforward):
+            wrench = self.kin.foot_inertia(leg) @ np.concatenate([np.asarray(cfg.swing_feedforward) * a, np.zeros(3)])
+            tau = tau + self.kin.leg_jacobian(leg).T @ wrench
         return scale_into_limits(tau, self.torque_limit[self.spec.leg_joint_slices[leg]])
 
 

@@ -9,8 +9,11 @@ from typing import Any
 
 import numpy as np
 
-SUMMARY_FIELDS = ["robot", "controller", "scenario", "episodes", "success_rate", "fall_rate", "vel_rmse",
-                  "yaw_rate_rmse", "cost_of_transport", "act_ms_mean", "act_ms_p95", "solve_ms_mean", "solve_ms_p95",
+# means over a row's episodes (None where no episode has the value)
+MEAN_FIELDS = ("vel_rmse", "yaw_rate_rmse", "cost_of_transport", "electrical_cost_of_transport",
+               "touchdown_speed_median", "touchdown_speed_max", "penetration_max_mm", "slip_speed_median",
+               "envelope_frac", "act_ms_mean", "act_ms_p95", "solve_ms_mean", "solve_ms_p95")
+SUMMARY_FIELDS = ["robot", "controller", "scenario", "episodes", "success_rate", "fall_rate", *MEAN_FIELDS,
                   "solver_failures", "errors"]
 
 
@@ -31,8 +34,7 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
                                "fall_rate": float(np.mean([r["fell"] for r in rs])),
                                "solver_failures": int(sum(r.get("solver_failures") or 0 for r in rs)),
                                "errors": sum(1 for r in rs if r.get("error"))}
-        for key in ("vel_rmse", "yaw_rate_rmse", "cost_of_transport", "act_ms_mean", "act_ms_p95", "solve_ms_mean",
-                    "solve_ms_p95"):
+        for key in MEAN_FIELDS:
             row[key] = _mean([r.get(key) for r in rs])
         rows.append(row)
     return rows
