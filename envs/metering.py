@@ -5,7 +5,9 @@ integrate mechanical energy; this meter rides on the same loop and records how t
 the ground and its motors:
 - touch-down speed: the downward speed of a foot site in the step before its first contact;
 - penetration: the deepest robot-terrain contact;
-- stance slip: the horizontal speed of foot sites in contact (after their first step of contact);
+- stance slip: the horizontal speed of the foot's material point at its contact, for feet in
+  contact after their first step of it (a rolling sphere's centre moves without slipping, so the
+  site's own speed would count rolling as slip);
 - envelope time: the fraction of steps in which any joint's torque sits on a bound of its motor's
   torque-speed envelope (current or voltage limit, envs/motors.py);
 - copper heat: the integral of R/K^2 tau^2 over the joints (an electrical cost of transport).
@@ -56,11 +58,13 @@ class ContactMeter:
         self._prev_dq: np.ndarray | None = None  # joint speeds the last step's torques were computed at
         self._in_contact = np.zeros(n, dtype=bool)
         self._heating = heating_coefficient(self.model, self.actuators)
+        self._vel6 = np.zeros(6)
 
     def step(self, d: mujoco.MjData) -> None:
         pos = d.site_xpos[self.foot_sites]
         vel = None if self._prev_pos is None else (pos - self._prev_pos) / self.dt
         contact = np.zeros(len(self.foot_sites), dtype=bool)
+        where: dict[int, tuple[int, int]] = {}  # foot -> (its geom, one contact of it)
         if d.ncon:
             dist = d.contact.dist
             for k, (g1, g2) in enumerate(d.contact.geom.tolist()):
@@ -71,11 +75,13 @@ class ContactMeter:
                 foot = self.foot_of_geom[robot]
                 if foot >= 0:
                     contact[foot] = True
+                    where.setdefault(foot, (robot, k))
         if vel is not None:
             for i in np.flatnonzero(contact & ~self._in_contact):
                 self.touchdown.append(max(0.0, -float(vel[i, 2])))
             for i in np.flatnonzero(contact & self._in_contact):
-                self.slip.append(float(np.hypot(vel[i, 0], vel[i, 1])))
+                geom, k = where[int(i)]
+                self.slip.append(self._contact_point_speed(d, geom, d.contact.pos[k]))
         self._in_contact = contact
         self._prev_pos = pos.copy()
         tau = d.actuator_force[self.actuators]
@@ -86,6 +92,12 @@ class ContactMeter:
             self.steps += 1
         self._prev_dq = d.qvel[self.dofs].copy()
         self.heat += float(self._heating @ (tau * tau)) * self.dt
+
+    def _contact_point_speed(self, d: mujoco.MjData, geom: int, point: np.ndarray) -> float:
+        """Horizontal speed of the geom's material point at `point` (world): v + w x r."""
+        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_GEOM, geom, self._vel6, 0)
+        v = self._vel6[3:] + np.cross(self._vel6[:3], point - d.geom_xpos[geom])
+        return float(np.hypot(v[0], v[1]))
 
     def summary(self) -> MeterSummary:
         td = np.asarray(self.touchdown)
