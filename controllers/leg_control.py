@@ -73,10 +73,7 @@ class LegKinematics:
         mujoco.mj_forward(self.model, d)
         for k, site in enumerate(spec.foot_site_ids):
             mujoco.mj_jacSite(self.model, d, self._jac[k, :3], self._jac[k, 3:], site)
-        if hasattr(d, "qM"):  # MuJoCo 3.x: mj_fullM(m, dst, qM); 4.x: mj_fullM(m, d, dst)
-            mujoco.mj_fullM(self.model, self._mass, d.qM)
-        else:
-            mujoco.mj_fullM(self.model, d, self._mass)
+        mujoco.mj_fullM(self.model, d, self._mass)
 
     def foot_inertia(self, leg: int) -> np.ndarray:
         """(rows, rows) inertia of the leg seen at its foot, the base held still: (J M^-1 J^T)^-1."""
