@@ -207,13 +207,16 @@ class ConvexMPC:
         t0 = time.perf_counter()
         self._adapt_period(state.time, command)
         stance, progress = self.scheduler.phases(state.time)
-        self._track_landing(state, stance)
+        touched = self._track_landing(state, stance)
         self._track_liftoff(state, stance)
         self.kin.update(state)  # Jacobians, bias forces and the CoM, once per tick
         footholds = self._footholds(state, command, stance)
-        solving = self._tick % self.config.iterations == 0
-        if solving:
+        # a foot that touches down between solves has no force in the plan: plan again at once
+        scheduled = self._tick % self.config.iterations == 0
+        solving = scheduled or bool(touched.any())
+        if scheduled:
             self._update_velocity_integral(state, command)
+        if solving:
             self._solve(state, command, footholds)
         self._tick += 1
         out = self._leg_commands(state, stance, progress, footholds)
@@ -248,11 +251,13 @@ class ConvexMPC:
         """Height of each foot site above the ground it stands on (sphere radius, or 0 for soles)."""
         return np.zeros(self.spec.n_legs) if self.flat_feet else self.spec.foot_size[:, 0].copy()
 
-    def _track_landing(self, state: RobotState, stance: np.ndarray) -> None:
-        """Note when each planned-stance foot first touches the ground (swing feet: not yet)."""
+    def _track_landing(self, state: RobotState, stance: np.ndarray) -> np.ndarray:
+        """Note when each planned-stance foot first touches the ground (swing feet: not yet); the
+        feet that touched down at this tick."""
         self._landed_at[~stance] = np.nan
         hit = stance & np.isnan(self._landed_at) & state.foot_contact
         self._landed_at[hit] = state.time
+        return hit
 
     def _landed(self) -> np.ndarray:
         return ~np.isnan(self._landed_at)

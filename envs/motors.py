@@ -34,6 +34,10 @@ def check_motor(model: mujoco.MjModel, actuator: int) -> str | None:
         return "needs a saturation torque (its current limit)"
     if model.actuator_gainprm[actuator, VMAX] <= 0:
         return "needs a controller Vmax (its voltage limit, which gives the torque-speed envelope)"
+    if model.actuator_ctrllimited[actuator]:
+        return "has a ctrlrange: its inputs are q_des, dq_des and tau_ff, which must not be clipped"
+    if model.actuator_ctrladr[actuator] != INPUTS * actuator:
+        return "is not laid out as the env writes controls (every actuator a 3-input dcmotor, in order)"
     return None
 
 
@@ -47,8 +51,8 @@ def envelope(model: mujoco.MjModel, actuators: np.ndarray, dq: np.ndarray) -> tu
     g = model.actuator_gainprm[actuators]
     k_over_r, k, vmax = g[:, K] / g[:, R], g[:, K], g[:, VMAX]
     limit = model.actuator_forcerange[actuators, 1]
-    high = np.minimum(limit, k_over_r * (vmax - k * dq))
-    low = np.maximum(-limit, k_over_r * (-vmax - k * dq))
+    high = np.clip(k_over_r * (vmax - k * dq), -limit, limit)  # the current limit bounds braking too
+    low = np.clip(k_over_r * (-vmax - k * dq), -limit, limit)
     return low, high
 
 

@@ -96,6 +96,9 @@ class RobotSpec:
             problem = check_motor(m, acts[0])
             if problem:
                 raise ValueError(f"RobotSpec {self.name!r}: the motor of {j!r} {problem}")
+        if m.nactuator != len(self.joint_names):
+            raise ValueError(f"RobotSpec {self.name!r}: {m.nactuator} actuators for {len(self.joint_names)} joints; "
+                             f"the env drives exactly one dcmotor per joint")
         for s in self.foot_sites:
             need(mujoco.mjtObj.mjOBJ_SITE, s, "site")
         for g in self.foot_geoms:

@@ -45,7 +45,6 @@ def test_biped_masses_lengths_limits_and_sole_follow_the_g1():
     for leg, joints in zip(spec.leg_names, spec.leg_joint_slices, strict=True):
         bodies = m.jnt_bodyid[spec.joint_ids[joints]]
         assert within(m.body_mass[bodies], G1_LEG_MASSES, 0.15), m.body_mass[bodies]
-        anchors = spec._home_data.xanchor[spec.joint_ids[joints]]
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)  # zero pose: the leg straight
         hip, knee, ankle = (d.xanchor[spec.joint_ids[joints][k]] for k in (2, 3, 4))
@@ -53,7 +52,6 @@ def test_biped_masses_lengths_limits_and_sole_follow_the_g1():
         assert within(hip[2] - knee[2], G1_THIGH, 0.15)
         assert within(knee[2] - ankle[2], G1_SHANK, 0.15)
         assert within(ankle[2] - sole[2], G1_ANKLE_TO_SOLE, 0.15)
-        assert anchors.shape == (6, 3)
     per_leg = spec.n_joints // spec.n_legs
     assert within(spec.torque_limit, G1_TORQUE * spec.n_legs, 0.15)
     assert within(spec.speed_limit, G1_SPEED * spec.n_legs, 0.15)

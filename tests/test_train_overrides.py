@@ -35,8 +35,25 @@ def test_ppo_overrides_land_in_the_train_config():
 ])
 def test_bad_assignments_are_named(text, message):
     with pytest.raises(ValueError, match=message):
-        TrainConfig(robot="quadruped", overrides=(text,))
-        training_env("quadruped", "flat", (text,))
+        TrainConfig(robot="quadruped", overrides=(text,))  # every section is checked at construction
+
+
+@pytest.mark.parametrize("text, message", [
+    ("training.gait_weights=('a', 'b')", "expected float"),
+    ("training.gait_weights=(1.0,)", "a tuple of 2"),
+    ("reward.action_rate=1e400", "finite"),
+    ("env.robot=biped", "set by --robot"),
+    ("env.action_mode=motor", "position mode"),
+    ("curriculum.no_such_field=1", "no field"),  # checked on a flat run too
+])
+def test_types_lengths_and_fixed_fields_are_checked(text, message):
+    with pytest.raises(ValueError, match=message):
+        TrainConfig(robot="quadruped", task="flat", overrides=(text,))
+
+
+def test_a_number_where_a_range_is_the_default_is_a_fixed_value():
+    assert training_env("quadruped", "flat", ("env.motor_strength=1.0",)).motor_strength == 1.0
+    assert training_env("quadruped", "flat", ("env.friction=None",)).friction is None
 
 
 def test_values_parse_as_literals():
@@ -51,3 +68,7 @@ def test_a_resumed_run_keeps_its_recipe():
         _check_same_recipe(Path("m.pt"), {"overrides": []}, cfg)
     with pytest.raises(ValueError, match="keeps its recipe"):
         _check_same_recipe(Path("m.pt"), {}, cfg)  # a checkpoint from before --set: the defaults
+    with pytest.raises(ValueError, match="keeps its recipe"):
+        _check_same_recipe(Path("m.pt"), None, cfg)  # one from before the run identity existed
+    with pytest.raises(ValueError, match="0.004 s physics"):
+        _check_same_recipe(Path("m.pt"), {"overrides": ["reward.action_rate=-0.02"], "physics_dt": 0.004}, cfg)

@@ -11,10 +11,13 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import math
 from collections.abc import Sequence
 from typing import Any
 
 SECTIONS = ("ppo", "reward", "training", "env", "curriculum")
+# what the training itself decides: --robot and --task, and the policy's position-mode actions
+FIXED = {("env", "robot"): "--robot", ("env", "task"): "--task", ("env", "action_mode"): "position mode"}
 
 
 def parse_assignment(text: str) -> tuple[str, str, Any]:
@@ -25,11 +28,14 @@ def parse_assignment(text: str) -> tuple[str, str, Any]:
         raise ValueError(f"--set {text!r}: expected section.field=value, e.g. ppo.learning_rate=1e-4")
     if section not in SECTIONS:
         raise ValueError(f"--set {text!r}: unknown section {section!r}; expected one of: {', '.join(SECTIONS)}")
+    name = name.strip()
+    if (section, name) in FIXED:
+        raise ValueError(f"--set {text!r}: {section}.{name} is set by {FIXED[section, name]}, not --set")
     try:
         value = ast.literal_eval(raw.strip())
     except (ValueError, SyntaxError):
         value = raw.strip()  # a bare word: a string
-    return section, name.strip(), _tuples(value)
+    return section, name, _tuples(value)
 
 
 def check_assignments(assignments: Sequence[str]) -> None:
@@ -42,7 +48,7 @@ def apply(obj: Any, section: str, assignments: Sequence[str]) -> Any:
     """`obj` (a dataclass) with the assignments of `section` applied, each checked against the
     field's current type."""
     changes: dict[str, Any] = {}
-    fields = {f.name for f in dataclasses.fields(obj)}
+    fields = {f.name: f for f in dataclasses.fields(obj)}
     for text in assignments:
         sec, name, value = parse_assignment(text)
         if sec != section:
@@ -50,22 +56,43 @@ def apply(obj: Any, section: str, assignments: Sequence[str]) -> Any:
         if name not in fields:
             raise ValueError(f"--set {text!r}: {type(obj).__name__} has no field {name!r}; "
                              f"fields: {', '.join(sorted(fields))}")
-        changes[name] = _typed(text, getattr(obj, name), value)
+        changes[name] = _typed(text, getattr(obj, name), value, str(fields[name].type))
     return dataclasses.replace(obj, **changes) if changes else obj
 
 
-def _typed(text: str, current: Any, value: Any) -> Any:
+def _typed(text: str, current: Any, value: Any, hint: str = "") -> Any:
+    """value as the field's type: the current value's, or a number or None where the field's
+    annotation allows it (e.g. `float | tuple[float, float] | None`); tuples element by element."""
+    def bad(expected: str) -> ValueError:
+        return ValueError(f"--set {text!r}: expected {expected}, got {type(value).__name__} {value!r}")
+
+    if isinstance(value, float) and not math.isfinite(value):
+        raise bad("a finite number")
     if isinstance(current, bool) or isinstance(value, bool):
         if not isinstance(value, bool) or not isinstance(current, bool | type(None)):
-            raise ValueError(f"--set {text!r}: expected {type(current).__name__}, got {value!r}")
+            raise bad(type(current).__name__)
         return value
+    if value is None:
+        if current is None or "None" in hint:
+            return None
+        raise bad(type(current).__name__)
+    if isinstance(value, int | float) and not isinstance(current, int | float) and "float" in hint:
+        return float(value)  # a fixed value where a range (or nothing) is the default
+    if isinstance(current, tuple) and not isinstance(value, tuple) and "tuple" in hint and "float" not in hint:
+        raise bad("a tuple")
+    if isinstance(current, tuple) and isinstance(value, tuple):
+        if not current:
+            return value
+        if "..." in hint or isinstance(current[0], tuple):  # any length (hidden sizes, command ranges)
+            return tuple(_typed(text, current[0], v) for v in value)
+        if len(value) != len(current):
+            raise bad(f"a tuple of {len(current)}")
+        return tuple(_typed(text, c, v) for c, v in zip(current, value, strict=True))
     if isinstance(current, float) and isinstance(value, int):
         return float(value)
     if current is None or isinstance(value, type(current)):
         return value
-    if isinstance(current, tuple) and isinstance(value, tuple):
-        return value
-    raise ValueError(f"--set {text!r}: expected {type(current).__name__}, got {type(value).__name__} {value!r}")
+    raise bad(type(current).__name__)
 
 
 def _tuples(value: Any) -> Any:

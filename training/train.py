@@ -61,7 +61,7 @@ class TrainConfig:
             raise ValueError(f"steps must be >= 1, got {self.steps}")
         load_robot(self.robot)
         training_env(self.robot, self.task, self.overrides)  # every other section's fields, checked now
-        training_curriculum(self.robot, self.task, self.overrides)
+        apply(robot_training(self.robot, self.overrides).curriculum, "curriculum", self.overrides)  # any task
 
 
 @dataclass(frozen=True)
@@ -253,6 +253,7 @@ def _rsl_rl_runner_class() -> type:
 def _run_identity(cfg: TrainConfig) -> dict[str, Any]:
     meta = policy_meta(cfg.robot, cfg.framework, cfg.task, 0, 0, cfg.seed, None, {}, cfg.overrides)
     return {"robot": cfg.robot, "task": cfg.task, "num_envs": cfg.ppo.num_envs, "seed": cfg.seed,
+            "physics_dt": training_env(cfg.robot, cfg.task, cfg.overrides).physics_dt,
             **{k: meta[k] for k in ("action_scale", "control_dt", "observation", "gait_clock", "overrides")}}
 
 
@@ -293,9 +294,13 @@ def _train_rsl_rl(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path 
 
 def _check_same_recipe(checkpoint: Path, run: Any, cfg: TrainConfig) -> None:
     """A resumed segment must train the recipe its checkpoint was trained with (checkpoints from
-    before --set existed carry no overrides: the defaults)."""
-    if not isinstance(run, dict):
-        return
+    before --set existed carry no overrides: the defaults; those from before the physics step was
+    recorded are not checked for it)."""
+    run = run if isinstance(run, dict) else {}
+    physics_dt = training_env(cfg.robot, cfg.task, cfg.overrides).physics_dt
+    if run.get("physics_dt") is not None and abs(run["physics_dt"] - physics_dt) > 1e-12:
+        raise ValueError(f"{checkpoint} was trained at {run['physics_dt']} s physics, this run has {physics_dt} s: "
+                         f"a resumed run keeps its recipe (start a new --out for a branch)")
     before = list(run.get("overrides") or [])
     if before != list(cfg.overrides):
         raise ValueError(f"{checkpoint} was trained with --set {before or 'nothing'}, this run has "
@@ -360,6 +365,9 @@ def _train_sb3(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | N
 
         model = load_sb3_for_resume(resume, venv, p.hidden, p.activation, p.learning_rate, p.clip, out / "logs")
         prior_wall = _sb3_wall(resume)
+        sidecar = _sb3_sidecar(resume)  # final saves only: periodic SB3 checkpoints cannot be checked
+        if sidecar is not None:
+            _check_same_recipe(resume, sidecar.get("run"), cfg)
     else:
         activation = ACTIVATIONS[p.activation]
         batch = p.num_envs * p.steps_per_env // p.minibatches
@@ -386,18 +394,25 @@ def _train_sb3(cfg: TrainConfig, env_cfg: EnvConfig, out: Path, resume: Path | N
     wall = None if prior_wall is None else prior_wall + time.perf_counter() - t0
     final = out / "logs" / f"model_{model.num_timesteps}_steps"
     model.save(str(final))
-    if wall is not None:  # SB3's zip has no room for it: a sidecar, read back on --resume
-        final.with_suffix(".wall.json").write_text(json.dumps({"wall_s": wall}))
+    # SB3's zip has no room for them: a sidecar with the wall time and the recipe, read back on --resume
+    final.with_suffix(".wall.json").write_text(json.dumps({"wall_s": wall, "run": _run_identity(cfg)}))
     metrics = {"action_std": float(torch.exp(model.policy.log_std.detach()).mean())}
     return from_sb3(model, p.activation), model.num_timesteps // per_iteration, metrics, wall, interrupted
 
 
-def _sb3_wall(checkpoint: Path) -> float | None:
-    """Training wall time up to an SB3 checkpoint, if its sidecar was written (final saves only)."""
+def _sb3_sidecar(checkpoint: Path) -> dict[str, Any] | None:
+    """The sidecar of an SB3 checkpoint (wall time, run identity), if one was written (final saves only)."""
     sidecar = checkpoint.with_suffix("").with_suffix(".wall.json") if checkpoint.suffix == ".zip" else None
     if sidecar is None or not sidecar.exists():
         return None
-    return float(json.loads(sidecar.read_text())["wall_s"])
+    saved = json.loads(sidecar.read_text())
+    return saved if isinstance(saved, dict) else None
+
+
+def _sb3_wall(checkpoint: Path) -> float | None:
+    """Training wall time up to an SB3 checkpoint, if its sidecar recorded it."""
+    wall = (_sb3_sidecar(checkpoint) or {}).get("wall_s")
+    return None if wall is None else float(wall)
 
 
 def export_checkpoint(checkpoint: Path, out: Path, robot: str | None = None, task: str | None = None,
@@ -421,8 +436,9 @@ def export_checkpoint(checkpoint: Path, out: Path, robot: str | None = None, tas
     else:
         saved = read_rsl_rl_checkpoint(checkpoint)
         infos = saved.get("infos") if isinstance(saved.get("infos"), dict) else {}
-        network, framework = from_rsl_rl_checkpoint(saved, PPOConfig.activation, path=checkpoint), "rsl_rl"
         run, wall, done_steps, last_iter = dict(infos.get("run") or {}), infos.get("wall_s"), None, saved["iter"]
+        activation = apply(PPOConfig(), "ppo", tuple(run.get("overrides") or ())).activation
+        network, framework = from_rsl_rl_checkpoint(saved, activation, path=checkpoint), "rsl_rl"
     for key, value in given.items():
         if value is not None and key in run and run[key] != value:
             raise ValueError(f"{checkpoint} was trained with {key}={run[key]!r}, not {value!r}")
