@@ -177,13 +177,9 @@ def test_controller_bench_times_ppo_only_where_a_policy_ships(tmp_path, monkeypa
     assert ("quadruped", "convex_mpc") in [(r, c) for r, c, _ in cases]
 
 
-# The shipped biped policy was trained on the biped before it became G1-class (issue 12): it does
-# not walk the new robot. Its retraining is under way; shipping it must remove this mark (strict).
-_OLD_BIPED_POLICY = pytest.mark.xfail(strict=True, reason="shipped biped policy predates the G1-class biped")
-
 
 @pytest.mark.parametrize("robot,env_id", [("quadruped", "locobench/QuadrupedFlat-v0"),
-                                          pytest.param("biped", "locobench/BipedFlat-v0", marks=_OLD_BIPED_POLICY)])
+                                          ("biped", "locobench/BipedFlat-v0")])
 def test_a_shipped_policy_in_a_gym_make_env_sees_what_the_controller_sees(robot, env_id):
     """policy_env_kwargs gives a plain env the policy's observation: the env's observation is the
     controller's input at every step, and both runs move the robot identically."""
