@@ -177,7 +177,6 @@ def test_controller_bench_times_ppo_only_where_a_policy_ships(tmp_path, monkeypa
     assert ("quadruped", "convex_mpc") in [(r, c) for r, c, _ in cases]
 
 
-
 @pytest.mark.parametrize("robot,env_id", [("quadruped", "locobench/QuadrupedFlat-v0"),
                                           ("biped", "locobench/BipedFlat-v0")])
 def test_a_shipped_policy_in_a_gym_make_env_sees_what_the_controller_sees(robot, env_id):
