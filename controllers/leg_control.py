@@ -40,14 +40,21 @@ class SwingGains:
         check("swing gains", "kd_rot", self.kd_rot, 0.0)
 
 
-def scale_into_limits(tau: np.ndarray, limits: np.ndarray) -> np.ndarray:
-    """tau scaled down as a whole until every joint is within its limit. The actuators clip each
-    joint on its own, which turns a Cartesian swing force into a force in another direction (the
-    foot then scuffs or lands off target); one common factor keeps the joint-torque direction. It
-    scales the gravity compensation in tau too, so a saturated swing foot also sags a little: the
-    alternative (scale only the PD part) was not tried."""
-    k = float(np.max(np.abs(tau) / limits))
-    return tau / k if k > 1.0 else tau
+def scale_into_limits(tau: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """tau scaled down as a whole until every joint is within [low, high] (the motors' torque-speed
+    envelope at the joints' speeds, RobotSpec.torque_envelope). The motors clip each joint on its
+    own, which turns a Cartesian swing force into a force in another direction (the foot then
+    scuffs or lands off target); one common factor keeps the joint-torque direction. A joint whose
+    bound has the other sign (a motor above its rated speed can only brake) cannot be met by
+    scaling and is left to the motor's clip. It scales the gravity compensation in tau too, so a
+    saturated swing foot also sags a little: the alternative (scale only the PD part) was not tried."""
+    k = 1.0
+    for t, lo, hi in zip(tau.tolist(), low.tolist(), high.tolist(), strict=True):
+        if t > hi > 0.0:
+            k = min(k, hi / t)
+        elif t < lo < 0.0:
+            k = min(k, lo / t)
+    return tau * k
 
 
 class LegKinematics:

@@ -127,7 +127,6 @@ class LipDcmBiped:
         self.step_width = cfg.step_width or float(feet[LEFT, 1] - feet[RIGHT, 1])
         self.half_sole = spec.foot_size[0][:2] - cfg.sole_margin
         self.adjust = StepAdjustment(cfg.adjustment, self.omega)
-        self.torque_limit = np.asarray(spec.torque_limit, dtype=np.float64)
         self._swing_position_gains = dataclasses.replace(cfg.swing, kp_rot=0.0, kd_rot=0.0)
         names = [n.split("_", 1)[1] for n in spec.joint_names[spec.leg_joint_slices[LEFT]]]
         self._orientation_joints = [i for i, n in enumerate(names) if n in ("hip_yaw", "ankle_pitch", "ankle_roll")]
@@ -330,7 +329,13 @@ class LipDcmBiped:
         if any(cfg.swing_feedforward):
             wrench = self.kin.foot_inertia(leg) @ np.concatenate([np.asarray(cfg.swing_feedforward) * a, np.zeros(3)])
             tau = tau + self.kin.leg_jacobian(leg).T @ wrench
-        return scale_into_limits(tau, self.torque_limit[self.spec.leg_joint_slices[leg]])
+        # inside the envelope at the joints' speeds, not the torque limit at rest: scaled to the static
+        # limits, joints near their rated speed were still clipped one by one, the lift went with the
+        # travel and the recovery steps after 0.35-0.45 m/s backward pushes scuffed (all three fell;
+        # now all survive, measured)
+        low, high = self.spec.torque_envelope(state.dq)
+        joints = self.spec.leg_joint_slices[leg]
+        return scale_into_limits(tau, low[joints], high[joints])
 
 
 def make_lip_dcm(spec: RobotSpec, **options) -> object:

@@ -175,7 +175,11 @@ def test_swing_torques_are_scaled_as_a_whole_into_the_limits():
 
     limits = np.array([10.0, 20.0, 5.0])
     tau = np.array([15.0, -10.0, 2.0])  # joint 0 is 1.5x over
-    scaled = scale_into_limits(tau, limits)
+    scaled = scale_into_limits(tau, -limits, limits)
     np.testing.assert_allclose(scaled, tau / 1.5)
     assert np.all(np.abs(scaled) <= limits + 1e-12)
-    np.testing.assert_array_equal(scale_into_limits(np.array([1.0, 2.0, 3.0]), limits), [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(scale_into_limits(np.array([1.0, 2.0, 3.0]), -limits, limits), [1.0, 2.0, 3.0])
+    # at speed the envelope is asymmetric: joint 1 may give only -4 N m (-10 asked: 2.5x over)
+    np.testing.assert_allclose(scale_into_limits(tau, np.array([-10.0, -4.0, -5.0]), limits), tau / 2.5)
+    # a joint that can only brake (bound of the other sign) is left to the motor's clip
+    np.testing.assert_allclose(scale_into_limits(tau, np.array([-10.0, 3.0, -5.0]), limits), tau / 1.5)
