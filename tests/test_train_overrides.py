@@ -41,6 +41,7 @@ def test_bad_assignments_are_named(text, message):
 @pytest.mark.parametrize("text, message", [
     ("training.gait_weights=('a', 'b')", "expected float"),
     ("training.gait_weights=(1.0,)", "a tuple of 2"),
+    ("training.gait_weights=0.5", "a tuple"),
     ("reward.action_rate=1e400", "finite"),
     ("env.robot=biped", "set by --robot"),
     ("env.action_mode=motor", "position mode"),

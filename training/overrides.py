@@ -66,6 +66,8 @@ def _typed(text: str, current: Any, value: Any, hint: str = "") -> Any:
     def bad(expected: str) -> ValueError:
         return ValueError(f"--set {text!r}: expected {expected}, got {type(value).__name__} {value!r}")
 
+    members = _union_members(hint)
+
     if isinstance(value, float) and not math.isfinite(value):
         raise bad("a finite number")
     if isinstance(current, bool) or isinstance(value, bool):
@@ -73,12 +75,12 @@ def _typed(text: str, current: Any, value: Any, hint: str = "") -> Any:
             raise bad(type(current).__name__)
         return value
     if value is None:
-        if current is None or "None" in hint:
+        if current is None or "None" in members:
             return None
         raise bad(type(current).__name__)
-    if isinstance(value, int | float) and not isinstance(current, int | float) and "float" in hint:
+    if isinstance(value, int | float) and not isinstance(current, int | float) and "float" in members:
         return float(value)  # a fixed value where a range (or nothing) is the default
-    if isinstance(current, tuple) and not isinstance(value, tuple) and "tuple" in hint and "float" not in hint:
+    if isinstance(current, tuple) and not isinstance(value, tuple):
         raise bad("a tuple")
     if isinstance(current, tuple) and isinstance(value, tuple):
         if not current:
@@ -93,6 +95,18 @@ def _typed(text: str, current: Any, value: Any, hint: str = "") -> Any:
     if current is None or isinstance(value, type(current)):
         return value
     raise bad(type(current).__name__)
+
+
+def _union_members(hint: str) -> set[str]:
+    """'float | tuple[float, float] | None' -> {'float', 'tuple[float, float]', 'None'} (top level only)."""
+    members, depth, start = set(), 0, 0
+    for i, ch in enumerate(hint + "|"):
+        depth += ch == "["
+        depth -= ch == "]"
+        if ch == "|" and depth == 0:
+            members.add(hint[start:i].strip())
+            start = i + 1
+    return members
 
 
 def _tuples(value: Any) -> Any:
