@@ -8,6 +8,7 @@ import cloudpickle
 import gymnasium as gym
 import numpy as np
 import pytest
+from autoreset import step_like_vector_env
 from gymnasium.utils.env_checker import check_env
 from locobench.envs.rendering import has_display
 
@@ -99,13 +100,9 @@ def test_async_spawn_vector_env_matches_single_envs():
         resets = 0
         for a in actions:
             obs_v, rew_v, term_v, trunc_v, _ = vec.step(a)
-            for i, env in enumerate(singles):
-                if done[i]:  # gymnasium's next-step autoreset: this step resets env i
-                    obs, rew, term, trunc = env.reset()[0], 0.0, False, False
-                    resets += 1
-                else:
-                    obs, rew, term, trunc, _ = env.step(a[i])
-                done[i] = term or trunc
+            reference, reset = step_like_vector_env(singles, a, done)
+            resets += reset
+            for i, (obs, rew, term, trunc) in enumerate(reference):
                 np.testing.assert_array_equal(obs_v[i], obs)
                 assert (rew_v[i], term_v[i], trunc_v[i]) == (rew, term, trunc)
         assert resets >= n  # the 120-step limit made every worker start a second episode

@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from autoreset import step_like_vector_env
 from locobench.envs import LocomotionEnv
 from locobench.envs.vector_env import LocomotionVectorEnv
 
@@ -31,13 +32,9 @@ def test_make_vec_matches_single_envs(env_id, action_mode):
                                       rng.uniform(10, 80, (n, nj)), rng.uniform(0, 2, (n, nj)),
                                       rng.uniform(-5, 5, (n, nj))], axis=1)
         obs_v, rew_v, term_v, trunc_v, _ = vec.step(actions)
-        for i, env in enumerate(singles):
-            if done[i]:  # gymnasium's next-step autoreset: this step resets env i
-                obs, rew, term, trunc = env.reset()[0], 0.0, False, False
-                resets += 1
-            else:
-                obs, rew, term, trunc, _ = env.step(actions[i])
-            done[i] = term or trunc
+        reference, reset = step_like_vector_env(singles, actions, done)
+        resets += reset
+        for i, ((obs, rew, term, trunc), env) in enumerate(zip(reference, singles, strict=True)):
             qpos_v = vec.unwrapped.core.slots[i].data.qpos
             max_diff = max(max_diff, float(np.abs(qpos_v - env.data.qpos).max()))
             assert (rew_v[i], term_v[i], trunc_v[i]) == (pytest.approx(rew, abs=1e-9), term, trunc)
