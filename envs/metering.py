@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from locobench.envs.motors import envelope, heating_coefficient
+from locobench.envs.motors import MotorEnvelope, heating_coefficient
 
 ON_BOUND_NM = 1e-6  # a torque this close to an envelope bound is on it
 
@@ -58,6 +58,7 @@ class ContactMeter:
         self._prev_dq: np.ndarray | None = None  # joint speeds the last step's torques were computed at
         self._in_contact = np.zeros(n, dtype=bool)
         self._heating = heating_coefficient(self.model, self.actuators)
+        self._envelope = MotorEnvelope.of(self.model, self.actuators)
         self._vel6 = np.zeros(6)
 
     def step(self, d: mujoco.MjData) -> None:
@@ -86,7 +87,7 @@ class ContactMeter:
         self._prev_pos = pos.copy()
         tau = d.actuator_force[self.actuators]
         if self._prev_dq is not None:
-            low, high = envelope(self.model, self.actuators, self._prev_dq)
+            low, high = self._envelope.bounds(self._prev_dq)
             if np.any((tau <= low + ON_BOUND_NM) | (tau >= high - ON_BOUND_NM)):
                 self.on_envelope += 1
             self.steps += 1

@@ -14,6 +14,8 @@ The parameter layout of a dcmotor in `actuator_gainprm` is (R, K, -, -, kp, ki, 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 
@@ -46,14 +48,27 @@ def rated_speed(model: mujoco.MjModel, actuators: np.ndarray) -> np.ndarray:
     return model.actuator_gainprm[actuators, VMAX] / model.actuator_gainprm[actuators, K]
 
 
-def envelope(model: mujoco.MjModel, actuators: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lowest, highest) torque each motor can give at joint speed dq (N m)."""
-    g = model.actuator_gainprm[actuators]
-    k_over_r, k, vmax = g[:, K] / g[:, R], g[:, K], g[:, VMAX]
-    limit = model.actuator_forcerange[actuators, 1]
-    high = np.clip(k_over_r * (vmax - k * dq), -limit, limit)  # the current limit bounds braking too
-    low = np.clip(k_over_r * (-vmax - k * dq), -limit, limit)
-    return low, high
+@dataclass(frozen=True)
+class MotorEnvelope:
+    """The torque-speed envelope of some motors, its constants read from the model once (the
+    evaluation meter asks for it at every physics step)."""
+
+    k_over_r: np.ndarray  # K / R: torque per volt
+    k: np.ndarray  # back-EMF constant, V s/rad
+    vmax: np.ndarray  # voltage limit, V
+    limit: np.ndarray  # current limit as a torque, N m
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, actuators: np.ndarray) -> MotorEnvelope:
+        g = model.actuator_gainprm[actuators]
+        return cls(g[:, K] / g[:, R], g[:, K].copy(), g[:, VMAX].copy(), model.actuator_forcerange[actuators, 1].copy())
+
+    def bounds(self, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) torque each motor can give at joint speed dq (N m)."""
+        back_emf = self.k * dq
+        high = np.clip(self.k_over_r * (self.vmax - back_emf), -self.limit, self.limit)  # current limit: braking too
+        low = np.clip(self.k_over_r * (-self.vmax - back_emf), -self.limit, self.limit)
+        return low, high
 
 
 def heating_coefficient(model: mujoco.MjModel, actuators: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from locobench.assets import asset_path
-from locobench.envs.motors import check_motor, envelope, rated_speed
+from locobench.envs.motors import MotorEnvelope, check_motor, rated_speed
 
 
 @dataclass(frozen=True)
@@ -226,9 +226,14 @@ class RobotSpec:
         """Rated (no-load) speed of each joint's motor (rad/s), where its torque falls to zero."""
         return rated_speed(self.model, self.actuator_idx)
 
+    @cached_property
+    def motor_envelope(self) -> MotorEnvelope:
+        """Each joint's motor envelope, in joint order."""
+        return MotorEnvelope.of(self.model, self.actuator_idx)
+
     def torque_envelope(self, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lowest, highest) torque of each joint's motor at joint speeds dq (N m)."""
-        return envelope(self.model, self.actuator_idx, np.asarray(dq, dtype=float))
+        return self.motor_envelope.bounds(np.asarray(dq, dtype=float))
 
     @cached_property
     def joint_range(self) -> np.ndarray:

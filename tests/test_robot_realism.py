@@ -98,7 +98,7 @@ def test_an_unloaded_motor_at_full_command_settles_at_its_rated_speed(robot):
         speeds = []
         for _ in range(1000):  # 2 s
             mujoco.mj_step(model, d)
-            speeds.append(d.qvel[_dofs(model, spec)[j]])
+            speeds.append(d.qvel[dofs[j]])
         rated = spec.speed_limit[j]
         assert abs(speeds[-1] - rated) <= 0.05 * rated, (spec.joint_names[j], speeds[-1], rated)
         assert max(speeds) <= 1.05 * rated
