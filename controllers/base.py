@@ -14,7 +14,12 @@ from threadpoolctl import threadpool_limits
 
 @runtime_checkable
 class Controller(Protocol):
-    """What the runner drives: `act()` is called every `control_dt` seconds of simulated time."""
+    """What the runner drives: `act()` is called every `control_dt` seconds of simulated time.
+
+    Optional: `uses_terrain_map` (bool). A controller that sets it False never reads
+    RobotState.terrain_height, and its results are labelled terrain_info="blind" even where a map
+    was offered; one without it is taken to read the map when given one.
+    """
 
     name: str
     control_dt: float

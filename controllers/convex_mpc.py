@@ -153,6 +153,11 @@ class ConvexMPC:
         self._use_gait(cfg.gait or ("trot" if spec.n_legs == 4 else "walk"))  # an unknown gait is named here
         self._swing = cfg.swing or SWING_GAINS.get(spec.n_legs, SwingGains())
 
+    @property
+    def uses_terrain_map(self) -> bool:
+        """Footholds at the map's height (see_terrain); records are labelled with it."""
+        return self.config.see_terrain
+
     def _use_gait(self, name: str) -> None:
         """The gait and its tuning (GAIT_TUNING), each setting overridden by the config where given."""
         cfg, spec = self.config, self.spec

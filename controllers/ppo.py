@@ -114,6 +114,7 @@ class PPOController:
     q_des = q_home + scale * a with the robot's default gains (what the env does in position mode)."""
 
     name = "ppo"
+    uses_terrain_map = False  # the actor is proprioceptive: it never reads the map
 
     def __init__(self, spec: RobotSpec, policy: str | Path | None = None):
         path = Path(policy) if policy is not None else shipped_policy(spec)

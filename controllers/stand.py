@@ -18,6 +18,7 @@ from locobench.envs.types import Command, JointCommand, RobotState
 
 class StandController:
     name = "stand"
+    uses_terrain_map = False  # joint PD only
 
     def __init__(self, control_dt: float = 0.02, kp_scale: float = 1.0, kd_scale: float = 1.0,
                  gravity_comp: bool = True):

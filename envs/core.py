@@ -36,6 +36,9 @@ from locobench.envs.types import Command, RobotState
 
 TASKS = ("flat", "push", "terrain")
 ACTION_MODES = ("position", "motor")
+TERRAIN_INFO = ("map", "blind")  # what robot_state() carries of the terrain
+MAX_FRICTION_JITTER = 0.5
+MAX_COMMAND_LATENCY_S = 1.0
 STUMBLE_NORMAL_Z = 0.5  # a foot contact whose normal is within 60 deg of horizontal: the foot hit a riser
 FALL_HEIGHT_FRACTION = 0.5  # a fall: base height above the terrain under 50 % of nominal
 FALL_TILT_RAD = math.radians(60.0)  # ... or roll or pitch beyond 60 degrees
@@ -70,6 +73,11 @@ class EnvConfig:
     added_mass: float | tuple[float, float] | None = None  # kg on the torso per episode (range: sampled)
     motor_strength: float | tuple[float, float] | None = None  # scale of every motor's torque per episode
     init_joint_noise: float = 0.0  # rad, uniform noise on the home joint angles at reset
+    # relative: the ground's friction is the terrain's times U(1 - j, 1 + j) per episode, where
+    # `friction` is not given (an evaluation seed varies it as a real trial's floor would)
+    friction_jitter: float = 0.0
+    command_latency_s: float = 0.0  # s: an action acts this long after step() (rounded up to physics steps)
+    terrain_info: str = "map"  # robot_state(): "map" carries the known terrain map, "blind" none
     reward: RewardConfig | None = field(default_factory=RewardConfig)  # None: reward 0, not computed
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     privileged_obs: bool = False  # observations as {"policy": actor, "critic": privileged}
@@ -95,6 +103,13 @@ class EnvConfig:
             raise ValueError(f"control_dt must be positive, got {cfg.control_dt!r}")
         if cfg.physics_dt is not None and not (math.isfinite(cfg.physics_dt) and cfg.physics_dt > 0):
             raise ValueError(f"physics_dt must be positive, got {cfg.physics_dt!r}")
+        if not (math.isfinite(cfg.friction_jitter) and 0 <= cfg.friction_jitter <= MAX_FRICTION_JITTER):
+            raise ValueError(f"friction_jitter must be in [0, {MAX_FRICTION_JITTER}], got {cfg.friction_jitter!r}")
+        if not (math.isfinite(cfg.command_latency_s) and 0 <= cfg.command_latency_s <= MAX_COMMAND_LATENCY_S):
+            raise ValueError(f"command_latency_s must be in [0, {MAX_COMMAND_LATENCY_S}] s, "
+                             f"got {cfg.command_latency_s!r}")
+        if cfg.terrain_info not in TERRAIN_INFO:
+            raise ValueError(f"unknown terrain_info {cfg.terrain_info!r}; expected one of: {', '.join(TERRAIN_INFO)}")
         return replace(cfg, friction=_episode_value("friction", cfg.friction),
                        added_mass=_episode_value("added_mass", cfg.added_mass, allow_negative=True),
                        motor_strength=_episode_value("motor_strength", cfg.motor_strength))
@@ -159,6 +174,17 @@ def _index(model: mujoco.MjModel, spec: RobotSpec, terrain: Terrain) -> ModelInd
     return ModelIndex(is_terrain, foot, forbidden, ground)
 
 
+@dataclass(frozen=True)
+class PendingCommand:
+    """One env's action as the motors will take it; kp is None in position mode (only q_des is set)."""
+
+    q_des: np.ndarray
+    dq_des: np.ndarray | None = None
+    kp: np.ndarray | None = None
+    kd: np.ndarray | None = None
+    tau_ff: np.ndarray | None = None
+
+
 @dataclass
 class Slot:
     """One env of the batch: its model, data, terrain and episode state."""
@@ -179,6 +205,8 @@ class Slot:
     total_mass: float = 0.0  # kg, this episode's (with any added torso mass)
     motor_strength: float = 1.0
     meter: ContactMeter | None = None  # evaluation envs (measure_energy): contact and motor metrics
+    # commands not acting yet (latency, realtime timing): (physics step it acts from, command), in order
+    pending: list[tuple[int, PendingCommand]] = field(default_factory=list)
 
     def bind(self) -> None:
         """Cache views into the model/data (each attribute access of the bindings builds a new array)."""
@@ -212,6 +240,7 @@ class LocomotionCore:
         self.num_envs = n = num_envs
         self.physics_dt = float(cfg.physics_dt or spec.model.opt.timestep)
         self.n_substeps = round(cfg.control_dt / self.physics_dt)
+        self.latency_steps = math.ceil(cfg.command_latency_s / self.physics_dt - 1e-9)
         if self.n_substeps < 1 or abs(self.n_substeps * self.physics_dt - cfg.control_dt) > 1e-9:
             raise ValueError(f"control_dt {cfg.control_dt} must be a multiple of the physics step {self.physics_dt}")
         self.control_dt = self.n_substeps * self.physics_dt
@@ -339,12 +368,14 @@ class LocomotionCore:
         d.qpos[2] = spec.nominal_height + float(slot.terrain.height(0.0, 0.0, include_hidden=True))
         if cfg.init_joint_noise > 0:
             d.qpos[self._qi] += rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, spec.n_joints)
+            _lift_out_of_ground(m, d)
         mujoco.mj_forward(m, d)
         slot.step, slot.energy = 0, 0.0
         if cfg.measure_energy:
             slot.meter = ContactMeter(m, slot.index.foot_list, slot.index.terrain_list, spec.foot_site_ids,
                                       spec.actuator_idx, self._vi, self.physics_dt)
         slot.push_force, slot.pushing = np.zeros(3), False
+        slot.pending.clear()
         slot.command.reset(rng)
         slot.pushes.reset(rng)
         self.command[i] = slot.command.value
@@ -356,9 +387,13 @@ class LocomotionCore:
         self.dq_prev[i] = self.qvel[i, self._vi]
 
     def _set_friction(self, slot: Slot, rng: np.random.Generator) -> float:
+        nominal, jitter = slot.terrain.config.friction, self.config.friction_jitter
+        if self.config.friction is None and jitter == 0:
+            return nominal
         if self.config.friction is None:
-            return slot.terrain.config.friction
-        mu = _draw(self.config.friction, slot.terrain.config.friction, rng)
+            mu = nominal * float(rng.uniform(1.0 - jitter, 1.0 + jitter))
+        else:
+            mu = _draw(self.config.friction, nominal, rng)
         slot.model.geom_friction[slot.index.ground_geoms, 0] = mu
         return mu
 
@@ -383,9 +418,12 @@ class LocomotionCore:
                 raise ValueError(f"{name} must be >= 0, got {gains.min()!r} for joint {joint!r}")
         return a
 
-    def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None, delay_steps: int = 0) -> None:
         """Apply one control step (n_substeps physics steps) to every active env, then refresh the
-        batch state and the commands."""
+        batch state and the commands.
+
+        The actions act after `command_latency_s` plus `delay_steps` physics steps (the runner's
+        realtime timing passes the controller's compute time); until then the previous ones do."""
         actions = self.check_actions(actions)
         ai, nj = self._ai, self.spec.n_joints
         motor = self.config.action_mode == "motor"
@@ -397,16 +435,23 @@ class LocomotionCore:
         envs = range(self.num_envs) if active is None else np.flatnonzero(active).tolist()
         self.dq_prev[:] = self.qvel[:, self._vi]
         self.prev_action[:] = self.last_action
+        delay = self.latency_steps + int(delay_steps)
         for i in envs:
             slot = self.slots[i]
-            ctrl = slot.ctrl
-            if motor:  # motor strength scales the commanded torque: the gains and the feed-forward
-                strength = slot.motor_strength
-                slot.kp[ai] = kp[i] * strength
-                slot.kd[ai] = kd[i] * strength
-                ctrl[ai, 1] = dq_des[i]
-                ctrl[ai, 2] = tau_ff[i] * strength
-            ctrl[ai, 0] = q_des[i]
+            if delay == 0 and not slot.pending:
+                ctrl = slot.ctrl
+                if motor:  # motor strength scales the commanded torque: the gains and the feed-forward
+                    strength = slot.motor_strength
+                    slot.kp[ai] = kp[i] * strength
+                    slot.kd[ai] = kd[i] * strength
+                    ctrl[ai, 1] = dq_des[i]
+                    ctrl[ai, 2] = tau_ff[i] * strength
+                ctrl[ai, 0] = q_des[i]
+            else:
+                command = (PendingCommand(q_des[i].copy(), dq_des[i].copy(), kp[i].copy(), kd[i].copy(),
+                                          tau_ff[i].copy()) if motor else PendingCommand(q_des[i].copy()))
+                due = max(slot.step + delay, slot.pending[-1][0] if slot.pending else 0)  # never overtakes
+                slot.pending.append((due, command))
             self._advance(slot)
             slot.pushes.advance(slot.step, slot.rng)
             self._gather_one(i)
@@ -423,18 +468,23 @@ class LocomotionCore:
         m, d, k = slot.model, slot.data, self.n_substeps
         push = slot.pushes.current(slot.step)
         end = slot.step + k
-        if not self.config.measure_energy and not slot.pushing and (push is None or push.start_step >= end):
+        if (not self.config.measure_energy and not slot.pushing and not slot.pending
+                and (push is None or push.start_step >= end)):
             mujoco.mj_step(m, d, k)
             slot.step = end
             return
         while slot.step < end:
+            self._apply_due_commands(slot)
             push = slot.pushes.current(slot.step)
             if push is not None and push.start_step <= slot.step:
                 self._apply_push(slot, push)
-                n = min(end, push.end_step) - slot.step
+                stop = min(end, push.end_step)
             else:
                 self._clear_push(slot)
-                n = (end if push is None else min(end, push.start_step)) - slot.step
+                stop = end if push is None else min(end, push.start_step)
+            if slot.pending:
+                stop = min(stop, slot.pending[0][0])
+            n = stop - slot.step
             if self.config.measure_energy:
                 meter = slot.meter
                 for _ in range(n):
@@ -447,6 +497,19 @@ class LocomotionCore:
         push = slot.pushes.current(slot.step)
         if push is None or push.start_step > slot.step:
             self._clear_push(slot)
+
+    def _apply_due_commands(self, slot: Slot) -> None:
+        """Hand the motors every pending command whose time has come, in order."""
+        ai = self._ai
+        while slot.pending and slot.pending[0][0] <= slot.step:
+            command = slot.pending.pop(0)[1]
+            if command.kp is not None:
+                strength = slot.motor_strength
+                slot.kp[ai] = command.kp * strength
+                slot.kd[ai] = command.kd * strength
+                slot.ctrl[ai, 1] = command.dq_des
+                slot.ctrl[ai, 2] = command.tau_ff * strength
+            slot.ctrl[ai, 0] = command.q_des
 
     def _apply_push(self, slot: Slot, push: ScheduledPush) -> None:
         if push.force is None:  # direction fixed in the heading frame at push start
@@ -617,6 +680,7 @@ class LocomotionCore:
             foot_vel[k] = vel6[3:]
         force, contact = self._foot_forces(slot)
         foot_pos = d.site_xpos[sites].copy()
+        known = slot.terrain.known_map if self.config.terrain_info == "map" else None
         return RobotState(
             time=slot.step * self.physics_dt,
             base_pos=d.qpos[0:3].copy(),
@@ -632,8 +696,10 @@ class LocomotionCore:
             foot_rot=d.site_xmat[sites].reshape(-1, 3, 3).copy(),
             foot_contact=contact,
             foot_force=force,
-            foot_terrain_height=np.asarray(slot.terrain.height(foot_pos[:, 0], foot_pos[:, 1]), dtype=np.float64),
-            terrain_height=slot.terrain.height,
+            foot_terrain_height=(np.asarray(known.height(foot_pos[:, 0], foot_pos[:, 1]), dtype=np.float64)
+                                 if known is not None else np.full(spec.n_legs, np.nan)),
+            terrain_height=known.height if known is not None else None,
+            terrain_info=self.config.terrain_info,
         )
 
     def _foot_forces(self, slot: Slot) -> tuple[np.ndarray, np.ndarray]:
@@ -657,6 +723,16 @@ class LocomotionCore:
     def current_command(self, i: int = 0) -> Command:
         vx, vy, yaw = self.command[i]
         return Command(float(vx), float(vy), float(yaw))
+
+
+def _lift_out_of_ground(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """Raise the base by the deepest contact penetration, so that noisy joint angles start the robot
+    touching the ground rather than inside it (a buried foot is an impact at t = 0)."""
+    mujoco.mj_forward(m, d)
+    if d.ncon:
+        depth = -float(d.contact.dist[: d.ncon].min())
+        if depth > 0:
+            d.qpos[2] += depth
 
 
 def _fast_index(idx: np.ndarray) -> slice | np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 from typing import Any
 
@@ -112,22 +113,42 @@ class LocomotionEnv(gym.Env):
     def command(self) -> Command:
         return self.core.current_command(0)
 
-    def advance(self, command: JointCommand) -> tuple[bool, bool]:
+    def advance(self, command: JointCommand, delay_s: float = 0.0) -> tuple[bool, bool]:
         """Step control_dt under a JointCommand (motor mode) and return (terminated, truncated).
 
         The control-loop path: no observation or reward is computed (a model-based controller reads
         `robot_state()` instead), which makes it several times cheaper than step() at 500 Hz. Use one
         of step() or advance() per episode: advance() does not keep the reward's history.
+        The command acts `delay_s` (rounded up to physics steps; plus any command_latency_s) after
+        the call; until then the previous one does (the runner's realtime timing: compute time).
         """
+        if not (math.isfinite(delay_s) and delay_s >= 0):
+            raise ValueError(f"delay_s must be a finite number >= 0, got {delay_s!r}")
         if self.config.action_mode != "motor":
             raise ValueError(f"advance() takes a JointCommand: make the env with action_mode='motor', "
                              f"not {self.config.action_mode!r}")
         if not self._started:
             raise RuntimeError("call reset() before advance()")
-        self.core.step(command.flat()[None])
+        self.core.step(command.flat()[None], delay_steps=self.delay_steps(delay_s))
         if self.render_mode == "human":
             self.render()
         return bool(self.core.terminated()[0]), bool(self.core.truncated()[0])
+
+    def delay_steps(self, delay_s: float) -> int:
+        """Physics steps that cover delay_s (a command cannot act between steps)."""
+        return math.ceil(delay_s / self.core.physics_dt - 1e-9)
+
+    def episode_draws(self) -> dict[str, Any]:
+        """What this episode's seed drew that a record should show: the ground friction, the push
+        start times and when the command starts (call after reset, before stepping)."""
+        slot = self.core.slots[0]
+        dt = self.core.physics_dt
+        return {"friction": float(slot.friction), "push_start_s": [p.start_step * dt for p in slot.pushes.queue],
+                "command_start_s": float(slot.command.t_change)}
+
+    @property
+    def physics_dt(self) -> float:
+        return self.core.physics_dt
 
     @property
     def terrain(self):

@@ -11,6 +11,10 @@ the ground and its motors:
 - envelope time: the fraction of steps in which any joint's torque sits on a bound of its motor's
   torque-speed envelope (current or voltage limit, envs/motors.py);
 - copper heat: the integral of R/K^2 tau^2 over the joints (an electrical cost of transport).
+
+Touch-downs and penetration are counted after the first SPAWN_SETTLE_S: a seed's joint noise
+spawns the feet at different heights, and the drop of a few millimetres onto the ground (up to
+7 mm of penetration in the first 0.05 s, measured) is the spawn's, not the controller's.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 from locobench.envs.motors import MotorEnvelope, heating_coefficient
 
 ON_BOUND_NM = 1e-6  # a torque this close to an envelope bound is on it
+SPAWN_SETTLE_S = 0.25
 
 
 @dataclass
@@ -60,24 +65,29 @@ class ContactMeter:
         self._heating = heating_coefficient(self.model, self.actuators)
         self._envelope = MotorEnvelope.of(self.model, self.actuators)
         self._vel6 = np.zeros(6)
+        self._settle_steps = round(SPAWN_SETTLE_S / self.dt)
+        self._elapsed = 0
 
     def step(self, d: mujoco.MjData) -> None:
         pos = d.site_xpos[self.foot_sites]
         vel = None if self._prev_pos is None else (pos - self._prev_pos) / self.dt
         contact = np.zeros(len(self.foot_sites), dtype=bool)
         where: dict[int, tuple[int, int]] = {}  # foot -> (its geom, one contact of it)
+        self._elapsed += 1
+        settled = self._elapsed > self._settle_steps
         if d.ncon:
             dist = d.contact.dist
             for k, (g1, g2) in enumerate(d.contact.geom.tolist()):
                 robot = g2 if self.terrain_of_geom[g1] else g1
                 if self.terrain_of_geom[robot]:
                     continue
-                self.penetration = max(self.penetration, -float(dist[k]))
+                if settled:
+                    self.penetration = max(self.penetration, -float(dist[k]))
                 foot = self.foot_of_geom[robot]
                 if foot >= 0:
                     contact[foot] = True
                     where.setdefault(foot, (robot, k))
-        if vel is not None:
+        if vel is not None and settled:
             for i in np.flatnonzero(contact & ~self._in_contact):
                 self.touchdown.append(max(0.0, -float(vel[i, 2])))
             for i in np.flatnonzero(contact & self._in_contact):

@@ -26,6 +26,8 @@ class CommandConfig:
     `resample_s`. Each new target is reached by a linear ramp of `ramp_s` seconds (the first one
     ramps up from standing). With `heading_hold=True` the yaw-rate component steers the heading back
     to its start value instead (yaw = clip(gain * heading error, +-1 rad/s)), as terrain crossings do.
+    With `start_jitter_s` > 0 the first target starts (its ramp begins) at a time drawn per episode,
+    uniform in [0, start_jitter_s]: the phase of the controller's gait when the command arrives varies.
     """
 
     vx: float = 0.0
@@ -37,12 +39,14 @@ class CommandConfig:
     ramp_s: float = 0.0
     heading_hold: bool = False
     heading_gain: float = 1.0
+    start_jitter_s: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_finite("CommandConfig", vx=self.vx, vy=self.vy, yaw=self.yaw, ramp_s=self.ramp_s)
-        if self.ramp_s < 0 or self.resample_s <= 0:
-            raise ValueError(f"CommandConfig: ramp_s must be >= 0 and resample_s > 0, "
-                             f"got {self.ramp_s}, {self.resample_s}")
+        _check_finite("CommandConfig", vx=self.vx, vy=self.vy, yaw=self.yaw, ramp_s=self.ramp_s,
+                      start_jitter_s=self.start_jitter_s)
+        if self.ramp_s < 0 or self.resample_s <= 0 or self.start_jitter_s < 0:
+            raise ValueError(f"CommandConfig: ramp_s and start_jitter_s must be >= 0 and resample_s > 0, "
+                             f"got {self.ramp_s}, {self.start_jitter_s}, {self.resample_s}")
         if self.ranges is not None and (len(self.ranges) != 3 or any(lo > hi for lo, hi in self.ranges)):
             raise ValueError(f"CommandConfig: ranges must be three (low, high) pairs, got {self.ranges!r}")
 
@@ -50,17 +54,22 @@ class CommandConfig:
 @dataclass(frozen=True)
 class Push:
     """One push: velocity change `dv` (m/s) of the whole robot, horizontal direction `dir_deg` in the
-    heading frame at push start (0 = forward, 90 = left), from `start_s` for `duration_s`."""
+    heading frame at push start (0 = forward, 90 = left), from `start_s` for `duration_s`.
+
+    With `jitter_s` > 0 the start is drawn per episode, uniform in [start_s, start_s + jitter_s]: a
+    benchmark sets it to one gait cycle, so that seeds push at every phase of the gait."""
 
     dv: float
     dir_deg: float = 0.0
     start_s: float = 3.0
     duration_s: float = 0.1
+    jitter_s: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_finite("Push", dv=self.dv, dir_deg=self.dir_deg, start_s=self.start_s, duration_s=self.duration_s)
-        if self.dv < 0 or self.duration_s <= 0 or self.start_s < 0:
-            raise ValueError(f"Push: need dv >= 0, duration_s > 0, start_s >= 0, got {self}")
+        _check_finite("Push", dv=self.dv, dir_deg=self.dir_deg, start_s=self.start_s, duration_s=self.duration_s,
+                      jitter_s=self.jitter_s)
+        if self.dv < 0 or self.duration_s <= 0 or self.start_s < 0 or self.jitter_s < 0:
+            raise ValueError(f"Push: need dv >= 0, duration_s > 0, start_s >= 0, jitter_s >= 0, got {self}")
 
 
 @dataclass(frozen=True)
@@ -82,7 +91,7 @@ class PushConfig:
             raise ValueError(f"PushConfig: pushes must be Push objects or dicts, got {self.pushes!r}")
         object.__setattr__(self, "pushes", tuple(sorted(pushes, key=lambda p: p.start_s)))
         for a, b in zip(self.pushes, self.pushes[1:], strict=False):
-            if b.start_s < a.start_s + a.duration_s:
+            if b.start_s < a.start_s + a.jitter_s + a.duration_s:
                 raise ValueError(f"PushConfig: pushes overlap ({a} and {b}); give them one after the other")
         if self.random and not (0 < self.interval_s[0] <= self.interval_s[1]):
             raise ValueError(f"PushConfig: interval_s must be 0 < low <= high, got {self.interval_s}")
@@ -114,7 +123,8 @@ class PushSchedule:
     queue: list[ScheduledPush] = field(default_factory=list)
 
     def reset(self, rng: np.random.Generator) -> None:
-        self.queue = [self._scheduled(p.start_s, p.duration_s, p.dv, p.dir_deg) for p in self.config.pushes]
+        self.queue = [self._scheduled(p.start_s + (rng.uniform(0.0, p.jitter_s) if p.jitter_s > 0 else 0.0),
+                                      p.duration_s, p.dv, p.dir_deg) for p in self.config.pushes]
         if self.config.random:
             self._draw_random(rng, after_s=0.0)
         self.queue.sort(key=lambda p: p.start_step)
@@ -153,8 +163,10 @@ class CommandState:
 
     def reset(self, rng: np.random.Generator) -> None:
         self.start = np.zeros(3)
-        self._new_target(0.0, rng)
-        self.value = self.start.copy() if self.config.ramp_s > 0 else self.target.copy()
+        jitter = self.config.start_jitter_s
+        self._new_target(rng.uniform(0.0, jitter) if jitter > 0 else 0.0, rng)
+        late = self.config.ramp_s > 0 or self.t_change > 0
+        self.value = self.start.copy() if late else self.target.copy()
         if self.config.heading_hold:
             self.value[2] = 0.0
 
@@ -173,7 +185,9 @@ class CommandState:
         if t >= self.t_next_sample:
             self.start = self.value.copy()
             self._new_target(t, rng)
-        if c.ramp_s > 0 and t - self.t_change < c.ramp_s:
+        if t < self.t_change:  # a delayed start: still at the previous value
+            self.value = self.start
+        elif c.ramp_s > 0 and t - self.t_change < c.ramp_s:
             self.value = self.start + ((t - self.t_change) / c.ramp_s) * (self.target - self.start)
         else:
             self.value = self.target  # shared, never written to: heading hold below copies first

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -152,6 +153,42 @@ class HeightField:
         return np.where(inside, z, -np.inf)
 
 
+def surface_height(boxes: np.ndarray, ramps: np.ndarray, hfield: HeightField | None, floor_z: float,
+                   x: ArrayLike, y: ArrayLike) -> np.ndarray:
+    """Height of the highest of the boxes, ramps and heightfield covering (x, y), else the floor; broadcast."""
+    if not len(boxes) and not len(ramps) and hfield is None:  # a bare floor
+        return np.full(np.broadcast(np.asarray(x), np.asarray(y)).shape, floor_z)
+    x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+    px, py = x[..., None], y[..., None]
+    b, r = boxes, ramps
+    on_box = (b[:, 0] <= px) & (px <= b[:, 1]) & (b[:, 2] <= py) & (py <= b[:, 3])
+    on_ramp = (r[:, 0] <= px) & (px <= r[:, 1]) & (r[:, 2] <= py) & (py <= r[:, 3])
+    ramp_z = r[:, 4] + (r[:, 5] - r[:, 4]) * (px - r[:, 0]) / (r[:, 1] - r[:, 0])
+    z = np.maximum(
+        np.max(np.where(on_box, b[:, 5], -np.inf), axis=-1, initial=floor_z),
+        np.max(np.where(on_ramp, ramp_z, -np.inf), axis=-1, initial=-np.inf),
+    )
+    return z if hfield is None else np.maximum(z, hfield.height(x, y))
+
+
+@dataclass(frozen=True, eq=False)
+class TerrainMap:
+    """The terrain map a controller receives (RobotState.terrain_height is its `height`).
+
+    It is built without the hidden pieces and holds nothing else (no config, no flags), so no
+    field or method of what a controller is given can reach a hidden step.
+    """
+
+    boxes: np.ndarray  # (K, 6) of the known pieces only
+    ramps: np.ndarray
+    hfield: HeightField | None
+    floor_z: float
+
+    def height(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
+        """Known surface height at (x, y), broadcast."""
+        return surface_height(self.boxes, self.ramps, self.hfield, self.floor_z, x, y)
+
+
 @dataclass(frozen=True, eq=False)
 class Terrain:
     """One episode's ground: solid boxes, ramps and an optional heightfield over a floor plane.
@@ -185,20 +222,13 @@ class Terrain:
         Hidden pieces (the hidden step) are what a blind robot cannot know about, so they
         are reported only with include_hidden=True (e.g. for spawning or ground truth).
         """
-        if not len(self.boxes) and not len(self.ramps) and self.hfield is None:  # a bare floor
-            return np.full(np.broadcast(np.asarray(x), np.asarray(y)).shape, self.floor_z)
-        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        px, py = x[..., None], y[..., None]
-        b = self.boxes if include_hidden else self.boxes[~self.box_hidden]
-        r = self.ramps
-        on_box = (b[:, 0] <= px) & (px <= b[:, 1]) & (b[:, 2] <= py) & (py <= b[:, 3])
-        on_ramp = (r[:, 0] <= px) & (px <= r[:, 1]) & (r[:, 2] <= py) & (py <= r[:, 3])
-        ramp_z = r[:, 4] + (r[:, 5] - r[:, 4]) * (px - r[:, 0]) / (r[:, 1] - r[:, 0])
-        z = np.maximum(
-            np.max(np.where(on_box, b[:, 5], -np.inf), axis=-1, initial=self.floor_z),
-            np.max(np.where(on_ramp, ramp_z, -np.inf), axis=-1, initial=-np.inf),
-        )
-        return z if self.hfield is None else np.maximum(z, self.hfield.height(x, y))
+        boxes = self.boxes if include_hidden else self.boxes[~self.box_hidden]
+        return surface_height(boxes, self.ramps, self.hfield, self.floor_z, x, y)
+
+    @cached_property
+    def known_map(self) -> TerrainMap:
+        """What a controller may be told of this terrain: every piece but the hidden ones."""
+        return TerrainMap(self.boxes[~self.box_hidden], self.ramps, self.hfield, self.floor_z)
 
     def add_to_spec(self, spec: mujoco.MjSpec) -> None:
         """Add the floor plane and every terrain piece as static geoms of spec.worldbody."""

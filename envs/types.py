@@ -75,11 +75,12 @@ class RobotState:
     foot_rot: np.ndarray  # (n_feet, 3, 3) foot site frame -> world (soles of flat feet)
     foot_contact: np.ndarray  # (n_feet,) bool
     foot_force: np.ndarray  # (n_feet, 3) world, summed over the foot's contacts
-    foot_terrain_height: np.ndarray  # (n_feet,) known terrain height under each foot
+    foot_terrain_height: np.ndarray  # (n_feet,) known terrain height under each foot; NaN when blind
     source: str = "true"  # "true" (simulator) or "estimated"
     # height query of the known terrain (x, y -> z, broadcast; a hidden step is not in it), for
     # controllers allowed to see terrain; None where no map is available
     terrain_height: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    terrain_info: str = "map"  # "map": terrain_height is the known map; "blind": no terrain is given
 
     @property
     def base_ang_vel_world(self) -> np.ndarray:

@@ -17,6 +17,7 @@ def _eval(args: argparse.Namespace) -> int:
     from locobench.envs.core import EnvConfig
     from locobench.envs.robots import load_robot
     from locobench.eval.report import write_reports
+    from locobench.eval.runner import terrain_label
     from locobench.eval.scenarios import parse_scenario
     from locobench.eval.sweep import Job, fingerprinted, record_key, run_sweep
 
@@ -27,22 +28,24 @@ def _eval(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {out} is a file; give a directory for results.jsonl and the summaries")
     specs = {r: load_robot(r) for r in args.robot}
     everything = args.controller == ["all"]
-    pairs = []  # (robot, controller) to run; fail fast on a bad name or option
+    runs = []  # (robot, controller, terrain offered) to run; fail fast on a bad name or option
     for r in args.robot:
         for c in list(CONTROLLERS) if everything else args.controller:
             try:
-                make_controller(c, r)
+                controller = make_controller(c, r)
             except FileNotFoundError as exc:  # "all" skips what cannot be built (ppo without a policy)
                 if not everything:
                     raise
                 print(f"skipping {c} on {r}: {exc}", file=sys.stderr)
                 continue
-            pairs.append((r, c))
+            # a controller that uses no map reads the same with or without one: one run, offered none
+            offers = args.terrain_info if terrain_label(controller, "map") == "map" else ["blind"]
+            runs += [(r, c, info) for info in dict.fromkeys(offers)]
     for spec in specs.values():  # ... and on a bad scenario value, before an episode runs
         for s in args.scenario:
             EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
-    jobs = fingerprinted(Job(r, c, s, args.seed + e, args.quick) for r, c in pairs for s in args.scenario
-                         for e in range(args.episodes))
+    jobs = fingerprinted(Job(r, c, s, args.seed + e, args.quick, terrain_info=info, timing=args.timing)
+                         for r, c, info in runs for s in args.scenario for e in range(args.episodes))
     records = run_sweep(jobs, out, workers=args.workers, backend=args.backend, progress=not args.no_progress)
     keys = {j.key for j in jobs}
     mine = [r for r in records if record_key(r) in keys]
@@ -177,6 +180,12 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--workers", type=int, default=1, help="local worker processes")
     e.add_argument("--backend", choices=["local", "ray"], default="local")
     e.add_argument("--quick", action="store_true", help="5 s flat episodes (recorded in params)")
+    e.add_argument("--terrain-info", nargs="+", choices=["map", "blind"], default=["map"],
+                   help="what model-based controllers are given of the terrain: the map, none, or both "
+                        "(each a row; a controller that uses no map, like ppo, is run once, as blind)")
+    e.add_argument("--timing", choices=["sync", "realtime"], default="sync",
+                   help="sync: the sim waits for act(); realtime: each command acts only after the wall "
+                        "time its act() took, rounded up to physics steps")
     e.add_argument("--no-progress", action="store_true")
     e.set_defaults(func=_eval)
 

@@ -18,6 +18,14 @@ from locobench.envs.terrain import TERRAIN_KEYS, TERRAIN_LADDERS, TERRAIN_TYPES,
 PUSH_WINDOW_S = 4.0  # a push is survived when there is no fall in the 4 s after it
 FLAT_RAMP_S = 0.5  # commands ramp up from standing, so a 1 m/s step is not an impulse
 
+# What a seed varies, as a real trial would (`vary=0` in a scenario turns it off): the push time and
+# the command's start, each uniform over one gait cycle (so every gait phase is met), the home
+# joint angles by up to INIT_JOINT_NOISE_RAD, and the ground's friction by up to FRICTION_JITTER
+# (relative) where the scenario does not fix it.
+INIT_JOINT_NOISE_RAD = 0.02
+FRICTION_JITTER = 0.1
+GAIT_CYCLE_S = {4: 0.5, 2: 0.6}  # s: the quadruped's trot and the biped's two steps, as the controllers walk
+
 
 MAX_DURATION_S = 3600.0
 MAX_PUSH_DV = 5.0  # m/s: beyond it a push launches the robot rather than testing its balance
@@ -73,35 +81,74 @@ class Scenario:
     params: dict[str, Any]
     env_kwargs: dict[str, Any] = field(compare=False)
     goal_x: float | None = None  # terrain: the base must pass this x
-    push_time_s: float | None = None
+    push_time_s: float | None = None  # the nominal push time (a seed adds up to one gait cycle)
+    cycle_s: float = 0.5  # the robot's gait cycle: the window of the jitters and of the tracking average
 
     @property
     def duration_s(self) -> float:
         return float(self.env_kwargs["max_episode_s"])
 
 
+# What the robot or its world may differ by from the model a controller was built on (the
+# `mismatch` family): key -> (value as modelled, lowest, highest, meaning).
+MISMATCH_KEYS: dict[str, tuple[float, float, float, str]] = {
+    "payload": (0.0, 0.0, 1.0, "unmodelled mass on the torso, as a fraction of the robot's"),
+    "strength": (1.0, 0.1, 1.0, "every motor's torque, as a fraction of its model"),
+    "latency": (0.0, 0.0, 0.1, "s between a command and the motors acting on it"),
+    "noise": (0.0, 0.0, 5.0, "sensor noise on what the controller reads, in units of eval/sensor_noise.py's"),
+    "friction": (1.0, 0.05, 2.0, "the ground's friction, as a fraction of the modelled 0.9"),
+}
+
+
 def _flat(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
-    defaults = {"vx": 0.0, "vy": 0.0, "yaw": 0.0, "duration": 5.0 if quick else 20.0}
-    p = _fill("flat", p, defaults)
+    defaults = {"vx": 0.0, "vy": 0.0, "yaw": 0.0, "duration": 5.0 if quick else 20.0, "vary": 1.0}
+    given = {k for k in p if k in MISMATCH_KEYS}
+    p = _fill("flat", p, {**defaults, **{k: v[0] for k, v in MISMATCH_KEYS.items()}})
     _check_command("flat", p, spec, ("vx", "vy", "yaw"))
     _in_range("flat", "duration", p["duration"], 0.0, MAX_DURATION_S, "the allowed episode length", "s",
               low_open=True)
-    command = CommandConfig(vx=p["vx"], vy=p["vy"], yaw=p["yaw"], ramp_s=FLAT_RAMP_S)
-    return Scenario("flat", "", p, {"task": "flat", "command": command, "max_episode_s": p["duration"]})
+    for key in given:
+        _, low, high, what = MISMATCH_KEYS[key]
+        _in_range("flat", key, p[key], low, high, f"the range of {key} ({what})")
+    vary = _vary("flat", p)
+    command = CommandConfig(vx=p["vx"], vy=p["vy"], yaw=p["yaw"], ramp_s=FLAT_RAMP_S,
+                            start_jitter_s=_gait_cycle(spec) if vary else 0.0)
+    kwargs = {"task": "flat", "command": command, "max_episode_s": p["duration"], **_seed_variation(vary),
+              **_mismatch(p, spec)}
+    for key in set(MISMATCH_KEYS) - given:  # a record's params show only the mismatch it was given
+        del p[key]
+    return Scenario("flat", "", p, kwargs)
+
+
+def _mismatch(p: dict[str, Any], spec: RobotSpec) -> dict[str, Any]:
+    """The env settings of the mismatch keys that differ from the model (noise is the runner's)."""
+    out: dict[str, Any] = {}
+    if p["payload"] > 0:
+        out["added_mass"] = p["payload"] * spec.total_mass
+    if p["strength"] != 1.0:
+        out["motor_strength"] = p["strength"]
+    if p["latency"] > 0:
+        out["command_latency_s"] = p["latency"]
+    if p["friction"] != 1.0:
+        out["friction"] = p["friction"] * TerrainConfig().friction
+    return out
 
 
 def _push(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
-    defaults = {"dv": None, "dir": 0.0, "vx": 0.2 if _is_biped(spec) else 0.3, "t": 3.0, "dur": 0.1}
+    defaults = {"dv": None, "dir": 0.0, "vx": 0.2 if _is_biped(spec) else 0.3, "t": 3.0, "dur": 0.1, "vary": 1.0}
     p = _fill("push", p, defaults, required=("dv",))
     _in_range("push", "dv", p["dv"], 0.0, MAX_PUSH_DV, "the allowed velocity change", "m/s")
     _check_command("push", p, spec, ("vx",))
     _in_range("push", "t", p["t"], 0.0, MAX_DURATION_S, "the episode", "s")
     _in_range("push", "dur", p["dur"], 0.0, MAX_PUSH_DURATION_S, "a push's duration", "s", low_open=True)
-    push = PushConfig(pushes=(Push(dv=p["dv"], dir_deg=p["dir"], start_s=p["t"], duration_s=p["dur"]),))
-    command = CommandConfig(vx=p["vx"], ramp_s=FLAT_RAMP_S)
-    duration = p["t"] + p["dur"] + PUSH_WINDOW_S
-    return Scenario("push", "", p, {"task": "push", "command": command, "push": push, "max_episode_s": duration},
-                    push_time_s=p["t"])
+    vary = _vary("push", p)
+    cycle = _gait_cycle(spec) if vary else 0.0
+    push = PushConfig(pushes=(Push(dv=p["dv"], dir_deg=p["dir"], start_s=p["t"], duration_s=p["dur"],
+                                   jitter_s=cycle),))
+    command = CommandConfig(vx=p["vx"], ramp_s=FLAT_RAMP_S, start_jitter_s=cycle)
+    duration = p["t"] + cycle + p["dur"] + PUSH_WINDOW_S  # the whole window after the latest push
+    kwargs = {"task": "push", "command": command, "push": push, "max_episode_s": duration, **_seed_variation(vary)}
+    return Scenario("push", "", p, kwargs, push_time_s=p["t"])
 
 
 def _terrain(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
@@ -110,7 +157,7 @@ def _terrain(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
         valid = [t for t in TERRAIN_TYPES if t != "flat"]
         raise ValueError(f"terrain scenario: unknown terrain type {ttype!r}; expected one of: {', '.join(valid)}")
     key = TERRAIN_KEYS[ttype]
-    defaults = {"type": ttype, key: None, "level": None, "vx": 0.25 if _is_biped(spec) else 0.4}
+    defaults = {"type": ttype, key: None, "level": None, "vx": 0.25 if _is_biped(spec) else 0.4, "vary": 1.0}
     p = _fill("terrain", p, defaults)
     if (p[key] is None) == (p["level"] is None):
         raise ValueError(f"terrain scenario {ttype!r}: give either {key}=... or level=... "
@@ -132,12 +179,30 @@ def _terrain(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
     _check_command("terrain", p, spec, ("vx",))
     goal = generate_terrain(terrain, seed=0).goal_x  # the layout (not the roughness) is seed-independent
     duration = 2.0 * goal / p["vx"] + 5.0  # twice the nominal time to the goal, plus 5 s
-    command = CommandConfig(vx=p["vx"], ramp_s=FLAT_RAMP_S, heading_hold=True)
-    kwargs = {"task": "terrain", "command": command, "terrain": terrain, "max_episode_s": duration}
+    vary = _vary("terrain", p)
+    command = CommandConfig(vx=p["vx"], ramp_s=FLAT_RAMP_S, heading_hold=True,
+                            start_jitter_s=_gait_cycle(spec) if vary else 0.0)
+    kwargs = {"task": "terrain", "command": command, "terrain": terrain, "max_episode_s": duration,
+              **_seed_variation(vary)}
     return Scenario("terrain", "", p, kwargs, goal_x=goal)
 
 
 SCENARIOS = {"flat": _flat, "push": _push, "terrain": _terrain}
+
+
+def _gait_cycle(spec: RobotSpec) -> float:
+    return GAIT_CYCLE_S.get(spec.n_legs, max(GAIT_CYCLE_S.values()))
+
+
+def _vary(name: str, p: dict[str, Any]) -> bool:
+    if p["vary"] not in (0.0, 1.0):
+        raise ValueError(f"scenario {name!r}: vary must be 1 (a seed varies the trial) or 0, got {p['vary']:g}")
+    return p["vary"] == 1.0
+
+
+def _seed_variation(vary: bool) -> dict[str, float]:
+    """The env settings through which a seed varies a trial (the push and command draws are in their configs)."""
+    return {"init_joint_noise": INIT_JOINT_NOISE_RAD, "friction_jitter": FRICTION_JITTER} if vary else {}
 
 
 def _fill(name: str, given: dict[str, Any], defaults: dict[str, Any], required: tuple[str, ...] = ()) -> dict[str, Any]:
@@ -162,4 +227,4 @@ def parse_scenario(text: str, spec: RobotSpec, quick: bool = False) -> Scenario:
     name, params = parse_spec_string(text)
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; expected one of: {', '.join(SCENARIOS)}")
-    return replace(SCENARIOS[name](params, spec, quick), text=text)
+    return replace(SCENARIOS[name](params, spec, quick), text=text, cycle_s=_gait_cycle(spec))

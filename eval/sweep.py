@@ -1,7 +1,10 @@
 """Sweeps: many independent episodes, in worker processes, streamed to results.jsonl.
 
 Each finished episode is appended and flushed at once, so an interrupted sweep resumes from the
-file without redoing finished episodes.
+file without redoing finished episodes. A worker process that dies (killed, out of memory, a crash
+in native code) costs only the episode it was running: that episode is recorded as errored (and
+run again by the next sweep into the same file), a fresh worker takes its place, and the sweep
+goes on.
 """
 
 from __future__ import annotations
@@ -10,9 +13,10 @@ import json
 import multiprocessing
 import os
 import sys
+from collections import deque
 from collections.abc import Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
+from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
@@ -28,15 +32,19 @@ class Job:
     seed: int
     quick: bool = False
     fingerprint: str = ""  # what the controller string does not say (a policy file's content)
+    terrain_info: str = "map"  # what the controller is offered: "map" or "blind" (records: terrain_offered)
+    timing: str = "sync"  # "sync" (the sim waits for act()) or "realtime" (commands act after act()'s wall time)
 
     @property
-    def key(self) -> tuple[str, str, str, int, bool, str]:
-        return (self.robot, self.controller, self.scenario, self.seed, self.quick, self.fingerprint)
+    def key(self) -> tuple[str, str, str, int, bool, str, str, str]:
+        return (self.robot, self.controller, self.scenario, self.seed, self.quick, self.fingerprint,
+                self.terrain_info, self.timing)
 
 
-def record_key(record: dict[str, Any]) -> tuple[str, str, str, int, bool, str]:
+def record_key(record: dict[str, Any]) -> tuple[str, str, str, int, bool, str, str, str]:
     return (record["robot"], record["controller"], record["scenario"], int(record["seed"]),
-            bool(record.get("quick", False)), record.get("fingerprint", ""))
+            bool(record.get("quick", False)), record.get("fingerprint", ""), record.get("terrain_offered", "map"),
+            record.get("timing", "sync"))
 
 
 def controller_fingerprint(robot: str, controller: str) -> str:
@@ -76,7 +84,7 @@ def controller_fingerprint(robot: str, controller: str) -> str:
 
 # what a line must hold to count as a record: its key, and what the summary reads first
 RECORD_FIELDS = {"robot": str, "controller": str, "scenario": str, "seed": int, "success": bool, "fell": bool}
-OPTIONAL_FIELDS = {"quick": bool, "fingerprint": str}
+OPTIONAL_FIELDS = {"quick": bool, "fingerprint": str, "terrain_offered": str, "timing": str}
 
 
 def load_results(path: Path, warn: bool = True) -> list[dict[str, Any]]:
@@ -136,10 +144,17 @@ def _run(job: Job) -> dict[str, Any]:
     failed record too, so one bad case never costs the sweep its other episodes."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
-        record = run_episode(job.robot, job.controller, job.scenario, seed=job.seed, quick=job.quick)
+        record = run_episode(job.robot, job.controller, job.scenario, seed=job.seed, quick=job.quick,
+                             terrain_info=job.terrain_info, timing=job.timing)
     except Exception as exc:
         error = f"{type(exc).__name__}: {exc}"
-        record = failed_record(job.robot, job.controller, job.scenario, job.seed, job.quick, error)
+        record = _errored(job, error)
+    return {**record, "fingerprint": job.fingerprint} if job.fingerprint else record
+
+
+def _errored(job: Job, error: str) -> dict[str, Any]:
+    record = failed_record(job.robot, job.controller, job.scenario, job.seed, job.quick, error,
+                           terrain_info=job.terrain_info, timing=job.timing)
     return {**record, "fingerprint": job.fingerprint} if job.fingerprint else record
 
 
@@ -150,10 +165,82 @@ def _results(jobs: list[Job], workers: int, backend: str) -> Iterator[dict[str, 
         for job in jobs:
             yield _run(job)
     else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            for future in as_completed([pool.submit(_run, job) for job in jobs]):
-                yield future.result()
+        yield from _worker_results(jobs, workers)
+
+
+def _worker_loop(conn: Connection) -> None:
+    """A worker process: run the jobs it is sent, one at a time, until it is sent None."""
+    while True:
+        try:
+            job = conn.recv()
+        except EOFError:
+            return
+        if job is None:
+            return
+        conn.send(_run(job))
+
+
+class _Worker:
+    """One spawned worker process and the job it is running (None when idle)."""
+
+    def __init__(self, ctx: multiprocessing.context.BaseContext):
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_worker_loop, args=(child,), daemon=True)
+        self.process.start()
+        child.close()
+        self.job: Job | None = None
+
+    def give(self, job: Job) -> None:
+        self.job = job
+        self.conn.send(job)
+
+    def stop(self) -> None:
+        try:
+            self.conn.send(None)
+        except OSError:
+            pass
+        self.process.join(timeout=5)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join()
+        self.conn.close()
+
+
+def _worker_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
+    """Records as workers finish them. A worker that dies yields its job as errored and is replaced."""
+    ctx = multiprocessing.get_context("spawn")
+    queue = deque(jobs)
+    pool = [_Worker(ctx) for _ in range(min(workers, len(queue)))]
+    try:
+        for worker in pool:
+            worker.give(queue.popleft())
+        while any(w.job is not None for w in pool):
+            busy = [w for w in pool if w.job is not None]
+            ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
+            for k, worker in enumerate(pool):
+                if worker.job is None or not (worker.conn in ready or worker.process.sentinel in ready):
+                    continue
+                record = None
+                try:
+                    if worker.conn.poll():
+                        record = worker.conn.recv()
+                except (EOFError, OSError):
+                    record = None
+                if record is None:  # the process ended without an answer
+                    worker.process.join()
+                    code = worker.process.exitcode
+                    yield _errored(worker.job, f"WorkerDied: the worker process running this episode ended "
+                                               f"(exit code {code}) before it finished")
+                    worker.conn.close()
+                    worker = pool[k] = _Worker(ctx)
+                else:
+                    yield record
+                worker.job = None
+                if queue:
+                    worker.give(queue.popleft())
+    finally:
+        for worker in pool:
+            worker.stop()
 
 
 def _ray_results(jobs: list[Job]) -> Iterator[dict[str, Any]]:
@@ -162,11 +249,15 @@ def _ray_results(jobs: list[Job]) -> Iterator[dict[str, Any]]:
     except ImportError as exc:
         raise RuntimeError("--backend ray needs Ray: pip install 'locobench[ray]'") from exc
     ray.init(ignore_reinit_error=True)
-    remote = ray.remote(_run)
-    pending = [remote.remote(job) for job in jobs]
+    remote = ray.remote(max_retries=0)(_run)
+    pending = {remote.remote(job): job for job in jobs}
     while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        yield ray.get(done[0])
+        done, _ = ray.wait(list(pending), num_returns=1)
+        job = pending.pop(done[0])
+        try:
+            yield ray.get(done[0])
+        except Exception as exc:  # the worker died (ray.exceptions.WorkerCrashedError, ...): only this episode
+            yield _errored(job, f"{type(exc).__name__}: {exc}")
 
 
 def fingerprinted(jobs: Iterable[Job]) -> list[Job]:

@@ -176,7 +176,7 @@ def test_a_controller_from_another_package_runs_in_both_workers(tmp_path):
     log.mkdir()
     out = tmp_path / "out"
     result = _cli(["eval", "--robot", "quadruped", "biped", "--controller", f"mypkg.wiggle:Wiggle:amp=0.05,log={log}",
-                   "--scenario", "flat:vx=0,duration=1", "push:dv=0.1,dir=90", "--episodes", "2",
+                   "--scenario", "flat:vx=0,duration=1", "push:dv=0.1,dir=90,vx=0", "--episodes", "2",
                    "--workers", "2", "--out", str(out), "--no-progress"], root)
     assert result.returncode == 0, result.stderr
     records = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]

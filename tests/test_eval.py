@@ -33,7 +33,8 @@ def test_cli_eval_stand_flat_both_robots(tmp_path):
         assert [k for k in REQUIRED if k not in r] == []
         assert r["success"] is True and r["fell"] is False and r["fall_time_s"] is None
         assert r["duration_s"] == pytest.approx(20.0)
-        assert r["state_source"] == "true" and r["params"] == {"vx": 0.0, "vy": 0.0, "yaw": 0.0, "duration": 20.0}
+        assert r["state_source"] == "true" and r["params"] == {"vx": 0.0, "vy": 0.0, "yaw": 0.0, "duration": 20.0,
+                                                                        "vary": 1.0}
         assert r["act_ms_p95"] > 0 and r["solve_ms_p95"] is None  # stand has no solver
     assert (tmp_path / "summary.csv").exists()
     table = (tmp_path / "summary.md").read_text()
@@ -91,11 +92,15 @@ def test_parallel_workers_give_the_same_records(tmp_path):
 def test_push_scenario_defaults_and_impulse():
     quad, biped = load_robot("quadruped"), load_robot("biped")
     s = parse_scenario("push:dv=0.5,dir=90", quad)
-    assert s.params == {"dv": 0.5, "dir": 90.0, "vx": 0.3, "t": 3.0, "dur": 0.1}
-    assert s.duration_s == pytest.approx(3.0 + 0.1 + 4.0)
+    assert s.params == {"dv": 0.5, "dir": 90.0, "vx": 0.3, "t": 3.0, "dur": 0.1, "vary": 1.0}
+    assert s.duration_s == pytest.approx(3.0 + 0.5 + 0.1 + 4.0)  # the latest push (one trot cycle late) + 4 s
+    assert parse_scenario("push:dv=0.5,vary=0", quad).duration_s == pytest.approx(3.0 + 0.1 + 4.0)
     assert parse_scenario("push:dv=0.5", biped).params["vx"] == 0.2
-    r = run_episode("quadruped", "stand", "push:dv=0.2,dir=180", seed=0)
+    r = run_episode("quadruped", "stand", "push:dv=0.2,dir=180,vx=0", seed=0)
     assert r["success"] and r["impulse_Ns"] == pytest.approx(quad.total_mass * 0.2)
+    # standing still under a walking command survives the push but does not resume tracking
+    r = run_episode("quadruped", "stand", "push:dv=0.2,dir=180", seed=0)
+    assert not r["success"] and not r["fell"] and r["failure"].startswith("mean velocity error")
 
 
 def test_terrain_scenario_needs_to_reach_the_goal():

@@ -1,0 +1,213 @@
+"""The benchmark's protocol: what a seed varies, what success means, what a controller may read,
+when its command acts, and what a dying worker costs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+import textwrap
+
+import mujoco
+import numpy as np
+import pytest
+from locobench.envs.locomotion_env import LocomotionEnv
+from locobench.eval.runner import run_episode
+from locobench.eval.sweep import Job, run_sweep
+
+TIMING_FIELDS = ("wall_s", "act_ms_mean", "act_ms_p95", "act_ms_max", "solve_ms_mean", "solve_ms_p95",
+                 "solve_ms_max", "solve_tick_act_ms_mean", "solve_tick_act_ms_p95", "solve_tick_act_ms_max",
+                 "command_delay_ms_mean", "command_delay_ms_max")
+
+
+def _without_timings(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k not in TIMING_FIELDS}
+
+
+def test_seeds_push_at_different_times_and_a_repeated_seed_repeats():
+    scenario = "push:dv=0.3,dir=90,vx=0"
+    records = [run_episode("quadruped", "stand", scenario, seed=s) for s in (0, 1, 2)]
+    starts = [r["push_start_s"][0] for r in records]
+    assert len(set(starts)) == 3 and all(3.0 <= t <= 3.5 for t in starts)  # within one trot cycle of 3 s
+    assert len({r["friction"] for r in records}) == 3
+    assert len({round(r["distance_m"], 9) for r in records}) == 3  # three different episodes
+    again = run_episode("quadruped", "stand", scenario, seed=1)
+    assert _without_timings(again) == _without_timings(records[1])
+    fixed = [run_episode("quadruped", "stand", scenario + ",vary=0", seed=s) for s in (0, 1)]
+    assert fixed[0]["push_start_s"] == fixed[1]["push_start_s"] == [3.0]
+
+
+def test_standing_still_does_not_pass_a_walking_case_and_walking_does():
+    stand = run_episode("quadruped", "stand", "flat:vx=0.5,duration=6", seed=0)
+    assert not stand["fell"] and not stand["success"]
+    assert stand["failure"].startswith("progress") and abs(stand["progress"]) < 0.05
+    walk = run_episode("quadruped", "convex_mpc", "flat:vx=0.5,duration=6", seed=0)
+    assert walk["success"] and walk["progress"] >= 0.7 and walk["vel_rmse_cycle"] <= 0.15, walk
+
+
+def _arrays_reachable(obj: object, seen: set[int] | None = None, depth: int = 0) -> list[np.ndarray]:
+    """Every numpy array reachable from obj through fields, attributes, containers, bound methods
+    and closures: what a controller could dig out of what it is handed."""
+    seen = set() if seen is None else seen
+    if id(obj) in seen or depth > 6 or isinstance(obj, (str, bytes, int, float, bool, type(None))):
+        return []
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        return [obj]
+    children: list[object] = []
+    if isinstance(obj, dict):
+        children = list(obj.values())
+    elif isinstance(obj, (list, tuple, set)):
+        children = list(obj)
+    else:
+        if hasattr(obj, "__self__"):  # a bound method: its object
+            children.append(obj.__self__)
+        if getattr(obj, "__closure__", None):
+            children += [c.cell_contents for c in obj.__closure__]
+        if dataclasses.is_dataclass(obj):
+            children += [getattr(obj, f.name) for f in dataclasses.fields(obj)]
+        children += list(getattr(obj, "__dict__", {}).values())
+    return [a for c in children for a in _arrays_reachable(c, seen, depth + 1)]
+
+
+def test_nothing_a_controller_receives_reaches_the_hidden_step():
+    env = LocomotionEnv(robot="quadruped", task="terrain", action_mode="motor",
+                        terrain={"type": "hidden_step", "size": 0.05})
+    env.reset(seed=0)
+    hidden = env.terrain.boxes[env.terrain.box_hidden]
+    assert len(hidden) and hidden[:, 5].max() == pytest.approx(0.05)
+    x = np.linspace(hidden[:, 0].min(), hidden[:, 1].max(), 50)
+    assert env.terrain.height(x, 0.0, include_hidden=True).max() == pytest.approx(0.05)  # the truth has it
+    state = env.robot_state()
+    assert np.all(state.terrain_height(x, 0.0) == env.terrain.floor_z)  # the map the controller gets does not
+    with pytest.raises(TypeError):
+        state.terrain_height(x, 0.0, include_hidden=True)
+    for array in _arrays_reachable(state) + _arrays_reachable(env.command):
+        if array.ndim == 2 and array.shape[1] == hidden.shape[1]:
+            assert not any((array == row).all(axis=1).any() for row in hidden)
+    blind = LocomotionEnv(robot="quadruped", task="terrain", action_mode="motor", terrain_info="blind",
+                          terrain={"type": "hidden_step", "size": 0.05})
+    blind.reset(seed=0)
+    state = blind.robot_state()
+    assert state.terrain_height is None and np.isnan(state.foot_terrain_height).all()
+    assert state.terrain_info == "blind"
+
+
+def test_every_record_says_what_the_controller_read():
+    mpc = run_episode("quadruped", "convex_mpc", "flat:vx=0.3,duration=1.5", seed=0)
+    blind = run_episode("quadruped", "convex_mpc", "flat:vx=0.3,duration=1.5", seed=0, terrain_info="blind")
+    ppo = run_episode("quadruped", "ppo", "flat:vx=0.3,duration=1.5", seed=0)
+    assert (mpc["terrain_info"], blind["terrain_info"], ppo["terrain_info"]) == ("map", "blind", "blind")
+    assert mpc["state_source"] == ppo["state_source"] == "true"
+    assert mpc["timing"] == "sync"
+
+
+SLEEP_S = 0.015
+
+
+class _Marker:
+    """act() sleeps SLEEP_S and returns stand's command with q_des[0] = the number of the call, so
+    the physics can be watched for when each command starts to act."""
+
+    name = "marker"
+    control_dt = 0.02
+
+    def __init__(self, spec):
+        from locobench.controllers.base import ControllerStats
+        from locobench.controllers.stand import StandController
+
+        self.stand = StandController()
+        self.stats = ControllerStats()
+        self.calls = 0
+
+    def reset(self, spec, state):
+        self.stand.reset(spec, state)
+
+    def act(self, state, command):
+        import time
+
+        time.sleep(SLEEP_S)
+        out = self.stand.act(state, command)
+        self.calls += 1
+        out.q_des = out.q_des.copy()
+        out.q_des[0] = 100.0 + self.calls
+        return out
+
+
+def _first_steps_acting(monkeypatch, timing: str) -> tuple[dict, dict[int, int]]:
+    """{call number: first physics step at which its command acted}, from every mj_step call."""
+    acting: dict[int, int] = {}
+    step = [0]
+    real_step = mujoco.mj_step
+
+    def logged(m, d, nstep=1):
+        marker = int(round(d.ctrl[0])) - 100
+        for _ in range(nstep):
+            if marker > 0:
+                acting.setdefault(marker, step[0])
+            real_step(m, d)
+            step[0] += 1
+
+    monkeypatch.setattr(mujoco, "mj_step", logged)
+    record = run_episode("quadruped", _Marker(None), "flat:vx=0,duration=0.5,vary=0", seed=0, timing=timing)
+    monkeypatch.undo()
+    return record, acting
+
+
+def test_realtime_timing_applies_a_command_after_the_compute_it_took(monkeypatch):
+    sync, acting = _first_steps_acting(monkeypatch, "sync")
+    ticks = 10  # physics steps per control step (0.02 s / 0.002 s)
+    assert sync["timing"] == "sync" and all(acting[k] == (k - 1) * ticks for k in (1, 2, 5, 10))
+    real, acting = _first_steps_acting(monkeypatch, "realtime")
+    assert real["timing"] == "realtime"
+    lags_ms = [2.0 * (acting[k] - (k - 1) * ticks) for k in range(1, 20)]
+    need = 2.0 * math.ceil(SLEEP_S / 0.002)  # 15 ms of compute, rounded up to the 2 ms physics step: 16 ms
+    assert min(lags_ms) >= need and np.median(lags_ms) <= need + 4.0, lags_ms  # sleep() may overshoot a little
+    assert real["command_delay_ms_mean"] >= need
+
+
+KILLER = '''
+import os, signal
+from locobench.controllers.stand import StandController
+
+
+class Killer(StandController):
+    """stand, except that with die=1 its worker process is killed with SIGKILL in the first act()."""
+
+    def __init__(self, spec, die=0.0):
+        super().__init__()
+        self.die = bool(die)
+
+    def act(self, state, command):
+        if self.die:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return super().act(state, command)
+'''
+
+
+def test_a_killed_worker_costs_only_its_episode(tmp_path, monkeypatch):
+    package = tmp_path / "src" / "killpkg"
+    package.mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "killer.py").write_text(textwrap.dedent(KILLER))
+    monkeypatch.syspath_prepend(str(tmp_path / "src"))
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path / "src"))
+    out = tmp_path / "out"
+    scenario = "flat:vx=0,duration=1"
+    jobs = [Job("quadruped", "killpkg.killer:Killer", scenario, seed=s) for s in range(4)]
+    jobs.insert(1, Job("quadruped", "killpkg.killer:Killer:die=1", scenario, seed=0))
+    records = run_sweep(jobs, out, workers=2, progress=False)
+    assert len(records) == 5
+    died = [r for r in records if r["error"]]
+    assert len(died) == 1 and died[0]["controller"].endswith("die=1") and "WorkerDied" in died[0]["error"]
+    assert all(r["success"] for r in records if not r["error"])
+    # through the CLI: the same sweep exits non-zero, and the next run reruns only the errored episode
+    cli = [sys.executable, "-m", "locobench.eval.cli", "eval", "--robot", "quadruped", "--controller",
+           "killpkg.killer:Killer", "killpkg.killer:Killer:die=1", "--scenario", scenario, "--episodes", "2",
+           "--workers", "2", "--out", str(tmp_path / "cli"), "--no-progress"]
+    result = subprocess.run(cli, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1, result.stderr
+    lines = [json.loads(x) for x in (tmp_path / "cli" / "results.jsonl").read_text().splitlines()]
+    assert sorted(bool(r["error"]) for r in lines) == [False, False, True, True]
