@@ -12,7 +12,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install gl test demo lint bench clean test-latest test-lowest lock
+.PHONY: install gl browser test demo lint bench clean test-latest test-lowest lock
 
 # pip installs exactly the pinned versions into .venv (replacing others already there)
 $(VENV)/.installed: pyproject.toml constraints.txt
@@ -22,7 +22,7 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 	$(BIN)/python -m pip install -c constraints.txt -e ".[dev]"
 	touch $@
 
-install: $(VENV)/.installed gl
+install: $(VENV)/.installed gl browser
 
 # Offscreen rendering needs an EGL library (Mesa); install it where we can, else rendering tests skip.
 gl:
@@ -32,13 +32,24 @@ gl:
 	  else echo "warning: libEGL not found and cannot install it: offscreen rendering tests will skip"; fi; \
 	fi
 
+# The report test opens report.html in a real headless Chromium; install Debian's where we can, else it skips.
+browser:
+	@if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then \
+	  if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	    apt-get install -y -qq --no-install-recommends chromium >/dev/null 2>&1 \
+	      || { apt-get update -qq && apt-get install -y -qq --no-install-recommends chromium; } \
+	      || echo "warning: could not install chromium: the report rendering test will skip"; \
+	  else echo "warning: chromium not found and cannot install it: the report rendering test will skip"; fi; \
+	fi
+
 test: install
 	$(BIN)/python -m pytest -q
 
-# a fresh run each time (eval itself resumes an interrupted run from results.jsonl)
+# the quick benchmark (one seed, coarse envelopes and ladders, every controller on both robots) and
+# its report, runs/demo/report.html; a fresh run each time (eval itself resumes from results.jsonl)
 demo: install
 	rm -rf runs/demo
-	$(BIN)/locobench eval --robot quadruped biped --controller all --episodes 1 --out runs/demo
+	$(BIN)/locobench eval --preset quick --robot quadruped biped --controller all --workers 2 --out runs/demo
 
 lint: install
 	$(BIN)/ruff check .

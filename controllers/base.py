@@ -30,6 +30,9 @@ class Controller(Protocol):
     def act(self, state: RobotState, command: Command) -> JointCommand: ...
 
 
+QUANTILES = np.linspace(0.0, 100.0, 21)  # %: each record keeps its act() and solve-time distributions at these
+
+
 @dataclass
 class ControllerStats:
     """Per-call timings (ms), solver timings (ms) and failures; solve lists stay empty without a solver."""
@@ -47,9 +50,9 @@ class ControllerStats:
         self.solver_iterations.clear()
         self.solver_failures = 0
 
-    def summary(self) -> dict[str, float | int | None]:
+    def summary(self) -> dict[str, float | int | list[float] | None]:
         """Mean / p95 / max of the timings; None where nothing was measured (no solver)."""
-        out: dict[str, float | int | None] = {"solver_failures": self.solver_failures}
+        out: dict[str, float | int | list[float] | None] = {"solver_failures": self.solver_failures}
         for name, values in (("act_ms", self.act_ms), ("solve_ms", self.solve_ms),
                              ("solve_tick_act_ms", self.solve_tick_act_ms)):
             v = np.asarray(values)
@@ -57,10 +60,13 @@ class ControllerStats:
             out[f"{name}_mean"] = float(v.mean()) if has else None
             out[f"{name}_p95"] = float(np.percentile(v, 95)) if has else None
             out[f"{name}_max"] = float(v.max()) if has else None
+        for name, values in (("act_ms", self.act_ms), ("solve_ms", self.solve_ms)):  # the report's CDFs
+            v = np.asarray(values)
+            out[f"{name}_quantiles"] = np.percentile(v, QUANTILES).round(5).tolist() if v.size else None
         return out
 
 
-def summarise_stats(stats: ControllerStats | dict) -> dict[str, float | int | None]:
+def summarise_stats(stats: ControllerStats | dict) -> dict[str, float | int | list[float] | None]:
     """The timing fields of a results record, from ControllerStats or from a plain dict with the
     same keys ("act_ms", "solve_ms" lists, "solver_failures"), as a third-party controller may keep."""
     if isinstance(stats, ControllerStats):

@@ -12,15 +12,34 @@ from pathlib import Path
 DEMO_SCENARIOS = ["flat:vx=0", "flat:vx=0.5", "push:dv=0.5,dir=90", "terrain:type=rough,amp=0.02"]
 
 
+# `--preset`: what `make demo` (quick) and the full benchmark run; explicit flags win over it
+PRESETS: dict[str, dict[str, object]] = {
+    "quick": {"scenario": ["flat:vx=0,duration=5", "speed_sweep:res=0.5,yaw_res=1,duration=5",
+                           "push_sweep:res=0.5,max=2,dirs=4", "terrain_ladder:type=stairs_up,search=bisect",
+                           "terrain_ladder:type=rough,search=bisect"],
+              "episodes": 1, "terrain_info": ["map"]},
+    # blind rows only where the map can matter (terrain): on flat ground both rows are one episode
+    "full": {"scenario": ["flat:vx=0", "speed_sweep", "push_sweep", "terrain_ladder", "mismatch"],
+             "episodes": 5, "terrain_info": ["map", "blind"], "blind_only": ("terrain",)},
+}
+
+
 def _eval(args: argparse.Namespace) -> int:
     from locobench.controllers.registry import CONTROLLERS, make_controller
     from locobench.envs.core import EnvConfig
     from locobench.envs.robots import load_robot
+    from locobench.eval.benchmark import Row, run_benchmark
+    from locobench.eval.families import expand_family, is_family
     from locobench.eval.report import write_reports
+    from locobench.eval.run_info import record_run
     from locobench.eval.runner import terrain_label
     from locobench.eval.scenarios import parse_scenario
-    from locobench.eval.sweep import Job, fingerprinted, record_key, run_sweep
 
+    preset = PRESETS[args.preset] if args.preset else {}
+    blind_only = preset.get("blind_only") if args.scenario is None else None  # the preset's scenarios only
+    for key, default in (("scenario", DEMO_SCENARIOS), ("episodes", 1), ("terrain_info", ["map"])):
+        if getattr(args, key) is None:
+            setattr(args, key, preset.get(key, default))
     _at_least_one("--episodes", args.episodes)
     _at_least_one("--workers", args.workers)
     out = Path(args.out)
@@ -28,7 +47,7 @@ def _eval(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {out} is a file; give a directory for results.jsonl and the summaries")
     specs = {r: load_robot(r) for r in args.robot}
     everything = args.controller == ["all"]
-    runs = []  # (robot, controller, terrain offered) to run; fail fast on a bad name or option
+    parts = []  # (robot, controller, terrain offered) and what it runs; fail fast on a bad name or option
     for r in args.robot:
         for c in list(CONTROLLERS) if everything else args.controller:
             try:
@@ -40,20 +59,25 @@ def _eval(args: argparse.Namespace) -> int:
                 continue
             # a controller that uses no map reads the same with or without one: one run, offered none
             offers = args.terrain_info if terrain_label(controller, "map") == "map" else ["blind"]
-            runs += [(r, c, info) for info in dict.fromkeys(offers)]
+            for info in dict.fromkeys(offers):
+                parts.append((Row(r, c, info, args.timing, args.quick),
+                              _scenarios_for(info, offers, args.scenario, blind_only)))
     for spec in specs.values():  # ... and on a bad scenario value, before an episode runs
         for s in args.scenario:
-            EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
-    jobs = fingerprinted(Job(r, c, s, args.seed + e, args.quick, terrain_info=info, timing=args.timing)
-                         for r, c, info in runs for s in args.scenario for e in range(args.episodes))
-    records = run_sweep(jobs, out, workers=args.workers, backend=args.backend, progress=not args.no_progress)
-    keys = {j.key for j in jobs}
-    mine = [r for r in records if record_key(r) in keys]
-    print(write_reports(mine, out))
-    print(f"results: {out / 'results.jsonl'}  summary: {out / 'summary.md'}, {out / 'summary.csv'}")
-    errored = [r for r in mine if r.get("error")]
+            if is_family(s):
+                expand_family(s, spec, quick=args.quick)
+            else:
+                EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
+    seeds = [args.seed + e for e in range(args.episodes)]
+    record_run(out, sys.argv if args.argv is None else args.argv, seeds)
+    records, planned = run_benchmark(parts, seeds, out, workers=args.workers, backend=args.backend,
+                                     progress=not args.no_progress)
+    print(write_reports(records, out, planned))
+    print(f"results: {out / 'results.jsonl'}  summary: {out / 'summary.md'}, {out / 'summary.csv'}  "
+          f"report: {out / 'report.html'}")
+    errored = [r for r in records if r.get("error")]
     if errored:
-        print(f"locobench eval: {len(errored)} of {len(mine)} episodes ended in an error (scored as failures; "
+        print(f"locobench eval: {len(errored)} of {len(records)} episodes ended in an error (scored as failures; "
               f"a rerun with the same --out runs them again):", file=sys.stderr)
         for r in errored[:MAX_ERRORS_LISTED]:
             print(f"  {r['robot']} {r['controller']} {r['scenario']} seed {r['seed']}: {r['error']}", file=sys.stderr)
@@ -61,6 +85,29 @@ def _eval(args: argparse.Namespace) -> int:
             print(f"  ... and {len(errored) - MAX_ERRORS_LISTED} more (the 'error' field of results.jsonl)",
                   file=sys.stderr)
         return 1
+    return 0
+
+
+def _scenarios_for(info: str, offers: list[str], scenarios: list[str], blind_only: tuple[str, ...] | None) -> list[str]:
+    """A preset's blind rows run only its terrain scenarios when the same controller also runs with
+    the map (everything else is flat ground, where the two are the same episode)."""
+    if info != "blind" or "map" not in offers or not blind_only:
+        return list(scenarios)
+    return [s for s in scenarios if s.startswith(blind_only)]
+
+
+def _report(args: argparse.Namespace) -> int:
+    from locobench.eval.benchmark import read_families
+    from locobench.eval.report import write_reports
+    from locobench.eval.sweep import latest_records, load_results
+
+    out = Path(args.dir)
+    path = out / "results.jsonl"
+    if not path.is_file():
+        raise ValueError(f"{out} has no results.jsonl: give the --out directory of a `locobench eval` run")
+    records = latest_records(load_results(path))
+    write_reports(records, out, read_families(out))
+    print(f"wrote {out / 'summary.md'}, {out / 'summary.csv'}, {out / 'report.html'} from {len(records)} records")
     return 0
 
 
@@ -173,21 +220,31 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--robot", nargs="+", default=["quadruped", "biped"])
     e.add_argument("--controller", nargs="+", default=["all"],
                    help="names with options (convex_mpc:gait=bound), package.module:Factory[:key=value], or all")
-    e.add_argument("--scenario", nargs="+", default=DEMO_SCENARIOS, help="e.g. flat:vx=0.5 push:dv=0.5,dir=90")
-    e.add_argument("--episodes", type=int, default=1, help="episodes per case, seeds seed .. seed+episodes-1")
+    e.add_argument("--scenario", nargs="+", default=None,
+                   help="scenarios (flat:vx=0.5 push:dv=0.5,dir=90 ...) and families (push_sweep speed_sweep "
+                        "terrain_ladder mismatch, with options: push_sweep:res=0.25,max=2)")
+    e.add_argument("--episodes", type=int, default=None,
+                   help="episodes (seeds seed .. seed+episodes-1) per case; default 1, or the preset's")
+    e.add_argument("--preset", choices=sorted(PRESETS),
+                   help="quick: what make demo runs (one seed, coarse envelopes and ladders); full: the benchmark "
+                        "of RESULTS.md (5 seeds, 8 directions, every ladder and mismatch, map and blind)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--out", default="runs/eval")
     e.add_argument("--workers", type=int, default=1, help="local worker processes")
     e.add_argument("--backend", choices=["local", "ray"], default="local")
     e.add_argument("--quick", action="store_true", help="5 s flat episodes (recorded in params)")
-    e.add_argument("--terrain-info", nargs="+", choices=["map", "blind"], default=["map"],
+    e.add_argument("--terrain-info", nargs="+", choices=["map", "blind"], default=None,
                    help="what model-based controllers are given of the terrain: the map, none, or both "
                         "(each a row; a controller that uses no map, like ppo, is run once, as blind)")
     e.add_argument("--timing", choices=["sync", "realtime"], default="sync",
                    help="sync: the sim waits for act(); realtime: each command acts only after the wall "
                         "time its act() took, rounded up to physics steps")
     e.add_argument("--no-progress", action="store_true")
-    e.set_defaults(func=_eval)
+    e.set_defaults(func=_eval, argv=None)
+
+    rp = sub.add_parser("report", help="summary.md, summary.csv and report.html again from a run's results.jsonl")
+    rp.add_argument("dir", help="the --out directory of a `locobench eval` run")
+    rp.set_defaults(func=_report)
 
     b = sub.add_parser("bench", help="env step costs against raw mj_step on the same model")
     b.add_argument("--robot", nargs="+", default=["quadruped", "biped"])
@@ -238,6 +295,8 @@ def main(argv: list[str] | None = None) -> int:
     error; LOCOBENCH_TRACEBACK=1 shows the traceback instead)."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
+    if hasattr(args, "argv"):  # what the report says reproduces it
+        args.argv = ["locobench", *(sys.argv[1:] if argv is None else argv)]
     try:
         return args.func(args)
     except (ValueError, RuntimeError, OSError) as exc:

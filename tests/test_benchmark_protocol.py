@@ -17,13 +17,11 @@ from locobench.envs.locomotion_env import LocomotionEnv
 from locobench.eval.runner import run_episode
 from locobench.eval.sweep import Job, run_sweep
 
-TIMING_FIELDS = ("wall_s", "act_ms_mean", "act_ms_p95", "act_ms_max", "solve_ms_mean", "solve_ms_p95",
-                 "solve_ms_max", "solve_tick_act_ms_mean", "solve_tick_act_ms_p95", "solve_tick_act_ms_max",
-                 "command_delay_ms_mean", "command_delay_ms_max")
+TIMINGS = ("wall_s", "act_ms", "solve_ms", "solve_tick_act_ms", "command_delay_ms")  # wall-clock: differ by run
 
 
 def _without_timings(record: dict) -> dict:
-    return {k: v for k, v in record.items() if k not in TIMING_FIELDS}
+    return {k: v for k, v in record.items() if not k.startswith(TIMINGS)}
 
 
 def test_seeds_push_at_different_times_and_a_repeated_seed_repeats():

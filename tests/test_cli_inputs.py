@@ -167,7 +167,7 @@ def test_an_errored_episode_exits_non_zero_and_runs_again_on_a_rerun(tmp_path):
     flaky = [r for r in records if r["controller"].startswith("mypkg.flaky")]
     assert [bool(r["error"]) for r in flaky] == [True, False]  # the errored episode ran again
     assert len([r for r in records if r["controller"] == "stand"]) == 1  # the finished one did not
-    assert "100 (" in (out / "summary.md").read_text().split("mypkg.flaky")[1].splitlines()[0]
+    assert "| 100 [" in (out / "summary.md").read_text().split("mypkg.flaky")[1].splitlines()[0]
 
 
 def test_a_controller_from_another_package_runs_in_both_workers(tmp_path):

@@ -38,8 +38,8 @@ def test_cli_eval_stand_flat_both_robots(tmp_path):
         assert r["act_ms_p95"] > 0 and r["solve_ms_p95"] is None  # stand has no solver
     assert (tmp_path / "summary.csv").exists()
     table = (tmp_path / "summary.md").read_text()
-    assert "| stand | 100 (0.00) |" in table and "### biped" in table
-    assert "| stand |" in proc.stdout  # the table is printed
+    assert "| stand (blind) | 100 [21–100] n=1 (0.00) |" in table and "### biped" in table
+    assert "| stand (blind) |" in proc.stdout  # the table is printed
 
 
 def test_resume_skips_finished_episodes(tmp_path):
@@ -82,11 +82,11 @@ def test_parallel_workers_give_the_same_records(tmp_path):
             "flat:vx=0,duration=1", "--no-progress"]
     assert main(base + ["--out", str(tmp_path / "a")]) == 0
     assert main(base + ["--out", str(tmp_path / "b"), "--workers", "2"]) == 0
-    strip = ("wall_s", "act_ms_mean", "act_ms_p95", "act_ms_max")
+    strip = ("wall_s", "act_ms", "solve_ms", "solve_tick_act_ms", "command_delay_ms")  # wall-clock timings
     a = sorted((_records(tmp_path / "a")), key=lambda r: r["scenario"])
     b = sorted((_records(tmp_path / "b")), key=lambda r: r["scenario"])
-    assert [{k: v for k, v in r.items() if k not in strip} for r in a] == \
-           [{k: v for k, v in r.items() if k not in strip} for r in b]
+    assert [{k: v for k, v in r.items() if not k.startswith(strip)} for r in a] == \
+           [{k: v for k, v in r.items() if not k.startswith(strip)} for r in b]
 
 
 def test_push_scenario_defaults_and_impulse():

@@ -1,0 +1,29 @@
+"""--backend ray: the same sweep on a real local Ray cluster writes the same records as local workers."""
+
+from __future__ import annotations
+
+import pytest
+from locobench.eval.sweep import Job, run_sweep
+
+ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'locobench[ray]'; make test installs it)")
+
+NOT_COMPARED = ("wall_s", "act_ms", "solve_ms", "solve_tick_act_ms", "command_delay_ms")  # timings differ by run
+
+
+def _comparable(record: dict) -> dict:
+    return {k: v for k, v in record.items() if not k.startswith(NOT_COMPARED)}
+
+
+def test_a_sweep_through_ray_gives_the_records_of_local_workers(tmp_path):
+    jobs = [Job("quadruped", "stand", s, seed) for s in ("flat:vx=0,duration=1", "push:dv=0.2,dir=90,vx=0")
+            for seed in (0, 1)]
+    local = run_sweep(jobs, tmp_path / "local", workers=2, progress=False)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = run_sweep(jobs, tmp_path / "ray", backend="ray", progress=False)
+    finally:
+        ray.shutdown()
+    key = lambda r: (r["scenario"], r["seed"])  # noqa: E731
+    assert len(local) == len(remote) == 4
+    assert [_comparable(r) for r in sorted(local, key=key)] == [_comparable(r) for r in sorted(remote, key=key)]
+    assert all(r["error"] is None for r in remote)
