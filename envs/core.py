@@ -452,16 +452,29 @@ class LocomotionCore:
                                           tau_ff[i].copy()) if motor else PendingCommand(q_des[i].copy()))
                 due = max(slot.step + delay, slot.pending[-1][0] if slot.pending else 0)  # never overtakes
                 slot.pending.append((due, command))
-            self._advance(slot)
-            slot.pushes.advance(slot.step, slot.rng)
-            self._gather_one(i)
-            self.command[i] = slot.command.update(slot.step * self.physics_dt, self.rot[i], slot.rng)
+            self._advance_one(i)
         if active is None:
             self.episode_steps += 1
             self.last_action[:] = actions
         else:
             self.episode_steps[active] += 1
             self.last_action[active] = actions[active]
+
+    def hold(self) -> None:
+        """One control step of every env with no new action: the motors keep the last command (and
+        take any still pending when its time comes). The realtime runner's tick while a controller
+        is still computing."""
+        self.dq_prev[:] = self.qvel[:, self._vi]
+        for i in range(self.num_envs):
+            self._advance_one(i)
+        self.episode_steps += 1
+
+    def _advance_one(self, i: int) -> None:
+        slot = self.slots[i]
+        self._advance(slot)
+        slot.pushes.advance(slot.step, slot.rng)
+        self._gather_one(i)
+        self.command[i] = slot.command.update(slot.step * self.physics_dt, self.rot[i], slot.rng)
 
     def _advance(self, slot: Slot) -> None:
         """n_substeps physics steps; split where a push starts or ends, single steps for energy."""

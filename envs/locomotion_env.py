@@ -134,6 +134,20 @@ class LocomotionEnv(gym.Env):
             self.render()
         return bool(self.core.terminated()[0]), bool(self.core.truncated()[0])
 
+    def hold(self) -> tuple[bool, bool]:
+        """Step control_dt with no new command (the last one keeps acting); (terminated, truncated)."""
+        if not self._started:
+            raise RuntimeError("call reset() before hold()")
+        self.core.hold()
+        if self.render_mode == "human":
+            self.render()
+        return bool(self.core.terminated()[0]), bool(self.core.truncated()[0])
+
+    @property
+    def physics_step(self) -> int:
+        """Physics steps since reset."""
+        return self.core.slots[0].step
+
     def delay_steps(self, delay_s: float) -> int:
         """Physics steps that cover delay_s (a command cannot act between steps)."""
         return math.ceil(delay_s / self.core.physics_dt - 1e-9)

@@ -10,7 +10,6 @@ searches were, so the report can recompute their numbers.
 from __future__ import annotations
 
 import json
-from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -19,7 +18,7 @@ from typing import Any
 from locobench.envs.robots import load_robot
 from locobench.eval.families import LevelSearch, SearchState, expand_family, is_family, level_passes, search_state
 from locobench.eval.stats import wilson_interval
-from locobench.eval.sweep import Job, fingerprinted, load_results, record_key, run_sweep
+from locobench.eval.sweep import Job, fingerprinted, latest_records, load_results, record_key, run_sweep
 
 FAMILIES_FILE = "families.json"
 
@@ -77,12 +76,13 @@ def _fingerprinted(row: Row) -> Row:
 
 def outcome_lookup(records: list[dict[str, Any]]) -> Callable[[Planned, str], list[bool] | None]:
     """outcome(planned, scenario): the seeds' successes at that level, or None unless every seed has
-    a record."""
+    a record without an error (an episode that errored says nothing about the controller: it is run
+    again, and the search waits for it)."""
     by_key = {record_key(r): r for r in records}
 
     def outcome(p: Planned, scenario: str) -> list[bool] | None:
         found = [by_key.get(p.row.job(scenario, seed).key) for seed in p.seeds]
-        if any(r is None for r in found):
+        if any(r is None or r.get("error") for r in found):
             return None
         return [bool(r["success"]) for r in found]
 
@@ -97,16 +97,19 @@ def run_benchmark(parts: list[Part], seeds: list[int], out_dir: Path, workers: i
     out_dir.mkdir(parents=True, exist_ok=True)
     write_families(out_dir, planned)
     records = run_sweep(jobs, out_dir, workers=workers, backend=backend, progress=progress) if jobs else \
-        load_results(out_dir / "results.jsonl")
+        latest_records(load_results(out_dir / "results.jsonl"))
+    tried = {j.key for j in jobs}  # run in this call: an episode that errored again waits for the next call
     while True:
         outcome = outcome_lookup(records)
         todo = []
         for p in planned:
             state = search_state(p.search, lambda s, p=p, o=outcome: o(p, s))
             if state.next_level is not None:
-                todo += [p.row.job(p.search.scenarios[state.next_level], seed) for seed in p.seeds]
+                todo += [j for seed in p.seeds if (j := p.row.job(p.search.scenarios[state.next_level], seed)).key
+                         not in tried]
         if not todo:
             break
+        tried |= {j.key for j in todo}
         records = run_sweep(list(dict.fromkeys(todo)), out_dir, workers=workers, backend=backend, progress=progress)
     wanted = {j.key for j in jobs} | {p.row.job(s, seed).key for p in planned for s in p.search.scenarios
                                       for seed in p.seeds}
@@ -117,9 +120,10 @@ def write_families(out_dir: Path, planned: list[Planned]) -> None:
     """families.json: every search of this run (merged with those of earlier runs into the same dir)."""
     path = out_dir / FAMILIES_FILE
     entries = {json.dumps(e, sort_keys=True): e for e in read_families_raw(path)}
-    for p in planned:
+    for p in planned:  # this run's searches last, so that they are the latest (read_families)
         e = {"row": asdict(p.row), "search": asdict(p.search), "seeds": list(p.seeds)}
-        entries.setdefault(json.dumps(e, sort_keys=True), e)
+        entries.pop(json.dumps(e, sort_keys=True), None)
+        entries[json.dumps(e, sort_keys=True)] = e
     path.write_text(json.dumps(list(entries.values()), indent=1) + "\n")
 
 
@@ -136,16 +140,21 @@ def read_families_raw(path: Path) -> list[dict[str, Any]]:
 
 
 def read_families(out_dir: Path) -> list[Planned]:
-    planned = []
+    """The searches of families.json; where runs into the directory searched the same family string
+    for the same row with other seeds, the latest one."""
+    planned: dict[tuple, Planned] = {}
     for e in read_families_raw(out_dir / FAMILIES_FILE):
         try:
             s = e["search"]
             search = LevelSearch(s["family"], s["axis"], s["unit"], tuple(s["values"]), tuple(s["scenarios"]),
                                  s["search"])
-            planned.append(Planned(Row(**e["row"]), search, tuple(int(x) for x in e["seeds"])))
+            p = Planned(Row(**e["row"]), search, tuple(int(x) for x in e["seeds"]))
         except (KeyError, TypeError) as exc:
             raise ValueError(f"{out_dir / FAMILIES_FILE}: an entry is not a search ({exc})") from exc
-    return planned
+        key = (p.row, search.family, search.axis)
+        planned.pop(key, None)  # re-inserted last: the latest run's order
+        planned[key] = p
+    return list(planned.values())
 
 
 def family_results(planned: list[Planned], records: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -163,13 +172,13 @@ def family_results(planned: list[Planned], records: list[dict[str, Any]]) -> lis
             if not found:
                 continue
             wins = sum(bool(r["success"]) for r in found)
-            errors = defaultdict(list)
-            for key in ("vel_rmse", "vel_rmse_cycle"):
-                errors[key] = [r.get(key) for r in found]
             levels.append({"level": i, "value": p.search.values[i], "scenario": scen, "successes": wins,
-                           "n": len(found), "rate": wins / len(found), "passed": level_passes([bool(r["success"])
-                                                                                              for r in found]),
-                           "wilson": wilson_interval(wins, len(found)), **errors})
+                           "n": len(found), "rate": wins / len(found),
+                           "passed": level_passes([bool(r["success"]) for r in found]),
+                           "errors": sum(1 for r in found if r.get("error")),
+                           "wilson": wilson_interval(wins, len(found)),
+                           "vel_rmse": [r.get("vel_rmse") for r in found],
+                           "vel_rmse_cycle": [r.get("vel_rmse_cycle") for r in found]})
         best = state.best()
         failed_above = min((i for i in state.failed if best is None or i > best), default=None)
         rows.append({

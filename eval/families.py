@@ -32,7 +32,7 @@ PUSH_DIRECTIONS = 8
 MISMATCH_LEVELS: dict[str, tuple[float, ...]] = {  # the severities, as modelled first
     "payload": (0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
     "strength": (1.0, 0.9, 0.8, 0.7),
-    "latency": (0.0, 0.005, 0.01, 0.015, 0.02),
+    "latency": (0.0, 0.004, 0.01, 0.016, 0.02),  # whole 2 ms physics steps: what the env applies
     "noise": (0.0, 0.5, 1.0, 2.0),
     "friction": (1.0, 0.7, 0.5, 0.3),
 }
@@ -149,7 +149,8 @@ def _push_sweep(text: str, p: dict[str, Any], spec: RobotSpec, quick: bool) -> l
     for k in range(int(dirs)):
         d = round(360.0 * k / dirs, 6)
         scen = tuple(f"push:dv={v:g},dir={d:g}{extra}" for v in dvs)
-        out.append(LevelSearch(text, f"dir={d:g}", "m/s", dvs, scen, _search_of(text, p, "bisect")))
+        # a ladder: the envelope is the largest push with every smaller one survived too (DESIGN.md)
+        out.append(LevelSearch(text, f"dir={d:g}", "m/s", dvs, scen, _search_of(text, p, "ladder")))
     return out
 
 

@@ -88,8 +88,9 @@ def write_html(out_dir: Path, records: list[dict[str, Any]], rows: list[dict[str
     robots = list(dict.fromkeys(r["robot"] for r in records))
     body = ["<h1>locobench results</h1>",
             "<p>Success cells: success % [95 % Wilson interval] n=episodes (mean velocity RMSE, m/s). Families: "
-            "the hardest level passed by at least 80 % of the seeds, and the level above it that failed in "
-            "brackets. Each row says what the controller read of the terrain: <em>map</em> or <em>blind</em>.</p>"]
+            "the hardest level passed by at least 80 % of the seeds, and (fails …) the next harder level, which "
+            "did not pass. Each row says what the controller read of the terrain: <em>map</em> or "
+            "<em>blind</em>.</p>"]
     for robot in robots:
         body.append(f"<h2>{html.escape(robot)}</h2>")
         body.append(_figure(plots.push_envelope(families, robot), f"{robot}: push envelope"))

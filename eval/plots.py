@@ -38,6 +38,13 @@ def row_label(row: dict[str, Any]) -> str:
     return label if row.get("timing", "sync") == "sync" else f"{label} [{row['timing']}]"
 
 
+def _latest_family(rows: list[dict[str, Any]], kind: str, robot: str) -> list[dict[str, Any]]:
+    """The rows of one kind for a robot, of the family string searched last (two push_sweeps with
+    other resolutions in one directory would otherwise be drawn as one zig-zagging curve)."""
+    rows = [r for r in rows if r["kind"] == kind and r["robot"] == robot]
+    return [r for r in rows if r["family"] == rows[-1]["family"]] if rows else []
+
+
 def _by_label(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
     out: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
@@ -47,7 +54,7 @@ def _by_label(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
 
 def push_envelope(rows: list[dict[str, Any]], robot: str) -> bytes | None:
     """Polar plot: per direction the largest push survived, one closed curve per controller."""
-    rows = [r for r in rows if r["kind"] == "push_sweep" and r["robot"] == robot]
+    rows = _latest_family(rows, "push_sweep", robot)
     if not rows:
         return None
     plt = _pyplot()
@@ -93,7 +100,7 @@ def _grouped_bars(rows: list[dict[str, Any]], value, title: str, ylabel: str, an
 
 def terrain_ladders(rows: list[dict[str, Any]], robot: str) -> bytes | None:
     """Bars: per terrain type, the number of ladder levels crossed (annotated with the size)."""
-    rows = [r for r in rows if r["kind"] == "terrain_ladder" and r["robot"] == robot]
+    rows = _latest_family(rows, "terrain_ladder", robot)
     return _grouped_bars(rows, lambda r: 0.0 if r["best_level"] is None else r["best_level"] + 1.0,
         f"{robot}: terrain ladders (levels crossed in >= 80 % of seeds)", "levels crossed",
         lambda r: "-" if r["value"] is None else f"{r['value']:g}")
@@ -101,7 +108,7 @@ def terrain_ladders(rows: list[dict[str, Any]], robot: str) -> bytes | None:
 
 def speed_envelope(rows: list[dict[str, Any]], robot: str) -> bytes | None:
     """Bars: the largest forward and lateral speed (m/s) and yaw rate (rad/s) tracked."""
-    rows = [r for r in rows if r["kind"] == "speed_sweep" and r["robot"] == robot]
+    rows = _latest_family(rows, "speed_sweep", robot)
     return _grouped_bars(rows, lambda r: r["value"] or 0.0, f"{robot}: speed envelope (largest command tracked)",
                          "m/s (yaw: rad/s)", lambda r: "-" if r["value"] is None else f"{r['value']:g}")
 
@@ -163,7 +170,7 @@ def timing_cdfs(records: list[dict[str, Any]], robot: str, field: str = "act_ms"
 
 def mismatch_curves(rows: list[dict[str, Any]], robot: str) -> bytes | None:
     """Success rate against severity, one panel per mismatch kind, one line per controller."""
-    rows = [r for r in rows if r["kind"] == "mismatch" and r["robot"] == robot]
+    rows = _latest_family(rows, "mismatch", robot)
     if not rows:
         return None
     plt = _pyplot()

@@ -19,7 +19,7 @@ MEAN_FIELDS = ("vel_rmse", "vel_rmse_cycle", "yaw_rate_rmse", "cost_of_transport
 INTERVAL_FIELDS = ("vel_rmse", "cost_of_transport")  # with a bootstrap interval of the mean
 ROW_KEYS = ("robot", "controller", "terrain_info", "timing", "scenario")
 SUMMARY_FIELDS = [*ROW_KEYS, "episodes", "success_rate", "success_low", "success_high", "fall_rate", *MEAN_FIELDS,
-                  *(f"{k}_{b}" for k in INTERVAL_FIELDS for b in ("low", "high")), "solver_failures", "errors"]
+                  *(f"{k}_{b}" for k in INTERVAL_FIELDS for b in ("low", "high", "n")), "solver_failures", "errors"]
 FAMILY_FIELDS = ["robot", "controller", "terrain_info", "timing", "kind", "family", "axis", "unit", "value",
                  "failed_at", "seeds", "episodes", "complete"]
 
@@ -48,6 +48,7 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for k in INTERVAL_FIELDS:
             ci = bootstrap_interval([r.get(k) for r in rs])
             row[f"{k}_low"], row[f"{k}_high"] = ci if ci else (None, None)
+            row[f"{k}_n"] = sum(r.get(k) is not None for r in rs)  # episodes behind the mean (None: did not move)
         rows.append(row)
     return rows
 
@@ -89,12 +90,12 @@ def scenario_tables(rows: list[dict[str, Any]]) -> list[tuple[str, list[str], li
 
 
 def family_tables(families: list[dict[str, Any]]) -> list[tuple[str, list[str], list[list[str]]]]:
-    """Per robot and family kind: controllers x axes, each cell the number found (and the level above
-    it that failed, in brackets: the number lies between the two), with the seeds behind it."""
+    """Per robot and family string: controllers x axes, each cell the number found and the level
+    beyond it that failed (the threshold lies between the two), with the seeds behind it."""
     out = []
     for robot in dict.fromkeys(f["robot"] for f in families):
-        for kind in dict.fromkeys(f["kind"] for f in families if f["robot"] == robot):
-            fs = [f for f in families if f["robot"] == robot and f["kind"] == kind]
+        for family in dict.fromkeys(f["family"] for f in families if f["robot"] == robot):
+            fs = [f for f in families if f["robot"] == robot and f["family"] == family]
             axes = list(dict.fromkeys(f["axis"] for f in fs))
             cell = {(row_name(f), f["axis"]): f for f in fs}
             body = []
@@ -105,15 +106,14 @@ def family_tables(families: list[dict[str, Any]]) -> list[tuple[str, list[str], 
                     if f is None:
                         cells.append("")
                         continue
-                    above = f" (<{fmt(f['failed_at'], 3).rstrip('0').rstrip('.')})" if f["failed_at"] is not None \
-                        else ""
+                    fails = f" (fails {f['failed_at']:g})" if f["failed_at"] is not None else ""
                     value = "none" if f["value"] is None else f"{f['value']:g}"
-                    cells.append(f"{value}{above}{'' if f['complete'] else ' …'}")
+                    cells.append(f"{value}{fails}{'' if f['complete'] else ' …'}")
                 body.append([name, *cells])
-            unit = fs[0]["unit"] if len({f["unit"] for f in fs}) == 1 else "see axis"
+            units = {f["axis"]: f["unit"] for f in fs}
             seeds = max(f["seeds"] for f in fs)
-            title = f"{robot}: {kind} ({unit}; >= 80 % of {seeds} seed{'s' if seeds > 1 else ''} per level)"
-            out.append((title, ["controller", *axes], body))
+            title = f"{robot}: {family} (>= 80 % of {seeds} seed{'s' if seeds > 1 else ''} per level)"
+            out.append((title, ["controller", *(f"{a} ({units[a]})" for a in axes)], body))
     return out
 
 
@@ -131,8 +131,8 @@ def markdown(rows: list[dict[str, Any]], families: list[dict[str, Any]] | None =
                      "the controller read of the terrain (map or blind).\n")
         parts += [_markdown_table(*t) for t in scenario_tables(rows)]
     if families:
-        parts.append("Families: the hardest level passed by >= 80 % of seeds (< the level above it that failed); "
-                     "'none': not even the first level; '…': the search is unfinished.\n")
+        parts.append("Families: the hardest level passed by >= 80 % of seeds (fails: the next harder level, which "
+                     "did not pass); 'none': not even the first level; '…': the search is unfinished.\n")
         parts += [_markdown_table(*t) for t in family_tables(families)]
     return "\n".join(parts)
 

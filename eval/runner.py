@@ -14,7 +14,7 @@ from locobench.controllers.registry import make_controller, split_controller
 from locobench.envs.locomotion_env import LocomotionEnv
 from locobench.envs.robots import RobotSpec, load_robot
 from locobench.eval.metrics import EpisodeTrace, TrackingRule, cost_of_transport, heading_velocity
-from locobench.eval.scenarios import Scenario, parse_scenario
+from locobench.eval.scenarios import PROTOCOL_VERSION, Scenario, parse_scenario
 from locobench.eval.sensor_noise import SensorNoise
 
 GRAVITY = 9.81
@@ -54,7 +54,8 @@ def failed_record(robot: str, controller: str, scenario: str, seed: int, quick: 
         **summarise_stats(ControllerStats()),
         "state_source": "true", "terrain_info": terrain_info, "terrain_offered": terrain_info, "timing": timing,
         "wall_s": 0.0,
-        "locobench_version": locobench_version(), "quick": quick, "failure": "error", "error": error,
+        "locobench_version": locobench_version(), "protocol": PROTOCOL_VERSION, "quick": quick, "failure": "error",
+        "error": error,
     }
     return record
 
@@ -98,23 +99,31 @@ def run_episode(
     sensors = SensorNoise(scen.params.get("noise", 0.0), seed)  # what the controller reads
     state = env.robot_state()
     realtime = timing == "realtime"
-    delays: list[int] = []
+    delays: list[int] = []  # realtime: physics steps each command waited for its compute
+    busy_until, held = 0, 0  # realtime: the physics step the controller's last computation ends at
     start = state.base_pos.copy()
     ctrl.reset(spec, sensors.noisy(state))
     trace = EpisodeTrace()
-    fell, reached, timed_out, error = False, False, False, None
+    fell, reached, error = False, False, None
     next_frame = 0.0
     goal_x = env.terrain.goal_x if scen.name == "terrain" else None
     try:
         while True:
             command = env.core.command[0].copy()
-            t_act = time.perf_counter()
-            joint_command = ctrl.act(sensors.noisy(state), env.command)
-            delay_s = time.perf_counter() - t_act if realtime else 0.0
-            if realtime:
-                delays.append(env.delay_steps(delay_s))
-            # no obs/reward: the controller reads state
-            terminated, truncated = env.advance(joint_command, delay_s=delay_s)
+            if realtime and env.physics_step < busy_until:
+                # still computing the last command (a single-threaded loop falls behind): no new call
+                held += 1
+                terminated, truncated = env.hold()
+            else:
+                seen, wanted = sensors.noisy(state), env.command
+                t_act = time.perf_counter()
+                joint_command = ctrl.act(seen, wanted)
+                delay_s = time.perf_counter() - t_act if realtime else 0.0
+                if realtime:
+                    delays.append(env.delay_steps(delay_s))
+                    busy_until = env.physics_step + delays[-1]
+                # no obs/reward: the controller reads state
+                terminated, truncated = env.advance(joint_command, delay_s=delay_s)
             state = env.robot_state()
             v = heading_velocity(state.base_rot, state.base_lin_vel_world)
             trace.add(state.time, command, v[:2], float(state.base_ang_vel_world[2]))
@@ -128,7 +137,6 @@ def run_episode(
                 reached = True
                 break
             if truncated:
-                timed_out = True
                 break
     except Exception as exc:  # a crashing controller is a failed episode, not a lost sweep
         error = f"{type(exc).__name__}: {exc}"
@@ -139,7 +147,7 @@ def run_episode(
     vel_rmse, yaw_rmse = trace.tracking_rmse()
     distance = float(np.linalg.norm(state.base_pos[:2] - start[:2]))
     sim_t = env.time
-    failure = _failure(scen, trace, fell, error, reached, timed_out)
+    failure = _failure(scen, trace, fell, error, reached)
     linear_progress, yaw_progress = trace.progress()
     cycle_rmse = trace.cycle_rmse(scen.cycle_s)
     record: dict[str, Any] = {
@@ -173,9 +181,11 @@ def run_episode(
         "timing": timing,
         "command_delay_ms_mean": (1e3 * env.physics_dt * float(np.mean(delays))) if delays else 0.0,
         "command_delay_ms_max": (1e3 * env.physics_dt * max(delays)) if delays else 0.0,
+        "ticks_held": held,  # realtime: control ticks skipped because act() was still running
         **draws,
         "wall_s": time.perf_counter() - wall0,
         "locobench_version": locobench_version(),
+        "protocol": PROTOCOL_VERSION,  # what the scenario string meant (eval/scenarios.py)
         "quick": quick,
         "error": error,
     }
@@ -187,9 +197,9 @@ def run_episode(
     return record
 
 
-def _failure(scen: Scenario, trace: EpisodeTrace, fell: bool, error: str | None, reached: bool,
-             timed_out: bool) -> str | None:
-    """None if the episode did its task (README "Scenarios"), else what it missed."""
+def _failure(scen: Scenario, trace: EpisodeTrace, fell: bool, error: str | None, reached: bool) -> str | None:
+    """None if the episode did its task (README "Scenarios"), else what it missed. An episode that
+    did not fall, err or reach a terrain goal ran to its time limit."""
     name = scen.name
     if error is not None:
         return "error"
@@ -197,8 +207,6 @@ def _failure(scen: Scenario, trace: EpisodeTrace, fell: bool, error: str | None,
         return "fell"
     if name == "terrain":
         return None if reached else "timeout"
-    if not timed_out:
-        return "stopped"
     if name == "flat":
         return TRACKING.walking_failure(trace, scen.cycle_s)
     if name == "push":

@@ -15,6 +15,12 @@ from locobench.envs.robots import RobotSpec
 from locobench.envs.tasks import CommandConfig, Push, PushConfig
 from locobench.envs.terrain import TERRAIN_KEYS, TERRAIN_LADDERS, TERRAIN_TYPES, TerrainConfig, generate_terrain
 
+# The version of what a scenario string means (its episode distribution and success rule). It is part
+# of every record and of the resume key: after a change that moves results, bump it, and a results
+# directory reruns its episodes instead of mixing old and new ones. 1: before seeds varied the trial
+# and success meant tracking (no field); 2: issue 13's protocol.
+PROTOCOL_VERSION = 2
+
 PUSH_WINDOW_S = 4.0  # a push is survived when there is no fall in the 4 s after it
 FLAT_RAMP_S = 0.5  # commands ramp up from standing, so a 1 m/s step is not an impulse
 
@@ -81,7 +87,6 @@ class Scenario:
     params: dict[str, Any]
     env_kwargs: dict[str, Any] = field(compare=False)
     goal_x: float | None = None  # terrain: the base must pass this x
-    push_time_s: float | None = None  # the nominal push time (a seed adds up to one gait cycle)
     cycle_s: float = 0.5  # the robot's gait cycle: the window of the jitters and of the tracking average
 
     @property
@@ -148,7 +153,7 @@ def _push(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
     command = CommandConfig(vx=p["vx"], ramp_s=FLAT_RAMP_S, start_jitter_s=cycle)
     duration = p["t"] + cycle + p["dur"] + PUSH_WINDOW_S  # the whole window after the latest push
     kwargs = {"task": "push", "command": command, "push": push, "max_episode_s": duration, **_seed_variation(vary)}
-    return Scenario("push", "", p, kwargs, push_time_s=p["t"])
+    return Scenario("push", "", p, kwargs)
 
 
 def _terrain(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:

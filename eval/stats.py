@@ -23,13 +23,11 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
 
 
 def bootstrap_interval(values: Sequence[float], seed: int = 0, level: float = 0.95) -> tuple[float, float] | None:
-    """Percentile bootstrap interval of the mean (None without values; a point for one value).
-    Seeded, so a report is the same every time it is written."""
+    """Percentile bootstrap interval of the mean (None with fewer than two values: one value says
+    nothing about its spread). Seeded, so a report is the same every time it is written."""
     v = np.asarray([x for x in values if x is not None], dtype=np.float64)
-    if v.size == 0:
+    if v.size < 2:
         return None
-    if v.size == 1:
-        return float(v[0]), float(v[0])
     rng = np.random.default_rng(seed)
     means = v[rng.integers(0, v.size, size=(BOOTSTRAP_SAMPLES, v.size))].mean(axis=1)
     tail = 100.0 * (1.0 - level) / 2.0

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from locobench.eval.runner import failed_record, run_episode
+from locobench.eval.scenarios import PROTOCOL_VERSION
 from tqdm import tqdm
 
 
@@ -36,15 +37,16 @@ class Job:
     timing: str = "sync"  # "sync" (the sim waits for act()) or "realtime" (commands act after act()'s wall time)
 
     @property
-    def key(self) -> tuple[str, str, str, int, bool, str, str, str]:
+    def key(self) -> tuple[str, str, str, int, bool, str, str, str, int]:
         return (self.robot, self.controller, self.scenario, self.seed, self.quick, self.fingerprint,
-                self.terrain_info, self.timing)
+                self.terrain_info, self.timing, PROTOCOL_VERSION)
 
 
-def record_key(record: dict[str, Any]) -> tuple[str, str, str, int, bool, str, str, str]:
+def record_key(record: dict[str, Any]) -> tuple[str, str, str, int, bool, str, str, str, int]:
+    """A record's job (what it answers); a record of an older protocol answers no job of this one."""
     return (record["robot"], record["controller"], record["scenario"], int(record["seed"]),
             bool(record.get("quick", False)), record.get("fingerprint", ""), record.get("terrain_offered", "map"),
-            record.get("timing", "sync"))
+            record.get("timing", "sync"), int(record.get("protocol", 1)))
 
 
 def controller_fingerprint(robot: str, controller: str) -> str:
@@ -84,7 +86,7 @@ def controller_fingerprint(robot: str, controller: str) -> str:
 
 # what a line must hold to count as a record: its key, and what the summary reads first
 RECORD_FIELDS = {"robot": str, "controller": str, "scenario": str, "seed": int, "success": bool, "fell": bool}
-OPTIONAL_FIELDS = {"quick": bool, "fingerprint": str, "terrain_offered": str, "timing": str}
+OPTIONAL_FIELDS = {"quick": bool, "fingerprint": str, "terrain_offered": str, "timing": str, "protocol": int}
 
 
 def load_results(path: Path, warn: bool = True) -> list[dict[str, Any]]:
@@ -190,9 +192,14 @@ class _Worker:
         child.close()
         self.job: Job | None = None
 
-    def give(self, job: Job) -> None:
+    def give(self, job: Job) -> bool:
+        """Send a job; False if the process is gone (the job never started)."""
+        try:
+            self.conn.send(job)
+        except OSError:
+            return False
         self.job = job
-        self.conn.send(job)
+        return True
 
     def stop(self) -> None:
         try:
@@ -211,9 +218,20 @@ def _worker_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
     ctx = multiprocessing.get_context("spawn")
     queue = deque(jobs)
     pool = [_Worker(ctx) for _ in range(min(workers, len(queue)))]
+
+    def feed(k: int) -> None:
+        """Give worker k the next job, replacing the worker while it cannot take one."""
+        while queue:
+            job = queue.popleft()
+            if pool[k].give(job):
+                return
+            queue.appendleft(job)
+            pool[k].stop()
+            pool[k] = _Worker(ctx)
+
     try:
-        for worker in pool:
-            worker.give(queue.popleft())
+        for k in range(len(pool)):
+            feed(k)
         while any(w.job is not None for w in pool):
             busy = [w for w in pool if w.job is not None]
             ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
@@ -231,13 +249,14 @@ def _worker_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
                     code = worker.process.exitcode
                     yield _errored(worker.job, f"WorkerDied: the worker process running this episode ended "
                                                f"(exit code {code}) before it finished")
+                    worker.job = None
                     worker.conn.close()
-                    worker = pool[k] = _Worker(ctx)
+                    if queue:  # a fresh worker takes its place (none is needed when nothing is left)
+                        pool[k] = _Worker(ctx)
                 else:
                     yield record
-                worker.job = None
-                if queue:
-                    worker.give(queue.popleft())
+                    worker.job = None
+                feed(k)
     finally:
         for worker in pool:
             worker.stop()

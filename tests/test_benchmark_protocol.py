@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 import pytest
 from locobench.envs.locomotion_env import LocomotionEnv
+from locobench.envs.robots import load_robot
 from locobench.eval.runner import run_episode
 from locobench.eval.sweep import Job, run_sweep
 
@@ -29,12 +30,23 @@ def test_seeds_push_at_different_times_and_a_repeated_seed_repeats():
     records = [run_episode("quadruped", "stand", scenario, seed=s) for s in (0, 1, 2)]
     starts = [r["push_start_s"][0] for r in records]
     assert len(set(starts)) == 3 and all(3.0 <= t <= 3.5 for t in starts)  # within one trot cycle of 3 s
-    assert len({r["friction"] for r in records}) == 3
+    assert len({r["friction"] for r in records}) == 3 and len({r["command_start_s"] for r in records}) == 3
     assert len({round(r["distance_m"], 9) for r in records}) == 3  # three different episodes
     again = run_episode("quadruped", "stand", scenario, seed=1)
     assert _without_timings(again) == _without_timings(records[1])
     fixed = [run_episode("quadruped", "stand", scenario + ",vary=0", seed=s) for s in (0, 1)]
     assert fixed[0]["push_start_s"] == fixed[1]["push_start_s"] == [3.0]
+    # ... and the joints start off home by up to 0.02 rad, differently per seed, with no foot in the ground
+    from locobench.eval.scenarios import parse_scenario
+
+    spec = load_robot("quadruped")
+    starts = []
+    for seed in (0, 1):
+        env = LocomotionEnv(robot=spec, action_mode="motor", **parse_scenario(scenario, spec).env_kwargs)
+        env.reset(seed=seed)
+        starts.append(env.robot_state().q)
+        assert env.data.ncon == 0 or env.data.contact.dist[: env.data.ncon].min() >= -1e-9
+    assert 0 < np.abs(starts[0] - spec.q_home).max() <= 0.02 and not np.allclose(starts[0], starts[1])
 
 
 def test_standing_still_does_not_pass_a_walking_case_and_walking_does():
@@ -82,9 +94,11 @@ def test_nothing_a_controller_receives_reaches_the_hidden_step():
     assert np.all(state.terrain_height(x, 0.0) == env.terrain.floor_z)  # the map the controller gets does not
     with pytest.raises(TypeError):
         state.terrain_height(x, 0.0, include_hidden=True)
-    for array in _arrays_reachable(state) + _arrays_reachable(env.command):
-        if array.ndim == 2 and array.shape[1] == hidden.shape[1]:
-            assert not any((array == row).all(axis=1).any() for row in hidden)
+    for array in _arrays_reachable(state) + _arrays_reachable(env.command):  # in any layout
+        flat = np.asarray(array, dtype=np.float64).ravel() if array.dtype.kind in "fiu" else np.zeros(0)
+        for row in hidden:
+            windows = np.lib.stride_tricks.sliding_window_view(flat, row.size) if flat.size >= row.size else []
+            assert not any(np.array_equal(w, row) for w in windows)
     blind = LocomotionEnv(robot="quadruped", task="terrain", action_mode="motor", terrain_info="blind",
                           terrain={"type": "hidden_step", "size": 0.05})
     blind.reset(seed=0)
@@ -112,10 +126,11 @@ class _Marker:
     name = "marker"
     control_dt = 0.02
 
-    def __init__(self, spec):
+    def __init__(self, spec, sleep_s: float = SLEEP_S):
         from locobench.controllers.base import ControllerStats
         from locobench.controllers.stand import StandController
 
+        self.sleep_s = sleep_s
         self.stand = StandController()
         self.stats = ControllerStats()
         self.calls = 0
@@ -126,7 +141,7 @@ class _Marker:
     def act(self, state, command):
         import time
 
-        time.sleep(SLEEP_S)
+        time.sleep(self.sleep_s)
         out = self.stand.act(state, command)
         self.calls += 1
         out.q_des = out.q_des.copy()
@@ -163,7 +178,17 @@ def test_realtime_timing_applies_a_command_after_the_compute_it_took(monkeypatch
     lags_ms = [2.0 * (acting[k] - (k - 1) * ticks) for k in range(1, 20)]
     need = 2.0 * math.ceil(SLEEP_S / 0.002)  # 15 ms of compute, rounded up to the 2 ms physics step: 16 ms
     assert min(lags_ms) >= need and np.median(lags_ms) <= need + 4.0, lags_ms  # sleep() may overshoot a little
-    assert real["command_delay_ms_mean"] >= need
+    assert real["command_delay_ms_mean"] >= need and real["ticks_held"] == 0
+
+
+def test_a_controller_slower_than_its_control_period_is_not_called_while_it_computes():
+    """A 30 ms act() at a 20 ms period: a single-threaded loop on a robot falls behind, so the next
+    call comes only once the last command acts; the ticks in between hold the old command."""
+    slow = _Marker(None, sleep_s=0.03)
+    record = run_episode("quadruped", slow, "flat:vx=0,duration=1,vary=0", seed=0, timing="realtime")
+    ticks = round(1.0 / 0.02)
+    assert record["ticks_held"] >= ticks // 3 and slow.calls + record["ticks_held"] == ticks
+    assert record["command_delay_ms_mean"] >= 30.0
 
 
 KILLER = '''
@@ -209,3 +234,7 @@ def test_a_killed_worker_costs_only_its_episode(tmp_path, monkeypatch):
     assert result.returncode == 1, result.stderr
     lines = [json.loads(x) for x in (tmp_path / "cli" / "results.jsonl").read_text().splitlines()]
     assert sorted(bool(r["error"]) for r in lines) == [False, False, True, True]
+    again = subprocess.run(cli, capture_output=True, text=True, timeout=300)  # reruns only the two that died
+    assert again.returncode == 1
+    rerun = [json.loads(x) for x in (tmp_path / "cli" / "results.jsonl").read_text().splitlines()][len(lines):]
+    assert len(rerun) == 2 and all(r["controller"].endswith("die=1") and r["error"] for r in rerun)

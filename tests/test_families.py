@@ -86,6 +86,27 @@ def test_push_sweep_through_the_benchmark_returns_the_scripted_envelope_and_resu
     assert read_families(tmp_path) == planned  # what the report recomputes the numbers from
 
 
+def test_an_errored_level_is_run_again_and_not_scored_as_a_failure(tmp_path, monkeypatch):
+    crashed = {"once": False}
+    scripted = _scripted_episode(lambda d, seed: 1.1)
+
+    def crash_once(robot, controller, scenario, seed=0, **kw):
+        record = scripted(robot, controller, scenario, seed=seed, **kw)
+        if scenario == "push:dv=1,dir=0" and seed == 0 and not crashed["once"]:
+            crashed["once"] = True
+            record.update(success=False, error="WorkerDied: killed")
+        return record
+
+    monkeypatch.setattr(sweep, "run_episode", crash_once)
+    parts = [(Row("quadruped", "stand", "blind"), ["push_sweep:res=0.25,max=2,dirs=1"])]
+    records, planned = run_benchmark(parts, [0, 1], tmp_path, progress=False)
+    first = family_results(planned, records)[0]
+    assert not first["complete"] and first["value"] == 0.75  # waiting for the errored level, not failing it
+    records, planned = run_benchmark(parts, [0, 1], tmp_path, progress=False)  # the next call reruns it
+    second = family_results(planned, records)[0]
+    assert second["complete"] and (second["value"], second["failed_at"]) == (1.0, 1.25)
+
+
 def test_family_strings_are_checked():
     assert [s.axis for s in expand_family("push_sweep", QUAD)] == [f"dir={d}" for d in range(0, 360, 45)]
     assert len(expand_family("terrain_ladder", QUAD)) == 8
