@@ -31,7 +31,7 @@ def _eval(args: argparse.Namespace) -> int:
     from locobench.eval.benchmark import Row, run_benchmark
     from locobench.eval.families import expand_family, is_family
     from locobench.eval.report import write_reports
-    from locobench.eval.run_info import record_run
+    from locobench.eval.run_info import finish_run, record_run
     from locobench.eval.runner import terrain_label
     from locobench.eval.scenarios import parse_scenario
 
@@ -69,9 +69,15 @@ def _eval(args: argparse.Namespace) -> int:
             else:
                 EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
     seeds = [args.seed + e for e in range(args.episodes)]
-    record_run(out, sys.argv if args.argv is None else args.argv, seeds)
-    records, planned = run_benchmark(parts, seeds, out, workers=args.workers, backend=args.backend,
-                                     progress=not args.no_progress)
+    entry = record_run(out, sys.argv if args.argv is None else args.argv, seeds)
+    signal.signal(signal.SIGTERM, _interrupt)  # `kill` ends the sitting as Ctrl-C does: recorded, resumable
+    try:
+        records, planned = run_benchmark(parts, seeds, out, workers=args.workers, backend=args.backend,
+                                         progress=not args.no_progress)
+    except BaseException:  # Ctrl-C, a kill: the sitting's time still counts toward the benchmark's cost
+        finish_run(out, entry, "interrupted")
+        raise
+    finish_run(out, entry, "errors" if any(r.get("error") for r in records) else "finished")
     print(write_reports(records, out, planned))
     print(f"results: {out / 'results.jsonl'}  summary: {out / 'summary.md'}, {out / 'summary.csv'}  "
           f"report: {out / 'report.html'}")

@@ -64,10 +64,28 @@ def run_entry(argv: list[str], seeds: list[int]) -> dict[str, Any]:
     }
 
 
-def record_run(out_dir: Path, argv: list[str], seeds: list[int]) -> None:
+def record_run(out_dir: Path, argv: list[str], seeds: list[int]) -> int:
+    """Append this run's entry; returns its index (for finish_run)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     runs = read_runs(out_dir)
     runs.append(run_entry(argv, seeds))
+    (out_dir / RUN_FILE).write_text(json.dumps(runs, indent=1) + "\n")
+    return len(runs) - 1
+
+
+def finish_run(out_dir: Path, index: int, status: str) -> None:
+    """Stamp the entry with its end and wall time, so that a benchmark filled across sittings adds
+    up to its total cost (status: "finished", "errors" or "interrupted")."""
+    runs = read_runs(out_dir)
+    if not 0 <= index < len(runs):
+        return
+    end = datetime.datetime.now(datetime.timezone.utc)
+    entry = runs[index]
+    entry["ended_utc"], entry["status"] = end.isoformat(timespec="seconds"), status
+    try:
+        entry["wall_s"] = round((end - datetime.datetime.fromisoformat(entry["started_utc"])).total_seconds(), 1)
+    except (KeyError, ValueError):
+        pass
     (out_dir / RUN_FILE).write_text(json.dumps(runs, indent=1) + "\n")
 
 

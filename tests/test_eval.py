@@ -175,3 +175,15 @@ def test_a_controller_with_plain_dict_stats_is_scored():
 
     r = run_episode("quadruped", DictStats(), "flat:vx=0,duration=1")
     assert r["success"] and r["act_ms_p95"] == pytest.approx(0.5) and r["solve_ms_p95"] is None
+
+
+def test_run_json_says_what_reproduces_a_run_and_what_it_cost(tmp_path):
+    out = tmp_path / "out"
+    args = ["eval", "--robot", "quadruped", "--controller", "stand", "--scenario", "flat:vx=0,duration=0.5",
+            "--episodes", "2", "--out", str(out), "--no-progress"]
+    assert main(args) == 0 and main(args) == 0  # a second sitting into the same directory
+    runs = json.loads((out / "run.json").read_text())
+    assert len(runs) == 2 and all(r["status"] == "finished" and r["wall_s"] >= 0 for r in runs)
+    assert runs[0]["command"] == "locobench " + " ".join(args) and runs[0]["seeds"] == [0, 1]
+    assert runs[0]["libraries"]["mujoco"] and runs[0]["machine"]["cores"] >= 1
+    assert "locobench eval" in (out / "report.html").read_text()  # the report prints the commands
