@@ -76,13 +76,14 @@ def _fingerprinted(row: Row) -> Row:
 
 def outcome_lookup(records: list[dict[str, Any]]) -> Callable[[Planned, str], list[bool] | None]:
     """outcome(planned, scenario): the seeds' successes at that level, or None unless every seed has
-    a record without an error (an episode that errored says nothing about the controller: it is run
-    again, and the search waits for it)."""
+    a record that was not lost. A lost episode (its worker died: `lost` in the record) says nothing
+    about the controller: it is run again and the search waits for it. A controller that raised has
+    failed the episode, as it would have on the robot."""
     by_key = {record_key(r): r for r in records}
 
     def outcome(p: Planned, scenario: str) -> list[bool] | None:
         found = [by_key.get(p.row.job(scenario, seed).key) for seed in p.seeds]
-        if any(r is None or r.get("error") for r in found):
+        if any(r is None or r.get("lost") for r in found):
             return None
         return [bool(r["success"]) for r in found]
 
@@ -104,9 +105,8 @@ def run_benchmark(parts: list[Part], seeds: list[int], out_dir: Path, workers: i
         todo = []
         for p in planned:
             state = search_state(p.search, lambda s, p=p, o=outcome: o(p, s))
-            if state.next_level is not None:
-                todo += [j for seed in p.seeds if (j := p.row.job(p.search.scenarios[state.next_level], seed)).key
-                         not in tried]
+            todo += [j for level in state.wanted for seed in p.seeds
+                     if (j := p.row.job(p.search.scenarios[level], seed)).key not in tried]
         if not todo:
             break
         tried |= {j.key for j in todo}
@@ -168,14 +168,14 @@ def family_results(planned: list[Planned], records: list[dict[str, Any]]) -> lis
         levels = []
         for i, scen in enumerate(p.search.scenarios):
             found = [by_key.get(p.row.job(scen, seed).key) for seed in p.seeds]
-            found = [r for r in found if r is not None]
+            found = [r for r in found if r is not None and not r.get("lost")]  # what the search counts
             if not found:
                 continue
             wins = sum(bool(r["success"]) for r in found)
             levels.append({"level": i, "value": p.search.values[i], "scenario": scen, "successes": wins,
                            "n": len(found), "rate": wins / len(found),
                            "passed": level_passes([bool(r["success"]) for r in found]),
-                           "errors": sum(1 for r in found if r.get("error")),
+                           "errors": sum(1 for r in found if r.get("error")),  # controllers that raised
                            "wilson": wilson_interval(wins, len(found)),
                            "vel_rmse": [r.get("vel_rmse") for r in found],
                            "vel_rmse_cycle": [r.get("vel_rmse_cycle") for r in found]})

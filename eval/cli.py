@@ -70,21 +70,27 @@ def _eval(args: argparse.Namespace) -> int:
                 EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
     seeds = [args.seed + e for e in range(args.episodes)]
     entry = record_run(out, sys.argv if args.argv is None else args.argv, seeds)
-    signal.signal(signal.SIGTERM, _interrupt)  # `kill` ends the sitting as Ctrl-C does: recorded, resumable
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` ends the sitting as Ctrl-C does
     try:
         records, planned = run_benchmark(parts, seeds, out, workers=args.workers, backend=args.backend,
                                          progress=not args.no_progress)
-    except BaseException:  # Ctrl-C, a kill: the sitting's time still counts toward the benchmark's cost
+    except KeyboardInterrupt:  # Ctrl-C, a kill: the sitting's time still counts toward the benchmark's cost
         finish_run(out, entry, "interrupted")
         raise
+    except Exception:
+        finish_run(out, entry, "failed")
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     finish_run(out, entry, "errors" if any(r.get("error") for r in records) else "finished")
     print(write_reports(records, out, planned))
     print(f"results: {out / 'results.jsonl'}  summary: {out / 'summary.md'}, {out / 'summary.csv'}  "
           f"report: {out / 'report.html'}")
     errored = [r for r in records if r.get("error")]
     if errored:
-        print(f"locobench eval: {len(errored)} of {len(records)} episodes ended in an error (scored as failures; "
-              f"a rerun with the same --out runs them again):", file=sys.stderr)
+        print(f"locobench eval: {len(errored)} of {len(records)} episodes ended in an error (a controller that "
+              f"raised is scored as a failure; an episode lost to a dying worker is not scored; a rerun with the "
+              f"same --out runs them all again):", file=sys.stderr)
         for r in errored[:MAX_ERRORS_LISTED]:
             print(f"  {r['robot']} {r['controller']} {r['scenario']} seed {r['seed']}: {r['error']}", file=sys.stderr)
         if len(errored) > MAX_ERRORS_LISTED:
@@ -111,7 +117,14 @@ def _report(args: argparse.Namespace) -> int:
     path = out / "results.jsonl"
     if not path.is_file():
         raise ValueError(f"{out} has no results.jsonl: give the --out directory of a `locobench eval` run")
+    from locobench.eval.scenarios import PROTOCOL_VERSION
+
     records = latest_records(load_results(path))
+    old = [r for r in records if int(r.get("protocol", 1)) != PROTOCOL_VERSION]
+    if old:  # another protocol's episodes are other episodes: never one table
+        print(f"warning: left out {len(old)} record(s) of protocol versions other than {PROTOCOL_VERSION} "
+              f"(eval/scenarios.py PROTOCOL_VERSION)", file=sys.stderr)
+        records = [r for r in records if int(r.get("protocol", 1)) == PROTOCOL_VERSION]
     write_reports(records, out, read_families(out))
     print(f"wrote {out / 'summary.md'}, {out / 'summary.csv'}, {out / 'report.html'} from {len(records)} records")
     return 0

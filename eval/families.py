@@ -61,6 +61,7 @@ class SearchState:
     passed: tuple[int, ...]
     failed: tuple[int, ...]
     next_level: int | None  # None: the search is over
+    wanted: tuple[int, ...] = ()  # every level it can use now (a grid: all it lacks); next_level first
 
     def best(self) -> int | None:
         """Index of the hardest level passed below the easiest level failed (None: none passed)."""
@@ -86,14 +87,14 @@ def search_state(search: LevelSearch, outcome: Callable[[str], list[bool] | None
         (passed if level_passes(result) else failed).append(i)
         return level_passes(result)
 
-    if search.search == "grid":
+    if search.search == "grid":  # levels do not depend on each other: ask for every missing one at once
         missing = [i for i in range(n) if known(i) is None]
-        return SearchState(tuple(passed), tuple(failed), missing[0] if missing else None)
+        return SearchState(tuple(passed), tuple(failed), missing[0] if missing else None, tuple(missing))
     if search.search == "ladder":
         for i in range(n):
             ok = known(i)
             if ok is None:
-                return SearchState(tuple(passed), tuple(failed), i)
+                return SearchState(tuple(passed), tuple(failed), i, (i,))
             if not ok:
                 break
         return SearchState(tuple(passed), tuple(failed), None)
@@ -102,7 +103,7 @@ def search_state(search: LevelSearch, outcome: Callable[[str], list[bool] | None
         mid = (lo + hi) // 2
         ok = known(mid)
         if ok is None:
-            return SearchState(tuple(passed), tuple(failed), mid)
+            return SearchState(tuple(passed), tuple(failed), mid, (mid,))
         lo, hi = (mid, hi) if ok else (lo, mid)
     return SearchState(tuple(passed), tuple(failed), None)
 

@@ -39,10 +39,12 @@ def row_label(row: dict[str, Any]) -> str:
 
 
 def _latest_family(rows: list[dict[str, Any]], kind: str, robot: str) -> list[dict[str, Any]]:
-    """The rows of one kind for a robot, of the family string searched last (two push_sweeps with
-    other resolutions in one directory would otherwise be drawn as one zig-zagging curve)."""
+    """The rows of one kind for a robot, per axis of the family string searched last on it (two
+    push_sweeps with other resolutions in one directory would otherwise be drawn as one zig-zagging
+    curve; `terrain_ladder:type=stairs_up` and `...type=rough` are two axes and both stay)."""
     rows = [r for r in rows if r["kind"] == kind and r["robot"] == robot]
-    return [r for r in rows if r["family"] == rows[-1]["family"]] if rows else []
+    latest = {r["axis"]: r["family"] for r in rows}  # the last one wins
+    return [r for r in rows if r["family"] == latest[r["axis"]]]
 
 
 def _by_label(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:

@@ -75,7 +75,7 @@ def record_run(out_dir: Path, argv: list[str], seeds: list[int]) -> int:
 
 def finish_run(out_dir: Path, index: int, status: str) -> None:
     """Stamp the entry with its end and wall time, so that a benchmark filled across sittings adds
-    up to its total cost (status: "finished", "errors" or "interrupted")."""
+    up to its total cost (status: "finished", "errors", "interrupted" or "failed")."""
     runs = read_runs(out_dir)
     if not 0 <= index < len(runs):
         return

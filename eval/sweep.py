@@ -154,9 +154,13 @@ def _run(job: Job) -> dict[str, Any]:
     return {**record, "fingerprint": job.fingerprint} if job.fingerprint else record
 
 
-def _errored(job: Job, error: str) -> dict[str, Any]:
+def _errored(job: Job, error: str, lost: bool = False) -> dict[str, Any]:
+    """The record of a job that produced none. `lost`: the machine lost it (a worker died), so it says
+    nothing about the controller; otherwise the job itself failed (a controller that cannot be built)."""
     record = failed_record(job.robot, job.controller, job.scenario, job.seed, job.quick, error,
                            terrain_info=job.terrain_info, timing=job.timing)
+    if lost:
+        record["lost"] = True
     return {**record, "fingerprint": job.fingerprint} if job.fingerprint else record
 
 
@@ -168,6 +172,9 @@ def _results(jobs: list[Job], workers: int, backend: str) -> Iterator[dict[str, 
             yield _run(job)
     else:
         yield from _worker_results(jobs, workers)
+
+
+SEND_ATTEMPTS = 3
 
 
 def _worker_loop(conn: Connection) -> None:
@@ -219,19 +226,24 @@ def _worker_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
     queue = deque(jobs)
     pool = [_Worker(ctx) for _ in range(min(workers, len(queue)))]
 
-    def feed(k: int) -> None:
-        """Give worker k the next job, replacing the worker while it cannot take one."""
+    def feed(k: int) -> list[Job]:
+        """Give worker k the next job, replacing a worker that cannot take it; a job that three fresh
+        workers could not take is returned as lost, and the next one is tried."""
+        lost = []
         while queue:
             job = queue.popleft()
-            if pool[k].give(job):
-                return
-            queue.appendleft(job)
-            pool[k].stop()
-            pool[k] = _Worker(ctx)
+            for _ in range(SEND_ATTEMPTS):
+                if pool[k].give(job):
+                    return lost
+                pool[k].stop()
+                pool[k] = _Worker(ctx)
+            lost.append(job)
+        return lost
 
     try:
         for k in range(len(pool)):
-            feed(k)
+            for job in feed(k):
+                yield _errored(job, "WorkerDied: no worker process could take this episode", lost=True)
         while any(w.job is not None for w in pool):
             busy = [w for w in pool if w.job is not None]
             ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
@@ -248,7 +260,7 @@ def _worker_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
                     worker.process.join()
                     code = worker.process.exitcode
                     yield _errored(worker.job, f"WorkerDied: the worker process running this episode ended "
-                                               f"(exit code {code}) before it finished")
+                                               f"(exit code {code}) before it finished", lost=True)
                     worker.job = None
                     worker.conn.close()
                     if queue:  # a fresh worker takes its place (none is needed when nothing is left)
@@ -256,7 +268,8 @@ def _worker_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
                 else:
                     yield record
                     worker.job = None
-                feed(k)
+                for job in feed(k):
+                    yield _errored(job, "WorkerDied: no worker process could take this episode", lost=True)
     finally:
         for worker in pool:
             worker.stop()
@@ -276,7 +289,7 @@ def _ray_results(jobs: list[Job]) -> Iterator[dict[str, Any]]:
         try:
             yield ray.get(done[0])
         except Exception as exc:  # the worker died (ray.exceptions.WorkerCrashedError, ...): only this episode
-            yield _errored(job, f"{type(exc).__name__}: {exc}")
+            yield _errored(job, f"{type(exc).__name__}: {exc}", lost=True)
 
 
 def fingerprinted(jobs: Iterable[Job]) -> list[Job]:

@@ -187,3 +187,33 @@ def test_run_json_says_what_reproduces_a_run_and_what_it_cost(tmp_path):
     assert runs[0]["command"] == "locobench " + " ".join(args) and runs[0]["seeds"] == [0, 1]
     assert runs[0]["libraries"]["mujoco"] and runs[0]["machine"]["cores"] >= 1
     assert "locobench eval" in (out / "report.html").read_text()  # the report prints the commands
+
+
+def test_a_killed_eval_records_its_sitting_as_interrupted(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "locobench.eval.cli", "eval", "--robot", "quadruped", "--controller", "stand",
+           "--scenario", "flat:vx=0,duration=120", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "run.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.0)  # inside the episode
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=120) != 0
+    run = json.loads((out / "run.json").read_text())[-1]
+    assert run["status"] == "interrupted" and run["wall_s"] >= 1.0
+
+
+def test_report_leaves_out_records_of_another_protocol(tmp_path, capsys):
+    from locobench.eval.runner import failed_record
+
+    old = {**failed_record("quadruped", "stand", "flat:vx=0", 0, False, None), "success": True, "error": None}
+    del old["protocol"]  # written before the protocol had a version
+    new = {**failed_record("quadruped", "stand", "flat:vx=0", 1, False, None), "success": False, "error": None}
+    (tmp_path / "results.jsonl").write_text(json.dumps(old) + "\n" + json.dumps(new) + "\n")
+    assert main(["report", str(tmp_path)]) == 0
+    assert "left out 1 record" in capsys.readouterr().err
+    assert "| stand (map) | 0 [0–79] n=1" in (tmp_path / "summary.md").read_text()

@@ -80,7 +80,7 @@ def test_push_sweep_through_the_benchmark_returns_the_scripted_envelope_and_resu
     found = {f["axis"]: (f["value"], f["failed_at"]) for f in family_results(planned, records)}
     assert found == {"dir=0": (1.0, 1.25), "dir=90": (0.5, 0.75), "dir=180": (0.5, 0.75), "dir=270": (0.5, 0.75)}
     lines = (tmp_path / "results.jsonl").read_text().count("\n")
-    assert lines == len(records) and lines <= 4 * 4 * 5  # bisection: at most 4 levels per direction
+    assert lines == len(records) and lines == 5 * (5 + 3 * 3)  # a ladder climbs to the first failing level
     again, _ = run_benchmark(*args, progress=False)  # everything is in results.jsonl: nothing runs again
     assert (tmp_path / "results.jsonl").read_text().count("\n") == lines and len(again) == len(records)
     assert read_families(tmp_path) == planned  # what the report recomputes the numbers from
@@ -94,7 +94,7 @@ def test_an_errored_level_is_run_again_and_not_scored_as_a_failure(tmp_path, mon
         record = scripted(robot, controller, scenario, seed=seed, **kw)
         if scenario == "push:dv=1,dir=0" and seed == 0 and not crashed["once"]:
             crashed["once"] = True
-            record.update(success=False, error="WorkerDied: killed")
+            record.update(success=False, error="WorkerDied: killed", lost=True)
         return record
 
     monkeypatch.setattr(sweep, "run_episode", crash_once)
@@ -105,6 +105,23 @@ def test_an_errored_level_is_run_again_and_not_scored_as_a_failure(tmp_path, mon
     records, planned = run_benchmark(parts, [0, 1], tmp_path, progress=False)  # the next call reruns it
     second = family_results(planned, records)[0]
     assert second["complete"] and (second["value"], second["failed_at"]) == (1.0, 1.25)
+
+
+def test_a_controller_that_raises_fails_its_level_and_a_grid_runs_every_level(tmp_path, monkeypatch):
+    scripted = _scripted_episode(lambda d, seed: 1.0)
+
+    def raises_at_02(robot, controller, scenario, seed=0, **kw):
+        record = scripted(robot, controller, scenario, seed=seed, **kw)
+        if "payload=0.2" in scenario:  # deterministic: the controller raises every time
+            record.update(success=False, fell=False, failure="error", error="RuntimeError: solver blew up")
+        return record
+
+    monkeypatch.setattr(sweep, "run_episode", raises_at_02)
+    parts = [(Row("quadruped", "stand", "blind"), ["mismatch:kind=payload"])]
+    records, planned = run_benchmark(parts, [0, 1], tmp_path, progress=False)
+    result = family_results(planned, records)[0]
+    assert result["complete"] and [lv["passed"] for lv in result["levels"]] == [True, True, False, True, True, True]
+    assert (result["value"], result["failed_at"]) == (0.1, 0.2)
 
 
 def test_family_strings_are_checked():
