@@ -240,7 +240,7 @@ class LocomotionCore:
         self.num_envs = n = num_envs
         self.physics_dt = float(cfg.physics_dt or spec.model.opt.timestep)
         self.n_substeps = round(cfg.control_dt / self.physics_dt)
-        self.latency_steps = math.ceil(cfg.command_latency_s / self.physics_dt - 1e-9)
+        self.latency_steps = self.delay_steps(cfg.command_latency_s)
         if self.n_substeps < 1 or abs(self.n_substeps * self.physics_dt - cfg.control_dt) > 1e-9:
             raise ValueError(f"control_dt {cfg.control_dt} must be a multiple of the physics step {self.physics_dt}")
         self.control_dt = self.n_substeps * self.physics_dt
@@ -293,6 +293,10 @@ class LocomotionCore:
         self._gather_foot_z = clock is not None and cfg.reward is not None  # only the clock's rewards read it
         self._obs_scales = actor_scales(cfg.observation, nj, nj, clock is not None)
         self.reward_terms = np.zeros((n, 0))  # (N, n_terms) of the last step; names: rewards.term_dict
+
+    def delay_steps(self, delay_s: float) -> int:
+        """Physics steps that cover delay_s (a command cannot act between steps)."""
+        return math.ceil(delay_s / self.physics_dt - 1e-9)
 
     # ---- copies (deepcopy, pickle, spawn) -----------------------------------------------------
     def __getstate__(self) -> dict:

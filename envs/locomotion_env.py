@@ -150,7 +150,7 @@ class LocomotionEnv(gym.Env):
 
     def delay_steps(self, delay_s: float) -> int:
         """Physics steps that cover delay_s (a command cannot act between steps)."""
-        return math.ceil(delay_s / self.core.physics_dt - 1e-9)
+        return self.core.delay_steps(delay_s)
 
     def episode_draws(self) -> dict[str, Any]:
         """What this episode's seed drew that a record should show: the ground friction, the push
