@@ -99,6 +99,15 @@ class LegKinematics:
         mujoco.mj_subtreeVel(self.model, self.data)
         return self.data.subtree_linvel[self.spec.torso_id].copy()
 
+    @property
+    def mass_matrix(self) -> np.ndarray:
+        """(nv, nv) joint-space inertia (armature included) at the last update()."""
+        return self._mass
+
+    def foot_jacobian(self, leg: int) -> np.ndarray:
+        """(6, nv) linear and angular velocity of the foot site per generalized velocity (world)."""
+        return self._jac[leg]
+
     def leg_jacobian(self, leg: int) -> np.ndarray:
         """(rows, joints of the leg): foot linear (and angular) velocity per joint velocity."""
         return self._jac[leg, : self.rows][:, self._dofs[leg]]

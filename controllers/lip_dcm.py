@@ -8,10 +8,16 @@ after a short double support. Every tick:
    offset from the new foot; a push moves the footstep in the push direction;
 2. the ZMP stays at the support foot, nudged toward the DCM error (ankle strategy) inside the sole;
    the LIP turns it into the CoM acceleration w^2 (c - p);
-3. the whole-body layer: height PD and torso-orientation PD give the net wrench about the CoM, the
-   wrench QP (controllers/wrench_qp.py) spreads it over the stance soles (CoP inside each sole), and
-   the legs apply it with -J^T w + bias; the swing foot follows controllers/swing.py with
-   Cartesian PD + gravity compensation, scaled as a whole into the torque limits.
+3. the whole-body layer (controllers/whole_body_qp.py): one inverse-dynamics QP on the full model
+   meets the LIP's CoM acceleration (plus a height PD), a torso PD to level at the heading, the
+   swing sole's trajectory (controllers/swing.py, with an acceleration PD) and still stance soles,
+   with each sole's wrench inside its friction pyramid and CoP limits and every torque inside the
+   motors' torque-speed envelope. The walk is 6 cm below home's CoM height: bent knees keep the
+   swing leg off its straight-knee singularity.
+
+Against the earlier layer (a wrench QP for the soles, a Cartesian J^T PD for the swing sole), on
+the same footsteps and 10 seeds of each of the LIP/DCM issue's seven cases: 60/70 episodes succeed
+against 49/70, and vel_rmse at vx 0.3 is 0.085 against 0.102 (medians; BENCHMARKS.md).
 
 The quadruped's `lip_dcm` is the two-stage scheme of controllers/lip_zmp.py; `make_lip_dcm` picks
 by the number of legs.
@@ -19,7 +25,6 @@ by the number of legs.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -29,10 +34,10 @@ from locobench.controllers.base import ControllerStats
 from locobench.controllers.leg_control import LegKinematics, SwingGains, scale_into_limits
 from locobench.controllers.lip import StepAdjustment, StepAdjustmentConfig, dcm, lip_omega, nominal_dcm_offset
 from locobench.controllers.mpc_qp import ForceQPConfig
-from locobench.controllers.options import check, check_each, configure
+from locobench.controllers.options import check, configure
 from locobench.controllers.srb import GRAVITY, rot_z, rotation_error
 from locobench.controllers.swing import swing_point
-from locobench.controllers.wrench_qp import WrenchQP, torso_moment
+from locobench.controllers.whole_body_qp import WholeBodyQP, WholeBodyTasks, WholeBodyWeights
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import Command, JointCommand, RobotState
 
@@ -41,15 +46,16 @@ LEFT, RIGHT = 0, 1
 
 @dataclass(frozen=True)
 class LipDcmConfig:
-    # 0.3 s steps with the feet 0.14 m apart (home: 0.20): the lateral sway of the DCM walk is most
-    # of the velocity error (vx 0.3: lateral RMS 0.117 -> 0.079 m/s with 0.3 s and 0.15 m; with
-    # 0.14 m the scenario's vel_rmse is 0.098, measured)
+    # 0.3 s steps with the feet 0.11 m apart (home: 0.236): the lateral sway of the DCM walk is most
+    # of the velocity error (vx 0.3 over 5 seeds: vel_rmse 0.126 at 0.14 m, 0.101-0.104 at 0.12 m,
+    # 0.082-0.088 at 0.11 m with width_min 0.09; measured)
     step_time: float = 0.3  # s, nominal, touch-down to touch-down
-    step_width: float | None = 0.14  # m between the feet, sideways; None: as they stand at home
+    step_width: float | None = 0.11  # m between the feet, sideways; None: as they stand at home
     double_support: float = 0.06  # s at the start of each step with both feet down
     start_s: float = 0.6  # s of double support before the first step, moving the DCM over the first support foot
     step_adjustment: bool = True  # False: nominal footsteps and timing (ankle strategy only)
-    adjustment: StepAdjustmentConfig = field(default_factory=StepAdjustmentConfig)
+    # width_min 0.09: 3 cm between the 6 cm soles, below the nominal width (0.12 made the nominal step infeasible)
+    adjustment: StepAdjustmentConfig = field(default_factory=lambda: StepAdjustmentConfig(width_min=0.09))
     freeze_before_touchdown: float = 0.1  # s: the footstep stops moving this long before touch-down
     velocity_ki: float = 3.0  # 1/s, integral action on the heading-frame velocity error (steps and DCM offsets)
     velocity_integral_max: float = 0.4  # m/s (vx 0.3: mean deficit 0.061 -> 0.008 m/s with 3.0 / 0.4)
@@ -58,6 +64,10 @@ class LipDcmConfig:
     # k of p = u0 + k (xi - xi_ref) in single support: k > 1 makes the DCM error decay at (k - 1) w
     ankle_gain: float = 2.0
     sole_margin: float = 0.01  # m, kept between the planned ZMP and the sole's edge
+    # m: the walking CoM is this far below home's. At home height the stance knee straightened to
+    # 0-0.1 rad walking at 0.3 m/s, the torso rolled 8 degrees and the robot fell; 0.06 keeps the knees
+    # at 1.1 rad (0.03: 0.5-0.9 rad, vel_rmse 0.16; measured on seed 0)
+    com_lowering: float = 0.06
     height_kp: float = 100.0  # 1/s^2, CoM height
     height_kd: float = 20.0
     torso_kp: float = 100.0  # 1/s^2
@@ -67,26 +77,18 @@ class LipDcmConfig:
     early_touchdown: float = 0.8  # a swing foot in contact after this fraction of its swing has landed
     mu: float = 0.6
     fz_max: float = 2.0  # per foot, in units of m g
-    # force rows before moment rows: the CoM moves by the net force alone, so a torso-moment demand
-    # that the soles cannot also meet must not take force from the LIP. With (1, 1, 1, 2, 2, 1) the
-    # DCM outran every 0.4 m/s push; the biped's push and hidden-step results over the force weight w
-    # (moments 1) are in the LIP/DCM issue note: 20 passes all, its neighbours fail one or two
-    wrench_weights: tuple[float, ...] = (20.0, 20.0, 20.0, 1.0, 1.0, 1.0)
-    r_weight: float = 1e-4
-    # a biped leg is ~5 kg at the foot: the quadruped's (700, 7) is near undamped there and lands
-    # the foot centimetres off target; these give about 0.7 damping
+    whole_body: WholeBodyWeights = field(default_factory=WholeBodyWeights)
+    # the swing sole's acceleration PD (1/s^2, 1/s): critically damped at 20 rad/s
+    swing_accel_kp: float = 400.0
+    swing_accel_kd: float = 40.0
+    swing_rot_kp: float = 400.0
+    swing_rot_kd: float = 40.0
+    posture_kp: float = 100.0  # 1/s^2, the joint-acceleration regulariser toward home
+    posture_kd: float = 20.0
+    # the fallback's Cartesian swing PD (N/m, N s/m) when the whole-body QP fails: about 0.7 damping
+    # on the ~5 kg a biped leg weighs at the foot
     swing: SwingGains = field(default_factory=lambda: SwingGains(kp=(1500.0, 1500.0, 800.0), kd=(80.0, 80.0, 50.0),
                                                                  kp_rot=60.0, kd_rot=3.0))
-    # the swing sole held level by the hip-yaw and ankle joints alone: as a Cartesian foot moment
-    # through J^T (every leg joint) the G1-shaped leg's moment-to-force coupling drove the lifting
-    # foot down (a 5-8 N m pitch moment cost ~30 m/s^2 of its lift, measured) and it scuffed.
-    # vx 0.3: vel_rmse 0.107 -> 0.097, touch-down speed 0.50 -> 0.33 m/s, envelope 0.005 -> 0.001
-    swing_orientation_joints: bool = True
-    # per axis, the share of the swing trajectory's acceleration fed forward through the leg's
-    # (base-held) inertia. Off: on this robot the heavy leg's reaction pitches and rolls the torso,
-    # which the 0.17 x 0.06 m sole cannot hold (vx 0.3 with (1, 1, 1): torso rate RMS 0.2 -> 1.5
-    # rad/s, envelope 0.27, vel_rmse 0.45; (0, 0, 0.5) alone: vel_rmse 0.15; measured)
-    swing_feedforward: tuple[float, float, float] = (0.0, 0.0, 0.0)
     control_dt: float = 0.002
 
     def __post_init__(self) -> None:
@@ -97,16 +99,16 @@ class LipDcmConfig:
         check(o, "start_s", self.start_s, 0.0, 10.0)
         check(o, "freeze_before_touchdown", self.freeze_before_touchdown, 0.0, self.step_time)
         for name in ("velocity_ki", "velocity_integral_max", "velocity_integral_window", "dcm_gain", "ankle_gain",
-                     "height_kp", "height_kd", "torso_kp", "torso_kd", "r_weight"):
+                     "height_kp", "height_kd", "torso_kp", "torso_kd", "swing_accel_kp", "swing_accel_kd",
+                     "swing_rot_kp", "swing_rot_kd", "posture_kp", "posture_kd"):
             check(o, name, getattr(self, name), 0.0)
         check(o, "sole_margin", self.sole_margin, 0.0, 0.1)
+        check(o, "com_lowering", self.com_lowering, 0.0, 0.3)
         check(o, "swing_height", self.swing_height, 0.0, 0.5)
         check(o, "touchdown_depth", self.touchdown_depth, 0.0, 0.1)
         check(o, "early_touchdown", self.early_touchdown, 0.0, 1.0, low_open=True)
         check(o, "mu", self.mu, 0.0, 2.0, low_open=True)
         check(o, "fz_max", self.fz_max, 0.0, 10.0, low_open=True)
-        check_each(o, "wrench_weights", self.wrench_weights, 6, 0.0, low_open=True)
-        check_each(o, "swing_feedforward", self.swing_feedforward, 3, 0.0, 1.0)
         check(o, "control_dt", self.control_dt, 0.0, 0.1, low_open=True)
 
 
@@ -121,15 +123,12 @@ class LipDcmBiped:
         self.control_dt = cfg.control_dt
         self.stats = ControllerStats()
         self.mass = spec.total_mass
-        self.com_height = spec.nominal_height + float(spec.com_offset_home[2])
+        self.com_height = spec.nominal_height + float(spec.com_offset_home[2]) - cfg.com_lowering
         self.omega = lip_omega(self.com_height)
         feet = spec.foot_pos_home
         self.step_width = cfg.step_width or float(feet[LEFT, 1] - feet[RIGHT, 1])
         self.half_sole = spec.foot_size[0][:2] - cfg.sole_margin
         self.adjust = StepAdjustment(cfg.adjustment, self.omega)
-        self._swing_position_gains = dataclasses.replace(cfg.swing, kp_rot=0.0, kd_rot=0.0)
-        names = [n.split("_", 1)[1] for n in spec.joint_names[spec.leg_joint_slices[LEFT]]]
-        self._orientation_joints = [i for i, n in enumerate(names) if n in ("hip_yaw", "ankle_pitch", "ankle_roll")]
 
     # ---- Controller protocol ------------------------------------------------------------------
     def reset(self, spec: RobotSpec, state: RobotState) -> None:
@@ -140,8 +139,8 @@ class LipDcmBiped:
         half = self.spec.foot_size[0]
         qp_cfg = ForceQPConfig(horizon=1, n_feet=2, per_foot=6, mu=cfg.mu, fz_max=cfg.fz_max * self.mass * GRAVITY,
                                sole_half_length=float(half[0]), sole_half_width=float(half[1]),
-                               r_weight=cfg.r_weight, weight=self.mass * GRAVITY, input_scale=10.0)
-        self.qp = WrenchQP(qp_cfg, np.asarray(cfg.wrench_weights))
+                               weight=self.mass * GRAVITY, input_scale=10.0)
+        self.wbc = WholeBodyQP(self.kin, qp_cfg, cfg.whole_body, cfg.control_dt)
         self.support = RIGHT  # the first step stands on the right foot and swings the left
         self.step_start = state.time + cfg.start_s  # the start phase ends where a step would begin
         self.step_duration = cfg.step_time
@@ -279,63 +278,61 @@ class LipDcmBiped:
     # ---- whole-body layer ---------------------------------------------------------------------
     def _whole_body(self, state: RobotState, com: np.ndarray, com_vel: np.ndarray, zmp: np.ndarray,
                     stance: np.ndarray) -> JointCommand:
+        """The whole-body QP's torques for the LIP's CoM acceleration toward `zmp`, a level torso at
+        the heading, the swing sole on its trajectory and the stance soles still; on a solver
+        failure (counted) the fallback's."""
         cfg, spec = self.config, self.spec
-        acc = np.zeros(3)
-        acc[:2] = self.omega**2 * (com[:2] - zmp)
+        com_acc = np.zeros(3)
+        com_acc[:2] = self.omega**2 * (com[:2] - zmp)
         z_ref = self.ground_z + self.com_height
-        acc[2] = cfg.height_kp * (z_ref - com[2]) - cfg.height_kd * com_vel[2]
-        rot = state.base_rot
-        inertia = rot @ spec.composite_inertia_home @ rot.T
-        moment = torso_moment(inertia, rot, rot_z(self.heading), rot @ state.base_ang_vel_body, cfg.torso_kp,
-                              cfg.torso_kd)
-        wrench = np.concatenate([self.mass * (acc + np.array([0.0, 0.0, GRAVITY])), moment])
-        foot_yaw = np.array([np.arctan2(r[1, 0], r[0, 0]) for r in state.foot_rot])
+        com_acc[2] = cfg.height_kp * (z_ref - com[2]) - cfg.height_kd * com_vel[2]
+        torso = (cfg.torso_kp * rotation_error(state.base_rot, rot_z(self.heading))
+                 - cfg.torso_kd * state.base_ang_vel_world)
+        feet = np.zeros((2, 6))
+        for leg in np.flatnonzero(~stance):
+            p, v, a = self._swing_target(state, leg)
+            feet[leg, :3] = (a + cfg.swing_accel_kp * (p - state.foot_pos[leg])
+                             + cfg.swing_accel_kd * (v - state.foot_vel[leg]))
+            foot_omega = self.kin.foot_jacobian(leg)[3:] @ self.kin.data.qvel
+            feet[leg, 3:] = (cfg.swing_rot_kp * rotation_error(state.foot_rot[leg], rot_z(self.heading))
+                             - cfg.swing_rot_kd * foot_omega)
+        posture = cfg.posture_kp * (spec.q_home - state.q) - cfg.posture_kd * state.dq
+        low, high = spec.torque_envelope(state.dq)
         t_qp = time.perf_counter()
-        result = self.qp.solve(com, state.foot_pos, stance, foot_yaw, wrench)
+        result = self.wbc.solve(state, WholeBodyTasks(stance, com_acc, torso, feet, posture), low, high)
         self.stats.solve_ms.append((time.perf_counter() - t_qp) * 1e3)
         self.stats.solver_iterations.append(result.iterations)
-        forces = result.inputs
-        if not result.ok:  # counted, and answered by the weight over the stance feet, CoP centred
+        tau = result.tau if result.ok else self._fallback_torques(state, stance, low, high)
+        if not result.ok:
             self.stats.solver_failures += 1
-            forces = np.zeros((2, 6))
-            forces[stance, 2] = self.mass * GRAVITY / stance.sum()
-        tau = np.zeros(spec.n_joints)
-        for i, joints in enumerate(spec.leg_joint_slices):
-            if stance[i]:
-                tau[joints] = self.kin.stance_torque(i, forces[i])
-            else:
-                tau[joints] = self._swing_torque(state, i)
         zeros = np.zeros(spec.n_joints)
         return JointCommand(state.q.copy(), zeros, zeros, zeros, tau)
 
-    def _swing_torque(self, state: RobotState, leg: int) -> np.ndarray:
+    def _fallback_torques(self, state: RobotState, stance: np.ndarray, low: np.ndarray,
+                          high: np.ndarray) -> np.ndarray:
+        """The weight shared by the stance soles (CoP centred) through -J^T w + bias, and a Cartesian
+        PD on the swing sole scaled as a whole into the envelope: one tick without the QP."""
+        tau = np.zeros(self.spec.n_joints)
+        for leg, joints in enumerate(self.spec.leg_joint_slices):
+            if stance[leg]:
+                wrench = np.zeros(6)
+                wrench[2] = self.mass * GRAVITY / stance.sum()
+                tau[joints] = self.kin.stance_torque(leg, wrench)
+            else:
+                p, v, _ = self._swing_target(state, leg)
+                swing = self.kin.swing_torque(leg, state, p, v, self.config.swing, rot_des=rot_z(self.heading))
+                tau[joints] = scale_into_limits(swing, low[joints], high[joints])
+        return tau
+
+    def _swing_target(self, state: RobotState, leg: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity, acceleration (world) of the swing sole's trajectory now."""
         cfg = self.config
         swing_s = max(self.step_duration - cfg.double_support, 1e-3)
         t = min(state.time - self.step_start - cfg.double_support, swing_s)
         ground = (float(state.terrain_height(*self.footstep)) if state.terrain_height is not None
                   else self.ground_z)
         target = np.array([self.footstep[0], self.footstep[1], ground - cfg.touchdown_depth])
-        p, v, a = swing_point(self.liftoff[leg], target, cfg.swing_height, swing_s, t)
-        if cfg.swing_orientation_joints:
-            tau = self.kin.swing_torque(leg, state, p, v, self._swing_position_gains)
-            jac = self.kin.leg_jacobian(leg)[3:]
-            omega = state.base_ang_vel_world + jac @ state.dq[self.spec.leg_joint_slices[leg]]
-            moment = (cfg.swing.kp_rot * rotation_error(state.foot_rot[leg], rot_z(self.heading))
-                      - cfg.swing.kd_rot * omega)
-            own = self._orientation_joints
-            tau[own] += jac[:, own].T @ moment
-        else:
-            tau = self.kin.swing_torque(leg, state, p, v, cfg.swing, rot_des=rot_z(self.heading))
-        if any(cfg.swing_feedforward):
-            wrench = self.kin.foot_inertia(leg) @ np.concatenate([np.asarray(cfg.swing_feedforward) * a, np.zeros(3)])
-            tau = tau + self.kin.leg_jacobian(leg).T @ wrench
-        # inside the envelope at the joints' speeds, not the torque limit at rest: scaled to the static
-        # limits, joints near their rated speed were still clipped one by one, the lift went with the
-        # travel and the recovery steps after 0.35-0.45 m/s backward pushes scuffed (all three fell;
-        # now all survive, measured)
-        low, high = self.spec.torque_envelope(state.dq)
-        joints = self.spec.leg_joint_slices[leg]
-        return scale_into_limits(tau, low[joints], high[joints])
+        return swing_point(self.liftoff[leg], target, cfg.swing_height, swing_s, t)
 
 
 def make_lip_dcm(spec: RobotSpec, **options) -> object:

@@ -39,9 +39,10 @@ def rot_zyx(rpy: np.ndarray) -> np.ndarray:
 
 
 def rotation_error(rot: np.ndarray, rot_des: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector from rot to rot_des for small errors (0.5 sum_i r_i x r_des_i)."""
-    return 0.5 * (np.cross(rot[:, 0], rot_des[:, 0]) + np.cross(rot[:, 1], rot_des[:, 1])
-                  + np.cross(rot[:, 2], rot_des[:, 2]))
+    """World-frame rotation vector from rot to rot_des for small errors (0.5 sum_i r_i x r_des_i,
+    which is the vee of the skew part of rot_des rot^T: one 3x3 product instead of three crosses)."""
+    m = rot_des @ rot.T
+    return 0.5 * np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
 
 
 def rpy_from_rot(rot: np.ndarray) -> np.ndarray:

@@ -123,16 +123,41 @@ def test_wrench_qp_reproduces_a_feasible_wrench_and_keeps_the_cop_in_the_soles()
     assert np.hypot(f[0], f[1]) <= 0.6 * math.sqrt(2) * f[2]
 
 
-# the nominal episode (vary=0): with the seed's variation the biped's lip_dcm is fragile when the
-# command arrives late in its 0.6 s start phase (seeds 0, 3, 4 of 5 fail at vx=0.3; the benchmark's
-# results say so), which is the controller's to fix, not this test's to hide
-@pytest.mark.parametrize("robot, scenario", [("biped", "flat:vx=0.3,duration=6,vary=0"),
+@pytest.mark.parametrize("robot, scenario", [("biped", "flat:vx=0.3,duration=6"),
                                              ("quadruped", "flat:vx=0.5,duration=6")])
 def test_lip_dcm_walks_both_robots(robot, scenario):
     record = run_episode(robot, "lip_dcm", scenario, seed=0)
     assert record["success"] and not record["fell"], record
     assert record["distance_m"] > 0.5 * (0.3 if robot == "biped" else 0.5) * 6
     assert record["solver_failures"] == 0
+
+
+def test_biped_swing_sole_clears_the_ground_by_the_planned_height():
+    """Every swing of the biped walking at 0.3 m/s lifts its sole to at least 75 % of swing_height.
+    The Cartesian J^T swing of the nearly straight G1-shaped leg reached 12-14 mm of 60 mm and
+    scuffed; the whole-body QP gives the sole the acceleration its trajectory asks for."""
+    from locobench.envs.locomotion_env import LocomotionEnv
+    from locobench.eval.scenarios import parse_scenario
+
+    ctrl = make_controller("lip_dcm", "biped")
+    spec = ctrl.spec
+    scen = parse_scenario("flat:vx=0.3,duration=4", spec)
+    env = LocomotionEnv(robot=spec, action_mode="motor", control_dt=ctrl.control_dt, **scen.env_kwargs)
+    env.reset(seed=0)
+    state = env.robot_state()
+    ctrl.reset(spec, state)
+    apex: dict[tuple[int, float], float] = {}  # (swing leg, step start) -> highest sole point
+    fell = False
+    while state.time < 4.0 and not fell:
+        fell, _ = env.advance(ctrl.act(state, env.command))
+        state = env.robot_state()
+        if not ctrl.starting and state.time - ctrl.step_start > ctrl.config.double_support:
+            key = (ctrl.swing_leg, round(ctrl.step_start, 3))
+            apex[key] = max(apex.get(key, -1.0), float(state.foot_pos[ctrl.swing_leg, 2]))
+    assert not fell
+    heights = list(apex.values())[:-1]  # the last swing may be cut by the episode's end
+    assert len(heights) >= 8, heights
+    assert min(heights) >= 0.75 * ctrl.config.swing_height, heights
 
 
 def test_step_adjustment_is_what_saves_a_sideways_push():
@@ -161,16 +186,6 @@ def test_step_adjustment_is_what_saves_a_sideways_push():
         outcome[adjust] = (max(offsets, default=0.0), fell)
     assert outcome[True][0] > 0.03 and not outcome[True][1]  # stepped toward the push (+y) and stayed up
     assert abs(outcome[False][0]) < 0.005 and outcome[False][1]  # nominal footsteps: fell
-
-
-def test_force_first_wrench_weights_are_what_save_a_0p4_push():
-    """The biped's 0.4 m/s sideways push: with the force rows of the wrench QP weighted above the
-    moment rows the CoM gets the LIP's force and the robot recovers; with moments first (the old
-    weights) the torso PD takes force from the LIP, the DCM outruns the plan and it falls."""
-    ok = run_episode("biped", "lip_dcm", "push:dv=0.4,dir=90,vary=0", seed=0)  # the phase it was measured at
-    assert ok["success"] and ok["solver_failures"] == 0, ok
-    old = make_controller("lip_dcm", "biped", wrench_weights=(1.0, 1.0, 1.0, 2.0, 2.0, 1.0))
-    assert not run_episode("biped", old, "push:dv=0.4,dir=90,vary=0", seed=0)["success"]
 
 
 def test_swing_torques_are_scaled_as_a_whole_into_the_limits():
