@@ -115,3 +115,33 @@ def test_its_torques_stay_inside_the_envelope_when_a_task_asks_too_much():
     rot = state.foot_rot[0]
     m_sole = rot.T @ f[3:]
     assert abs(m_sole[0]) <= half[1] * f[2] + 1e-2 and abs(m_sole[1]) <= half[0] * f[2] + 1e-2
+
+
+def test_a_failing_qp_is_counted_and_answered_by_the_fallback():
+    """Every 10th whole-body solve fails: each failure is counted, the fallback's torques (weight
+    shared by the stance soles, Cartesian swing PD) carry that tick, and the biped keeps walking."""
+    from locobench.controllers.registry import make_controller
+    from locobench.controllers.whole_body_qp import WholeBodyResult
+    from locobench.eval.runner import run_episode
+
+    ctrl = make_controller("lip_dcm", "biped")
+    reset = ctrl.reset
+    failed = []
+
+    def reset_with_a_failing_qp(spec, state):
+        reset(spec, state)
+        solve = ctrl.wbc.solve
+
+        def sometimes_failing(*args):
+            result = solve(*args)
+            if len(ctrl.stats.solve_ms) % 10 == 9:
+                failed.append(1)
+                return WholeBodyResult(np.full(12, np.nan), result.forces, result.qacc, False, result.iterations)
+            return result
+
+        ctrl.wbc.solve = sometimes_failing
+
+    ctrl.reset = reset_with_a_failing_qp
+    record = run_episode("biped", ctrl, "flat:vx=0.3,duration=4", seed=0)
+    assert record["success"], record
+    assert record["solver_failures"] == len(failed) > 100
