@@ -15,9 +15,10 @@ after a short double support. Every tick:
    motors' torque-speed envelope. The walk is 6 cm below home's CoM height: bent knees keep the
    swing leg off its straight-knee singularity.
 
-Against the earlier layer (a wrench QP for the soles, a Cartesian J^T PD for the swing sole), on
-the same footsteps and 10 seeds of each of the LIP/DCM issue's seven cases: 60/70 episodes succeed
-against 49/70, and vel_rmse at vx 0.3 is 0.085 against 0.102 (medians; BENCHMARKS.md).
+Over 10 seeds of each of the LIP/DCM issue's seven biped cases, 56/70 episodes succeed against the
+previous commit's 22/70 (dab5eb3: the wrench QP for the soles, a Cartesian J^T PD for the swing
+sole, home height, 0.14 m steps); that older torque layer on these footsteps and height gave 49/70
+(measured before it was removed). BENCHMARKS.md "Biped LIP/DCM on the whole-body QP".
 
 The quadruped's `lip_dcm` is the two-stage scheme of controllers/lip_zmp.py; `make_lip_dcm` picks
 by the number of legs.
@@ -140,7 +141,7 @@ class LipDcmBiped:
         qp_cfg = ForceQPConfig(horizon=1, n_feet=2, per_foot=6, mu=cfg.mu, fz_max=cfg.fz_max * self.mass * GRAVITY,
                                sole_half_length=float(half[0]), sole_half_width=float(half[1]),
                                weight=self.mass * GRAVITY, input_scale=10.0)
-        self.wbc = WholeBodyQP(self.kin, qp_cfg, cfg.whole_body, cfg.control_dt)
+        self.wbc = WholeBodyQP(self.kin, qp_cfg, cfg.whole_body)
         self.support = RIGHT  # the first step stands on the right foot and swings the left
         self.step_start = state.time + cfg.start_s  # the start phase ends where a step would begin
         self.step_duration = cfg.step_time
@@ -264,8 +265,8 @@ class LipDcmBiped:
 
     def _clamp_to_support(self, state: RobotState, zmp: np.ndarray, stance: np.ndarray) -> np.ndarray:
         """zmp clamped (in the heading frame) to the support sole, or in double support to the box
-        spanning both soles; with staggered feet that box reaches beyond their hull, where the wrench
-        QP's CoP rows keep the forces feasible."""
+        spanning both soles; with staggered feet that box reaches beyond their hull, where the
+        whole-body QP's CoP rows keep the forces feasible."""
         feet = [i for i in range(2) if stance[i]]
         rot = rot_z(self.heading)[:2, :2]
         if len(feet) == 1:
@@ -317,7 +318,7 @@ class LipDcmBiped:
             if stance[leg]:
                 wrench = np.zeros(6)
                 wrench[2] = self.mass * GRAVITY / stance.sum()
-                tau[joints] = self.kin.stance_torque(leg, wrench)
+                tau[joints] = np.clip(self.kin.stance_torque(leg, wrench), low[joints], high[joints])
             else:
                 p, v, _ = self._swing_target(state, leg)
                 swing = self.kin.swing_torque(leg, state, p, v, self.config.swing, rot_des=rot_z(self.heading))

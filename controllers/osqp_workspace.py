@@ -34,6 +34,7 @@ class OSQPWorkspace:
         self._build = build
         self._settings = {"verbose": False, **settings}
         self._solver: osqp.OSQP | None = None
+        self._failed = False
 
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray, a_values: np.ndarray,
               p_values: np.ndarray | None = None,
@@ -49,6 +50,9 @@ class OSQPWorkspace:
             self._solver.update(**update)
             if warm is not None:
                 self._solver.warm_start(x=warm[0], y=warm[1])
+            elif self._failed:  # OSQP would start from the failed iterate (maybe not finite): from zero
+                self._solver.warm_start(x=np.zeros(len(q)), y=np.zeros(len(lower)))
         res = self._solver.solve(raise_error=False)
         ok = res.info.status_val in OSQP_OK and bool(np.all(np.isfinite(res.x)))
+        self._failed = not ok
         return OSQPSolution(res.x, res.y, ok, int(res.info.iter))

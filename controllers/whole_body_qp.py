@@ -41,7 +41,11 @@ class WholeBodyWeights:
     swing_rotation: float = 1.0  # swing-sole angular acceleration
     stance: float = 200.0  # stance soles held still (soft: a hard row can leave no feasible torque)
     posture: float = 1e-3  # joint accelerations toward the home posture: conditioning, not a task
-    force: float = 1e-6  # per N^2 of each foot input's distance from the weight shared by the stance feet
+    # per N^2 of each foot input's distance from the weight shared by the stance feet. The dynamics
+    # rows fix only the net contact wrench: in double support this term alone decides how it splits
+    # between the soles (at 1e-6 the split of one standing state varied by 37 N with the solver's
+    # warm-start history; at 1e-4 by 0.2 N)
+    force: float = 1e-4
 
     def __post_init__(self) -> None:
         for name in ("com", "torso", "swing", "swing_rotation", "stance", "posture", "force"):
@@ -72,12 +76,11 @@ class WholeBodyQP:
     """One OSQP workspace of fixed pattern: the dense dynamics and torque rows, then the foot rows."""
 
     def __init__(self, kin: LegKinematics, force_cfg: ForceQPConfig, weights: WholeBodyWeights,
-                 control_dt: float, contact_damping: float = 20.0):
+                 contact_damping: float = 20.0):
         spec = kin.spec
         if force_cfg.per_foot != 6 or kin.rows != 6:
             raise ValueError("WholeBodyQP needs flat feet (6-D sole wrenches)")
         self.kin, self.spec, self.cfg, self.w = kin, spec, force_cfg, weights
-        self.dt = control_dt
         self.contact_damping = contact_damping  # 1/s: a stance sole's residual velocity is damped out
         self.nv = nv = kin.model.nv
         self.n_feet = spec.n_legs
@@ -105,18 +108,15 @@ class WholeBodyQP:
         triu = np.triu_indices(n)
         p_order = np.lexsort((triu[0], triu[1]))
         self._p_rows, self._p_cols = triu[0][p_order], triu[1][p_order]
-        self._qp = OSQPWorkspace(self._matrices, warm_starting=True, polishing=False, eps_abs=1e-4, eps_rel=1e-4,
-                                 max_iter=4000)
+        self._qp = OSQPWorkspace(self._matrices, warm_starting=True, polishing=False, eps_abs=force_cfg.eps_abs,
+                                 eps_rel=force_cfg.eps_rel, max_iter=force_cfg.max_iter)
         self._last: tuple[np.ndarray, np.ndarray] | None = None
-        self._com_jac_prev: np.ndarray | None = None
         self._com_jac = np.zeros((3, nv))
+        self._body_mass = kin.model.body_mass.copy()
+        self._subtree = [b for b in range(1, kin.model.nbody) if self._in_subtree(b, spec.torso_id)]
         self._jacp, self._jacr = np.zeros((3, nv)), np.zeros((3, nv))  # mj_jacBody's output
         self._dotp, self._dotr = np.zeros((3, nv)), np.zeros((3, nv))  # mj_jacDot's
         self._foot_body = spec.model.site_bodyid[spec.foot_site_ids]
-
-    def reset(self) -> None:
-        self._last = None
-        self._com_jac_prev = None
 
     # ---- kinematic terms ----------------------------------------------------------------------
     def _jac_dot_qvel(self, point: np.ndarray, body: int) -> np.ndarray:
@@ -125,15 +125,23 @@ class WholeBodyQP:
         qd = self.kin.data.qvel
         return np.concatenate([self._dotp @ qd, self._dotr @ qd])
 
+    def _in_subtree(self, body: int, root: int) -> bool:
+        parent = self.kin.model.body_parentid
+        while body > root:
+            body = int(parent[body])
+        return body == root
+
     def _com_terms(self) -> tuple[np.ndarray, np.ndarray]:
-        """CoM Jacobian and its Jdot qd, by a difference over one control period (MuJoCo has no
-        subtree-CoM jacDot; the term is the swing legs' centripetal share, small but not zero)."""
+        """The whole-robot CoM Jacobian and its Jdot qd: the mass-weighted sum of each body's CoM
+        point's Jdot qd (MuJoCo has no subtree-CoM jacDot; a difference of Jacobians over one control
+        period would differentiate the noisy state the controller reads)."""
         m, d = self.kin.model, self.kin.data
         mujoco.mj_jacSubtreeCom(m, d, self._com_jac, self.spec.torso_id)
-        jac = self._com_jac.copy()
-        prev, self._com_jac_prev = self._com_jac_prev, jac
-        bias = np.zeros(3) if prev is None else (jac - prev) @ d.qvel / self.dt
-        return jac, bias
+        bias = np.zeros(3)
+        for b in self._subtree:
+            mujoco.mj_jacDot(m, d, self._dotp, None, d.xipos[b], b)
+            bias += self._body_mass[b] * (self._dotp @ d.qvel)
+        return self._com_jac.copy(), bias / self.spec.total_mass
 
     # ---- the QP -------------------------------------------------------------------------------
     def solve(self, state, tasks: WholeBodyTasks, tau_low: np.ndarray, tau_high: np.ndarray) -> WholeBodyResult:

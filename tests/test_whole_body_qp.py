@@ -33,7 +33,7 @@ def _qp(spec, kin: LegKinematics) -> WholeBodyQP:
     cfg = ForceQPConfig(horizon=1, n_feet=2, per_foot=6, mu=0.6, fz_max=2.0 * spec.total_mass * GRAVITY,
                         sole_half_length=float(half[0]), sole_half_width=float(half[1]),
                         weight=spec.total_mass * GRAVITY, input_scale=10.0)
-    return WholeBodyQP(kin, cfg, WholeBodyWeights(), control_dt=0.002)
+    return WholeBodyQP(kin, cfg, WholeBodyWeights())
 
 
 def _tasks(stance, feet=None) -> WholeBodyTasks:
@@ -55,7 +55,8 @@ def test_in_flight_its_torques_give_the_accelerations_it_predicts(speed):
     low, high = spec.torque_envelope(state.dq)
     result = qp.solve(state, _tasks([False, False], feet), low, high)
     assert result.ok
-    np.testing.assert_allclose(result.forces, 0.0, atol=1e-6)  # nothing to push on
+    raw_forces = qp._last[0][qp.nv:] * qp.cfg.input_scale  # OSQP's own solution, before the stance mask
+    assert np.abs(raw_forces).max() < 0.05  # nothing to push on: the fz bounds zero every component
     m = mujoco.MjModel.from_xml_path(spec.mjcf)
     m.dof_frictionloss[:] = 0.0
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ACTUATION
@@ -66,10 +67,34 @@ def test_in_flight_its_torques_give_the_accelerations_it_predicts(speed):
     mujoco.mj_forward(m, d)
     assert d.ncon == 0
     np.testing.assert_allclose(result.qacc, d.qacc, atol=0.05 + 0.01 * np.abs(d.qacc).max())
-    if speed == 0.0:  # no Jdot qd: the CoM's acceleration is J_com qdd
-        com_jac = np.zeros((3, m.nv))
-        mujoco.mj_jacSubtreeCom(m, d, com_jac, spec.torso_id)
-        np.testing.assert_allclose(com_jac @ result.qacc, [0.0, 0.0, -GRAVITY], atol=0.02)
+    com_jac, com_bias = qp._com_terms()  # the CoM falls at g: J_com qdd + Jdot qd (exact, at any speed)
+    np.testing.assert_allclose(com_jac @ result.qacc + com_bias, [0.0, 0.0, -GRAVITY], atol=0.02)
+    if speed > 0.0:
+        assert np.abs(com_bias).max() > 0.05  # the bias term is exercised, not zero
+
+
+def test_jdot_qdot_of_a_sole_is_the_derivative_of_its_velocity_along_the_motion():
+    """The bias acceleration the swing and stance tasks subtract: (J(q + qd h) - J(q)) qd / h."""
+    spec = load_robot("biped")
+    env = _env_at(2.0, speed=2.0)
+    state = env.robot_state()
+    kin = LegKinematics(spec)
+    kin.update(state)
+    qp = _qp(spec, kin)
+    m, d = kin.model, kin.data
+    site, body = spec.foot_site_ids[1], int(m.site_bodyid[spec.foot_site_ids[1]])
+    bias = qp._jac_dot_qvel(d.site_xpos[site].copy(), body)
+    h = 1e-6
+    jac0 = kin.foot_jacobian(1).copy()
+    d2 = mujoco.MjData(m)
+    d2.qpos[:], d2.qvel[:] = d.qpos, d.qvel
+    mujoco.mj_integratePos(m, d2.qpos, d.qvel, h)
+    mujoco.mj_forward(m, d2)
+    jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    mujoco.mj_jacSite(m, d2, jacp, jacr, site)
+    fd = (np.vstack([jacp, jacr]) - jac0) @ d.qvel / h
+    assert np.abs(bias).max() > 0.5  # a real bias at 2 rad/s
+    np.testing.assert_allclose(bias, fd, atol=1e-3 * max(1.0, np.abs(fd).max()))
 
 
 def test_standing_its_forces_carry_the_weight_and_hold_the_robot_still():
@@ -107,8 +132,12 @@ def test_its_torques_stay_inside_the_envelope_when_a_task_asks_too_much():
     low, high = spec.torque_envelope(state.dq)
     result = qp.solve(state, _tasks([True, False], feet), low, high)
     assert result.ok
-    assert np.all(result.tau <= high + 1e-3) and np.all(result.tau >= low - 1e-3)
-    assert np.isclose(result.tau, high, atol=1e-2).any() or np.isclose(result.tau, low, atol=1e-2).any()
+    d = kin.data  # the torques the QP's own solution implies, before solve() clips them
+    jc = np.vstack([kin.foot_jacobian(i) for i in range(2)])
+    tau = (kin.mass_matrix[spec.dof_idx] @ result.qacc + (d.qfrc_bias - d.qfrc_passive)[spec.dof_idx]
+           - jc[:, spec.dof_idx].T @ result.forces.ravel())
+    assert np.all(tau <= high + 0.5) and np.all(tau >= low - 0.5)  # OSQP's tolerance on the torque rows
+    assert np.isclose(tau, high, atol=0.5).any() or np.isclose(tau, low, atol=0.5).any()  # it did bind
     f = result.forces[0]  # the stance sole: friction pyramid and CoP inside the sole
     assert np.abs(f[:2]).max() <= 0.6 * f[2] + 1e-2
     half = spec.foot_size[0]
