@@ -90,6 +90,14 @@ def foot_constraint_rows(cfg: ForceQPConfig, n_steps: int):
             np.array(foot), np.array(lower), np.array(upper))
 
 
+def normal_force_bound_rows(rows: np.ndarray, cols: np.ndarray, const: np.ndarray, lower: np.ndarray,
+                            per_foot: int) -> np.ndarray:
+    """The rows of foot_constraint_rows' output that bound a foot's normal force, 0 <= fz <= fz_max:
+    a foot in the air gets an upper bound of 0 there, which zeroes its other components too."""
+    return np.array([r for r, c, k in zip(rows, cols, const, strict=True)
+                     if c % per_foot == 2 and k == 1.0 and lower[r] == 0.0])
+
+
 class ForceQP:
     """min sum_k |x_k - x_ref_k|^2_L + r |u_k|^2  s.t. dynamics and the per-foot force constraints."""
 

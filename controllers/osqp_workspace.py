@@ -17,6 +17,14 @@ import scipy.sparse as sparse
 OSQP_OK = (1, 2)  # solved, solved inaccurate
 
 
+def upper_triangle_csc(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of every entry of an n x n upper triangle in CSC order (by column, then row):
+    the fixed pattern of a dense Hessian whose values change every solve."""
+    rows, cols = np.triu_indices(n)
+    order = np.lexsort((rows, cols))
+    return rows[order], cols[order]
+
+
 @dataclass
 class OSQPSolution:
     x: np.ndarray

@@ -26,9 +26,9 @@ import mujoco
 import numpy as np
 import scipy.sparse as sparse
 from locobench.controllers.leg_control import LegKinematics
-from locobench.controllers.mpc_qp import ForceQPConfig, foot_constraint_rows
+from locobench.controllers.mpc_qp import ForceQPConfig, foot_constraint_rows, normal_force_bound_rows
 from locobench.controllers.options import check
-from locobench.controllers.osqp_workspace import OSQPWorkspace
+from locobench.controllers.osqp_workspace import OSQPWorkspace, upper_triangle_csc
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,6 @@ class WholeBodyQP:
         self.n_feet = spec.n_legs
         self.nf = nf = 6 * self.n_feet
         self.n = n = nv + nf
-        self._base = np.arange(6)  # the free joint's dofs come first (checked below)
         self._act = np.asarray(spec.dof_idx)
         if sorted(set(range(nv)) - set(self._act.tolist())) != list(range(6)):
             raise ValueError(f"{spec.name!r}: WholeBodyQP expects a free joint at dofs 0-5 and actuated joints after")
@@ -103,17 +102,17 @@ class WholeBodyQP:
         self._n_rows = n_dense + int(rows.max()) + 1
         self._lower = np.concatenate([np.zeros(n_dense), lower])
         self._upper = np.concatenate([np.zeros(n_dense), upper])
-        self._fz_row = n_dense + np.array([r for r, c, k in zip(rows, cols, const, strict=True)
-                                           if c % 6 == 2 and k == 1.0 and lower[r] == 0.0])
-        triu = np.triu_indices(n)
-        p_order = np.lexsort((triu[0], triu[1]))
-        self._p_rows, self._p_cols = triu[0][p_order], triu[1][p_order]
+        self._fz_row = n_dense + normal_force_bound_rows(rows, cols, const, lower, 6)
+        self._p_rows, self._p_cols = upper_triangle_csc(n)
+        self._posture_rows = np.zeros((len(self._act), nv))  # the posture task selects the joint dofs
+        self._posture_rows[np.arange(len(self._act)), self._act] = 1.0
         self._qp = OSQPWorkspace(self._matrices, warm_starting=True, polishing=False, eps_abs=force_cfg.eps_abs,
                                  eps_rel=force_cfg.eps_rel, max_iter=force_cfg.max_iter)
         self._last: tuple[np.ndarray, np.ndarray] | None = None
         self._com_jac = np.zeros((3, nv))
         self._body_mass = kin.model.body_mass.copy()
-        self._subtree = [b for b in range(1, kin.model.nbody) if self._in_subtree(b, spec.torso_id)]
+        # the robot's bodies: the tree whose root is the free-floating torso
+        self._robot_bodies = np.flatnonzero(kin.model.body_rootid == spec.torso_id).tolist()
         self._jacp, self._jacr = np.zeros((3, nv)), np.zeros((3, nv))  # mj_jacBody's output
         self._dotp, self._dotr = np.zeros((3, nv)), np.zeros((3, nv))  # mj_jacDot's
         self._foot_body = spec.model.site_bodyid[spec.foot_site_ids]
@@ -125,12 +124,6 @@ class WholeBodyQP:
         qd = self.kin.data.qvel
         return np.concatenate([self._dotp @ qd, self._dotr @ qd])
 
-    def _in_subtree(self, body: int, root: int) -> bool:
-        parent = self.kin.model.body_parentid
-        while body > root:
-            body = int(parent[body])
-        return body == root
-
     def _com_terms(self) -> tuple[np.ndarray, np.ndarray]:
         """The whole-robot CoM Jacobian and its Jdot qd: the mass-weighted sum of each body's CoM
         point's Jdot qd (MuJoCo has no subtree-CoM jacDot; a difference of Jacobians over one control
@@ -138,7 +131,7 @@ class WholeBodyQP:
         m, d = self.kin.model, self.kin.data
         mujoco.mj_jacSubtreeCom(m, d, self._com_jac, self.spec.torso_id)
         bias = np.zeros(3)
-        for b in self._subtree:
+        for b in self._robot_bodies:
             mujoco.mj_jacDot(m, d, self._dotp, None, d.xipos[b], b)
             bias += self._body_mass[b] * (self._dotp @ d.qvel)
         return self._com_jac.copy(), bias / self.spec.total_mass
@@ -177,9 +170,8 @@ class WholeBodyQP:
         mujoco.mj_jacBody(kin.model, d, self._jacp, self._jacr, self.spec.torso_id)
         torso_bias = self._jac_dot_qvel(d.xpos[self.spec.torso_id], self.spec.torso_id)[3:]
         rows.append(self._jacr.copy()), targets.append(tasks.torso - torso_bias), weights.append(np.full(3, w.torso))
-        posture = np.zeros((len(self._act), nv))
-        posture[np.arange(len(self._act)), self._act] = 1.0
-        rows.append(posture), targets.append(tasks.posture), weights.append(np.full(len(self._act), w.posture))
+        rows.append(self._posture_rows), targets.append(tasks.posture)
+        weights.append(np.full(len(self._act), w.posture))
         a_task, b_task, w_task = np.vstack(rows), np.concatenate(targets), np.concatenate(weights)
 
         hessian = np.zeros((self.n, self.n))

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sparse
-from locobench.controllers.mpc_qp import ForceQPConfig, QPResult, foot_constraint_rows
-from locobench.controllers.osqp_workspace import OSQPWorkspace
+from locobench.controllers.mpc_qp import ForceQPConfig, QPResult, foot_constraint_rows, normal_force_bound_rows
+from locobench.controllers.osqp_workspace import OSQPWorkspace, upper_triangle_csc
 from locobench.controllers.srb import rotation_error, skew
 
 
@@ -31,17 +31,14 @@ class WrenchQP:
         self._s = np.asarray(wrench_weights, dtype=np.float64)
         if self._s.shape != (6,):
             raise ValueError(f"wrench_weights must be 6 numbers (force, moment), got shape {self._s.shape}")
-        self._triu = np.triu_indices(m)
-        order = np.lexsort((self._triu[0], self._triu[1]))  # CSC order of the upper triangle
-        self._p_rows, self._p_cols = self._triu[0][order], self._triu[1][order]
+        self._p_rows, self._p_cols = upper_triangle_csc(m)
         rows, cols, const, cos_c, sin_c, foot, lower, upper = foot_constraint_rows(cfg, 1)
         order = np.lexsort((rows, cols))
         self._a_rows, self._a_cols = rows[order], cols[order]
         self._const, self._cos, self._sin, self._foot = const[order], cos_c[order], sin_c[order], foot[order]
         self._n_rows = int(rows.max()) + 1
         self._lower, self._upper = lower, upper.copy()
-        self._fz_row = np.array([r for r, c, k in zip(rows, cols, const, strict=True)
-                                 if c % cfg.per_foot == 2 and k == 1.0 and lower[r] == 0.0])
+        self._fz_row = normal_force_bound_rows(rows, cols, const, lower, cfg.per_foot)
         self._qp = OSQPWorkspace(self._matrices, warm_starting=True, polishing=False, eps_abs=cfg.eps_abs,
                                  eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
         self._last: tuple[np.ndarray, np.ndarray] | None = None
