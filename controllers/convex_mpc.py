@@ -186,7 +186,8 @@ class ConvexMPC:
                                input_scale=cfg.qp_input_scale, eps_abs=cfg.eps_abs,
                                eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
         weights = cfg.q_weights or Q_WEIGHTS.get(spec.n_legs, Q_WEIGHTS[4])
-        self._qp = ForceQP(qp_cfg, np.asarray(tuple(weights) + (0.0,), dtype=np.float64))
+        self._qp = ForceQP(qp_cfg, np.asarray(tuple(weights) + (0.0,), dtype=np.float64),
+                           pattern=self.srb.discrete_pattern())
 
     # ---- Controller protocol ------------------------------------------------------------------
     def reset(self, spec: RobotSpec, state: RobotState) -> None:

@@ -101,11 +101,20 @@ def normal_force_bound_rows(rows: np.ndarray, cols: np.ndarray, const: np.ndarra
 class ForceQP:
     """min sum_k |x_k - x_ref_k|^2_L + r |u_k|^2  s.t. dynamics and the per-foot force constraints."""
 
-    def __init__(self, cfg: ForceQPConfig, state_weights: np.ndarray):
+    def __init__(self, cfg: ForceQPConfig, state_weights: np.ndarray,
+                 pattern: tuple[np.ndarray, np.ndarray] | None = None):
+        """pattern: (n, n) and (n, m) bool masks of the entries of A_k and B_k that can be nonzero
+        (e.g. SingleRigidBody.discrete_pattern); entries outside it are left out of the constraint
+        matrix. None keeps the dense blocks."""
         self.cfg = cfg
         self.n = n = len(state_weights)
         self.m = m = cfg.n_feet * cfg.per_foot
         h = cfg.horizon
+        if pattern is None:
+            pattern = (np.ones((n, n), bool), np.ones((n, m), bool))
+        if pattern[0].shape != (n, n) or pattern[1].shape != (n, m):
+            raise ValueError(f"pattern shapes {pattern[0].shape}, {pattern[1].shape}: need ({n}, {n}), ({n}, {m})")
+        self._a_pattern, self._b_pattern = np.asarray(pattern[0], bool), np.asarray(pattern[1], bool)
         self.nx, self.nu = h * n, h * m
         self._weights = np.tile(state_weights, h)
         r = 2.0 * cfg.r_weight * cfg.input_scale**2  # the weight of the scaled inputs
@@ -118,7 +127,8 @@ class ForceQP:
     # ---- the constraint matrix: a fixed pattern whose values are gathered from a source vector ----
     def _build_matrix(self) -> None:
         """Each nonzero of A is src[index]: src = [1, -A_k (N*n*n), -B_k masked (N*n*m), force-row
-        values], the force-row values being const + cos(yaw) c + sin(yaw) s per entry."""
+        values], the force-row values being const + cos(yaw) c + sin(yaw) s per entry. Only the
+        pattern's entries of A_k (off the identity) and B_k are in the matrix."""
         n, m, h = self.n, self.m, self.cfg.horizon
         rows, cols, src = [], [], []
         off_a, off_b = 1, 1 + h * n * n
@@ -126,9 +136,9 @@ class ForceQP:
             for i in range(n):
                 rows.append(k * n + i), cols.append(k * n + i), src.append(0)
                 if k > 0:
-                    for j in range(n):
+                    for j in np.flatnonzero(self._a_pattern[i]):
                         rows.append(k * n + i), cols.append((k - 1) * n + j), src.append(off_a + (k * n + i) * n + j)
-                for j in range(m):
+                for j in np.flatnonzero(self._b_pattern[i]):
                     rows.append(k * n + i), cols.append(self.nx + k * m + j), src.append(off_b + (k * n + i) * m + j)
         con_rows, con_cols, const, cos_c, sin_c, foot, lower, upper = foot_constraint_rows(self.cfg, h)
         self._con_const, self._con_cos, self._con_sin, self._con_foot = const, cos_c, sin_c, foot

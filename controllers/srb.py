@@ -128,6 +128,17 @@ class SingleRigidBody:
                 b[6:9, col + 3 : col + 6] = inertia_inv_w
         return a, b
 
+    def discrete_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where discretize_exact(*linear_continuous(...)) can be nonzero, for any yaw, CoM and feet:
+        (n, n) and (n, n_input) bool masks. The QPs keep only these entries in their fixed sparsity
+        pattern (about a third of the dense blocks), so OSQP factors a smaller KKT system. Built from
+        the absolute values of one generic linearisation, so no entry is lost to cancellation."""
+        rng = np.random.default_rng(0)
+        a, b = self.linear_continuous(float(rng.uniform(0.2, 1.2)), rng.normal(size=3),
+                                      rng.normal(size=(self.n_feet, 3)))
+        a, b = np.abs(a), np.abs(b)
+        return (np.eye(len(a)) + a + a @ a) > 0, (b + a @ b) > 0
+
     @staticmethod
     def discretize_exact(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Zero-order hold for this model in closed form: A is nilpotent (A^3 = 0: omega -> angles,

@@ -180,3 +180,40 @@ def test_nonlinear_jacobians_reduce_to_the_linear_model_at_level_rest():
     x2 = x.copy()
     x2[6:9] = [0.5, 1.0, 0.3]
     assert np.abs(srb.jacobians(x2, np.zeros(12), feet)[0] - a).max() > 1e-2
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "biped"])
+def test_sparse_pattern_keeps_every_nonzero_and_the_same_plan(robot):
+    """The QP leaves out the entries of A_k, B_k outside SingleRigidBody.discrete_pattern: none of
+    them may ever be nonzero, and the plan must be the one the dense blocks give."""
+    spec = load_robot(robot)
+    flat = spec.foot_type == "flat"
+    srb = SingleRigidBody(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=flat)
+    a_mask, b_mask = srb.discrete_pattern()
+    assert a_mask.sum() < 0.3 * a_mask.size and b_mask.sum() < 0.75 * b_mask.size  # it does prune
+    rng = np.random.default_rng(3)
+    for yaw in (0.0, np.pi / 2, rng.uniform(-np.pi, np.pi)):  # yaw 0 and pi/2 zero entries of R_z
+        feet = rng.normal(scale=0.3, size=(spec.n_legs, 3))
+        a, b = srb.discretize_exact(*srb.linear_continuous(yaw, rng.normal(size=3), feet), 0.03)
+        assert np.all(a[~a_mask] == 0.0) and np.all(b[~b_mask] == 0.0)
+    half = spec.foot_size[0]
+    cfg = ForceQPConfig(horizon=10, n_feet=spec.n_legs, per_foot=srb.per_foot, mu=0.5,
+                        fz_max=1.5 * spec.total_mass * 9.81, sole_half_length=float(half[0]) if flat else 0.0,
+                        sole_half_width=float(half[1]) if flat else 0.0, input_scale=10.0,
+                        weight=spec.total_mass * 9.81, eps_abs=1e-7, eps_rel=1e-7)
+    weights = np.array([0.25, 0.25, 10, 2, 2, 50, 0, 0, 0.3, 0.2, 0.2, 0.1, 0.0])
+    dense, sparse_qp = ForceQP(cfg, weights), ForceQP(cfg, weights, pattern=(a_mask, b_mask))
+    com = np.array([0.0, 0.0, spec.nominal_height])
+    feet = np.c_[spec.foot_pos_home[:, :2], np.zeros(spec.n_legs)]
+    a, b = srb.discretize_exact(*srb.linear_continuous(0.3, com, feet), 0.03)
+    for _ in range(5):
+        x0 = np.r_[0, 0, 0.3, com, 0, 0, 0, rng.uniform(-0.5, 0.5, 3), -9.81]
+        x_ref = np.tile(np.r_[0, 0, 0.3, com, 0, 0, 0, 0.5, 0, 0, -9.81], (10, 1))
+        contact = rng.random((10, spec.n_legs)) < 0.7
+        contact[:, 0] = True
+        yaw = rng.uniform(-1, 1, spec.n_legs)
+        r_dense, r_sparse = dense.solve(a, b, x0, x_ref, contact, yaw), sparse_qp.solve(a, b, x0, x_ref, contact, yaw)
+        assert r_dense.ok and r_sparse.ok
+        np.testing.assert_allclose(r_sparse.inputs, r_dense.inputs, atol=1e-3 * spec.total_mass * 9.81)
+    with pytest.raises(ValueError, match="pattern shapes"):
+        ForceQP(cfg, weights, pattern=(a_mask[:-1], b_mask))
