@@ -337,9 +337,13 @@ class LipDcmBiped:
 
 
 def make_lip_dcm(spec: RobotSpec, **options) -> object:
-    """The biped DCM walker, or the quadruped's LIP/ZMP two-stage controller."""
-    if spec.n_legs == 2:
-        return LipDcmBiped(spec, **options)
-    from locobench.controllers.lip_zmp import LipZmpQuadruped
+    """What `lip_dcm` is on this robot (its profile's lip_scheme): the DCM walker of bipeds, or the
+    two-stage LIP/ZMP planner on the stepping stack."""
+    from locobench.controllers.profiles import profile_for
 
-    return LipZmpQuadruped(spec, **options)
+    if profile_for(spec, options.get("profile")).lip_scheme == "dcm":
+        options.pop("profile", None)
+        return LipDcmBiped(spec, **options)
+    from locobench.controllers.lip_zmp import lip_zmp
+
+    return lip_zmp(spec, **options)

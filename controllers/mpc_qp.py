@@ -21,10 +21,14 @@ and refactors a much sparser KKT system.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sparse
+from locobench.controllers.options import check, check_each
 from locobench.controllers.osqp_workspace import OSQPWorkspace
+from locobench.controllers.srb import GRAVITY
+from locobench.envs.robots import RobotSpec
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,8 @@ class ForceQPConfig:
     sole_half_width: float = 0.0
     torsion_mu: float = 0.02  # m: |m_z| <= torsion_mu * fz
     r_weight: float = 4e-5  # on the deviation of each input from its nominal (the weight shared by the stance feet)
+    friction_centring: float = 0.0  # per N^2, added on each foot's tangential force (fx, fy): keeps it near the
+    # centre of its friction cone (the regulariser of Rathod's NMPC)
     weight: float = 0.0  # N, m g: the nominal vertical force per step is weight / number of stance feet
     input_scale: float = 1.0  # N per QP unit: inputs are solved for in u / input_scale (conditioning)
     eps_abs: float = 1e-4
@@ -45,11 +51,59 @@ class ForceQPConfig:
     max_iter: int = 4000
 
 
+@dataclass(frozen=True)
+class ForceQPSettings:
+    """What the MPC planners (convex MPC, NMPC) set of their force QP, and its checks; `OWNER` names
+    the planner in errors."""
+
+    OWNER: ClassVar[str] = "force QP"
+    horizon: int = 10
+    mpc_dt: float = 0.03  # s per step, and between solves
+    mu: float = 0.6  # friction coefficient the plan assumes (below the ground's, for margin)
+    fz_max: float = 1.5  # max normal force per foot, in units of m g
+    # state weights: roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz
+    q_weights: tuple[float, ...] | None = None  # None: the robot profile's (state_weights)
+    r_weight: float = 1e-5  # per N^2 (and per (N m)^2 of foot moments), on the deviation from the shared weight
+    friction_centring: float = 0.0  # per N^2 on tangential forces (Rathod's regulariser); 0: off
+    qp_input_scale: float = 10.0  # N per QP unit: forces near 1 condition ADMM well (25 vs 125 iterations)
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
+    max_iter: int = 4000
+
+    def __post_init__(self) -> None:
+        o = self.OWNER
+        check(o, "horizon", self.horizon, 1, 200, whole=True)
+        check(o, "mpc_dt", self.mpc_dt, 0.0, 0.5, low_open=True)
+        check(o, "mu", self.mu, 0.0, 2.0, low_open=True)
+        check(o, "fz_max", self.fz_max, 0.0, 10.0, low_open=True)
+        if self.q_weights is not None:
+            check_each(o, "q_weights", self.q_weights, 12, 0.0)
+        check(o, "r_weight", self.r_weight, 0.0)
+        check(o, "friction_centring", self.friction_centring, 0.0)
+        check(o, "qp_input_scale", self.qp_input_scale, 0.0, low_open=True)
+        check(o, "eps_abs", self.eps_abs, 0.0, 1.0, low_open=True)
+        check(o, "eps_rel", self.eps_rel, 0.0, 1.0, low_open=True)
+        check(o, "max_iter", self.max_iter, 1, whole=True)
+
+    def qp_config(self, spec: RobotSpec, mass: float, per_foot: int) -> ForceQPConfig:
+        """The ForceQPConfig for this robot (sole size from its feet, forces in units of its weight)."""
+        half = spec.foot_size[0] if spec.foot_type == "flat" else np.zeros(3)
+        weight = mass * GRAVITY
+        return ForceQPConfig(horizon=self.horizon, n_feet=spec.n_legs, per_foot=per_foot, mu=self.mu,
+                             fz_max=self.fz_max * weight, sole_half_length=float(half[0]),
+                             sole_half_width=float(half[1]), r_weight=self.r_weight,
+                             friction_centring=self.friction_centring, weight=weight,
+                             input_scale=self.qp_input_scale, eps_abs=self.eps_abs, eps_rel=self.eps_rel,
+                             max_iter=self.max_iter)
+
+
 @dataclass
 class QPResult:
     inputs: np.ndarray  # (n_feet, per_foot) of the first step
     ok: bool
     iterations: int
+    states: np.ndarray | None = None  # (N, n): the predicted x_1 .. x_N
+    plan_inputs: np.ndarray | None = None  # (N, n_feet, per_foot): u_0 .. u_{N-1}, feet in the air zeroed
 
 
 def foot_constraint_rows(cfg: ForceQPConfig, n_steps: int):
@@ -117,8 +171,10 @@ class ForceQP:
         self._a_pattern, self._b_pattern = np.asarray(pattern[0], bool), np.asarray(pattern[1], bool)
         self.nx, self.nu = h * n, h * m
         self._weights = np.tile(state_weights, h)
-        r = 2.0 * cfg.r_weight * cfg.input_scale**2  # the weight of the scaled inputs
-        self._p = sparse.diags(np.concatenate([2.0 * self._weights, np.full(self.nu, r)])).tocsc()
+        r = np.full((h, cfg.n_feet, cfg.per_foot), cfg.r_weight)
+        r[:, :, :2] += cfg.friction_centring
+        r = 2.0 * cfg.input_scale**2 * r.ravel()  # the weights of the scaled inputs
+        self._p = sparse.diags(np.concatenate([2.0 * self._weights, r])).tocsc()
         self._build_matrix()
         self._qp = OSQPWorkspace(self._matrices, warm_starting=True, polishing=False, eps_abs=cfg.eps_abs,
                                  eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
@@ -166,9 +222,10 @@ class ForceQP:
         return src[self._a_src]
 
     def solve(self, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray,
-              contact: np.ndarray, foot_yaw: np.ndarray) -> QPResult:
+              contact: np.ndarray, foot_yaw: np.ndarray, affine: np.ndarray | None = None) -> QPResult:
         """a_d, b_d: discrete dynamics, one (n, n) / (n, m) pair for all steps or (N, n, n) / (N, n, m)
-        per step; x_ref: (N, n); contact: (N, n_feet) bool; foot_yaw: (n_feet,)."""
+        per step; x_ref: (N, n); contact: (N, n_feet) bool; foot_yaw: (n_feet,); affine: (N, n), the
+        c_k of x_{k+1} = A_k x_k + B_k u_k + c_k (a linearisation away from the origin; None: 0)."""
         cfg, n, m, h = self.cfg, self.n, self.m, self.cfg.horizon
         a_d = np.broadcast_to(a_d, (h, n, n))
         b_d = np.broadcast_to(b_d, (h, n, m))
@@ -177,7 +234,12 @@ class ForceQP:
         nominal[:, :, 2] = contact * (cfg.weight / np.maximum(contact.sum(axis=1, keepdims=True), 1))
         r = 2.0 * cfg.r_weight * cfg.input_scale  # d/du' of r |s u' - u_nom|^2 at u' = 0, per unit of u_nom
         q = np.concatenate([-2.0 * self._weights * x_ref.ravel(), -r * nominal.ravel()])
-        first = a_d[0] @ x0
+        if affine is not None:
+            self._lower[: self.nx] = self._upper[: self.nx] = np.asarray(affine, dtype=np.float64).ravel()
+            first = a_d[0] @ x0 + affine[0]
+        else:
+            self._lower[: self.nx] = self._upper[: self.nx] = 0.0
+            first = a_d[0] @ x0
         self._lower[:n] = first
         self._upper[:n] = first
         res = self._qp.solve(q, self._lower, self._upper, ax, warm=self._last)
@@ -185,8 +247,8 @@ class ForceQP:
             self._last = None
             return QPResult(np.zeros((cfg.n_feet, cfg.per_foot)), False, res.iterations)
         self._last = (self._shifted(res.x, n, m), res.y.copy())
-        u0 = res.x[self.nx : self.nx + m].reshape(cfg.n_feet, cfg.per_foot) * cfg.input_scale
-        return QPResult(u0 * contact[0, :, None], True, res.iterations)
+        u = res.x[self.nx :].reshape(h, cfg.n_feet, cfg.per_foot) * (cfg.input_scale * contact[:, :, None])
+        return QPResult(u[0], True, res.iterations, res.x[: self.nx].reshape(h, n), u)
 
     def _matrices(self, a_values: np.ndarray, p_values: None) -> tuple[sparse.csc_matrix, sparse.csc_matrix]:
         a = sparse.csc_matrix((a_values, self._a_rows, self._a_indptr), shape=(self._n_rows, self.nx + self.nu))

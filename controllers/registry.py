@@ -16,8 +16,9 @@ from collections.abc import Callable
 from typing import Any
 
 from locobench.controllers.base import Controller, limit_blas_threads
-from locobench.controllers.convex_mpc import ConvexMPC
+from locobench.controllers.convex_mpc import convex_mpc
 from locobench.controllers.lip_dcm import make_lip_dcm
+from locobench.controllers.nmpc import nmpc
 from locobench.controllers.ppo import PPOController
 from locobench.controllers.stand import StandController
 from locobench.envs.robots import RobotSpec, load_robot
@@ -32,11 +33,12 @@ def _ppo(spec: RobotSpec, policy: str | os.PathLike | None = None) -> PPOControl
 # name -> factory(spec, **options); each model-based controller adds itself here as it lands.
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "stand": lambda spec, **options: StandController(**options),
-    "convex_mpc": lambda spec, **options: ConvexMPC(spec, **options),
+    "convex_mpc": convex_mpc,
     "lip_dcm": lambda spec, **options: make_lip_dcm(spec, **options),
+    "nmpc": nmpc,
     "ppo": _ppo,
 }
-PLANNED = ("nmpc", "ilqg")
+PLANNED = ("ilqg",)
 # package.module:Factory, then optionally :options
 IMPORT_PATH = re.compile(r"^(?P<module>[A-Za-z_][\w.]*):(?P<attr>[A-Za-z_]\w*)(?::(?P<options>.*))?$")
 PROTOCOL = ("name", "control_dt", "stats", "reset", "act")

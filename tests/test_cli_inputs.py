@@ -205,7 +205,8 @@ def test_options_from_python_accept_numpy_numbers_and_paths(tmp_path):
     from locobench.controllers.ppo import PolicyNetwork, save_policy
 
     ctrl = make_controller("convex_mpc", "quadruped", horizon=np.int64(12), mu=np.float32(0.5), see_terrain=np.bool_(0))
-    assert (ctrl.config.horizon, ctrl.config.see_terrain) == (12, False) and type(ctrl.config.horizon) is int
+    assert (ctrl.planner.config.horizon, ctrl.config.see_terrain) == (12, False)
+    assert type(ctrl.planner.config.horizon) is int
     policy = tmp_path / "p.pt"
     save_policy(policy, PolicyNetwork(47, 12, [8]), {"robot": "biped", "control_dt": 0.02, "action_scale": 0.5,
                                                      "gait_clock": {"period": 0.8, "offsets": [0.0, 0.5],
@@ -218,8 +219,8 @@ def test_options_from_python_accept_numpy_numbers_and_paths(tmp_path):
 def test_planned_and_broken_controllers_are_named(tmp_path, monkeypatch):
     from locobench.controllers import make_controller
 
-    with pytest.raises(ValueError, match="'nmpc' is planned but not implemented"):
-        make_controller("nmpc:horizon=10", "quadruped")
+    with pytest.raises(ValueError, match="'ilqg' is planned but not implemented"):
+        make_controller("ilqg:horizon=10", "quadruped")
     broken = tmp_path / "src" / "brokenpkg"
     broken.mkdir(parents=True)
     (broken / "__init__.py").write_text("def Walker(spec):\n    return None\n\n\nraise NameError('boom at import')\n")

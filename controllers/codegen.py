@@ -1,0 +1,65 @@
+"""CasADi functions as compiled C, built once per machine and kept in a cache.
+
+CasADi's virtual machine evaluates the centroidal model's RK4 step and Jacobians over 12 nodes in
+3.1 ms here; the same function generated as C and compiled with `gcc -O1` takes 0.37 ms (8x). The
+compile takes about 10 s, so the library is cached under the SHA-256 of its C source (which holds
+the robot's mass and inertia as constants): each robot variant compiles once, and every later
+process loads it. Where no C compiler is found or the build fails, the function runs in the
+virtual machine, as before, with a warning.
+
+The cache is `$LOCOBENCH_CACHE/casadi` (default `~/.cache/locobench/casadi`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import casadi as ca
+
+COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
+
+
+def cache_dir() -> Path:
+    root = os.environ.get("LOCOBENCH_CACHE") or Path.home() / ".cache" / "locobench"
+    return Path(root) / "casadi"
+
+
+def compiled(fn: ca.Function) -> ca.Function:
+    """`fn` loaded from a compiled shared library (built on first use), or `fn` itself where C
+    cannot be built here."""
+    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    if compiler is None:
+        warnings.warn(f"no C compiler found: {fn.name()} runs in CasADi's virtual machine (about 8x slower)",
+                      RuntimeWarning, stacklevel=2)
+        return fn
+    generator = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
+    generator.add(fn)
+    text = generator.dump().encode()
+    digest = hashlib.sha256(text + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
+    library = cache_dir() / f"{fn.name()}_{digest}.so"
+    if not library.exists():
+        try:
+            _build(compiler, text, library)
+        except (OSError, subprocess.SubprocessError) as exc:
+            warnings.warn(f"compiling {fn.name()} failed ({exc}); it runs in CasADi's virtual machine",
+                          RuntimeWarning, stacklevel=2)
+            return fn
+    return ca.external(fn.name(), str(library))
+
+
+def _build(compiler: str, source: bytes, library: Path) -> None:
+    """Compile into a temporary file beside the target, then rename: parallel workers building the
+    same library never load a half-written one."""
+    library.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
+        c_file, so_file = Path(tmp) / "f.c", Path(tmp) / "f.so"
+        c_file.write_bytes(source)
+        subprocess.run([compiler, *COMPILER_FLAGS, str(c_file), "-o", str(so_file), "-lm"], check=True,
+                       capture_output=True, timeout=600)
+        os.replace(so_file, library)

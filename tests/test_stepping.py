@@ -1,0 +1,116 @@
+"""The stepping stack on its own: any ForcePlanner runs on it, failures fall back, profiles are per robot."""
+
+import numpy as np
+import pytest
+from locobench.controllers import make_controller
+from locobench.controllers.profiles import QUADRUPED, ControllerProfile, profile_for, register_profile
+from locobench.controllers.srb import GRAVITY
+from locobench.controllers.stepping import ForcePlan, PlannerContext, PlanRequest, SteppingConfig, SteppingStack
+from locobench.envs import load_robot
+from locobench.eval.runner import run_episode
+
+
+class WeightSharing:
+    """A planner written here: the weight shared by the feet on the ground, every 0.02 s."""
+
+    name = "weight_sharing"
+    period = step_dt = 0.02
+    horizon = 5
+
+    def __init__(self, fail: bool = False, gains: np.ndarray | None = None):
+        self.fail, self.gains, self.requests = fail, gains, []
+
+    def reset(self, context: PlannerContext) -> None:
+        self.weight = context.srb.params.mass * GRAVITY
+        self.per_foot = context.srb.per_foot
+
+    def plan(self, request: PlanRequest) -> ForcePlan:
+        self.requests.append(request)
+        if self.fail:
+            raise RuntimeError("diverged")
+        down = request.contact[0] & request.landed
+        forces = np.zeros((len(down), self.per_foot))
+        forces[down, 2] = self.weight / max(int(down.sum()), 1)
+        x_pred = None if self.gains is None else request.x0.copy()
+        return ForcePlan(forces, True, 1, gains=self.gains, x_pred=x_pred, mu=0.5)
+
+
+def test_a_planner_written_here_stands_the_quadruped_on_the_stack():
+    spec = load_robot("quadruped")
+    planner = WeightSharing()
+    stack = SteppingStack(spec, planner, SteppingConfig(gait="stand"))
+    r = run_episode(spec, stack, "flat:vx=0,duration=2", seed=0)
+    assert r["success"] and r["solver_failures"] == 0
+    ticks = len(stack.stats.act_ms)
+    assert len(planner.requests) == pytest.approx(ticks / stack.plan_ticks, abs=1)  # at its own rate
+    req = planner.requests[-1]
+    assert req.x_ref.shape == (5, 13) and req.contact.shape == (5, 4) and req.contact.all()
+    np.testing.assert_allclose(req.x_ref[:, 5], req.ground_z + spec.nominal_height + spec.com_offset_home[2])
+    assert req.x0[12] == -GRAVITY and abs(req.x0[5] - req.x_ref[0, 5]) < 0.02  # standing at the CoM height
+
+
+def test_a_planner_that_raises_is_counted_and_answered_with_the_weight_shared():
+    spec = load_robot("quadruped")
+    stack = SteppingStack(spec, WeightSharing(fail=True), SteppingConfig(gait="stand"))
+    r = run_episode(spec, stack, "flat:vx=0,duration=1", seed=0)
+    assert r["solver_failures"] == len(stack.planner.requests) > 0
+    np.testing.assert_allclose(stack._forces[:, 2], spec.total_mass * GRAVITY / 4)
+    assert r["success"]
+
+
+def test_feedback_gains_correct_the_forces_between_plans():
+    """u = u_plan + K (x - x_pred): a gain on the CoM height pushes harder when the body sits low,
+    within the friction pyramid and never pulling."""
+    from locobench.envs import LocomotionEnv
+
+    spec = load_robot("quadruped")
+    gains = np.zeros((12, 13))
+    gains[2::3, 5] = -500.0  # fz of each foot against the height error
+    gains[0::3, 9] = -5000.0  # a huge fx on vx error: must be cut to the pyramid
+    stack = SteppingStack(spec, WeightSharing(gains=gains), SteppingConfig(gait="stand"))
+    env = LocomotionEnv(robot=spec, action_mode="motor", control_dt=stack.control_dt, command={"vx": 0.0})
+    env.reset(seed=0)
+    state = env.robot_state()
+    stack.reset(spec, state)
+    stack.act(state, env.command)  # plans here, predicting the state it was planned from
+    base = stack._forces.copy()
+    state.base_pos[2] -= 0.01  # 1 cm low
+    state.base_lin_vel_world[0] = 0.1
+    stack.kin.update(state)
+    forces = stack._forces_now(state, np.ones(4, bool))
+    np.testing.assert_allclose(forces[:, 2], base[:, 2] + 5.0, rtol=1e-6)  # 500 N/m x 1 cm
+    np.testing.assert_allclose(np.abs(forces[:, 0]), 0.5 * forces[:, 2], rtol=1e-9)
+    assert np.all(forces[:, 0] < 0)
+
+
+def test_a_second_quadruped_gets_its_own_profile_or_a_clear_error():
+    spec = load_robot("quadruped").with_changes(name="go2")
+    for name in ("convex_mpc", "lip_dcm"):
+        with pytest.raises(ValueError, match="no controller profile for robot 'go2'"):
+            make_controller(name, spec)
+    own = ControllerProfile(default_gait="walk", gaits={}, state_weights=QUADRUPED.state_weights,
+                            lip_scheme="lip_zmp")
+    register_profile("go2", own)
+    try:
+        ctrl = make_controller("convex_mpc", spec)
+        assert ctrl.profile is own and ctrl.gait.name == "walk"  # its own default, not the Go1's trot
+    finally:
+        from locobench.controllers.profiles import PROFILES
+
+        del PROFILES["go2"]
+    assert make_controller("convex_mpc", spec, profile="quadruped").profile is QUADRUPED  # reuse, on purpose
+    with pytest.raises(ValueError, match="unknown setting"):
+        ControllerProfile(default_gait="trot", gaits={"trot": {"perod": 0.3}}, state_weights={},
+                          lip_scheme="lip_zmp")
+    assert profile_for(load_robot("biped")).lip_scheme == "dcm"
+
+
+def test_options_go_to_the_stack_or_the_planner_and_meaningless_ones_are_refused():
+    ctrl = make_controller("convex_mpc", "quadruped", horizon=12, swing_height=0.06)
+    assert ctrl.planner.config.horizon == 12 and ctrl.config.swing_height == 0.06
+    lip = make_controller("lip_dcm", "quadruped", replan_ticks=5, gait="walk")
+    assert lip.planner.config.replan_ticks == 5 and lip.gait.name == "walk"
+    with pytest.raises(ValueError, match="lip_dcm: unknown option.*horizon"):
+        make_controller("lip_dcm", "quadruped", horizon=20)  # convex MPC's, meaningless to the LIP/ZMP planner
+    with pytest.raises(ValueError, match="convex_mpc: stepping: gait_period must be"):
+        make_controller("convex_mpc", "quadruped", gait_period=-1.0)
