@@ -209,7 +209,8 @@ class ZmpPlanner:
     def solve(self, com: np.ndarray, com_vel: np.ndarray, v_des: np.ndarray, feet: np.ndarray,
               contact: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
         """com, com_vel, v_des: (2,); feet: (N, n_feet, 2) foot xy at each step (footholds for feet
-        that land later); contact: (N, n_feet) bool. Returns (ZMP of each step (N, 2), CoM (N, 2), ok)."""
+        that land later); contact: (N, n_feet) bool. Returns (ZMP of each step (N, 2), the CoM
+        (x, y, vx, vy) at steps 1..N (N, 4), ok)."""
         cfg, h, nf = self.cfg, self.cfg.horizon, self.nf
         values = self._const.copy()
         k, ax, f, i = self._b_idx.T
@@ -227,7 +228,7 @@ class ZmpPlanner:
         q = np.concatenate([-2 * self._wx * ref.ravel(), -2 * cfg.w_centre * centre.ravel()])
         res = self._qp.solve(q, lower, upper, values)
         if not res.ok:
-            return np.zeros((h, 2)), np.zeros((h, 2)), False
+            return np.zeros((h, 2)), np.zeros((h, 4)), False
         lam = res.x[self.nx :].reshape(h, nf)
         zmp = np.einsum("kf,kfa->ka", lam, feet)
-        return zmp, res.x[: self.nx].reshape(h, 4)[:, :2], True
+        return zmp, res.x[: self.nx].reshape(h, 4), True

@@ -107,20 +107,26 @@ class LipZmpPlanner:
 
     def _plan_zmp(self, request: PlanRequest, com: np.ndarray, com_vel: np.ndarray) -> np.ndarray:
         """The ZMP for now from the LIP plan over the support polygons ahead (stage 1)."""
-        pc, table, feet, v_des = self.config.planner, request.contact, request.feet, request.v_des
-        # feet over the horizon: stance feet where they are, swing feet at their footholds; a stance
-        # foot that lifts and lands again within the horizon lands a cycle's travel further on
-        positions = np.broadcast_to(feet[:, :2], (pc.horizon, self.spec.n_legs, 2)).copy()
-        stance_now = table[0]
-        for i in np.flatnonzero(stance_now):
-            lifted = np.flatnonzero(~table[:, i])
-            if lifted.size:
-                positions[lifted[0]:, i] += v_des[:2] * request.gait_period
-        zmp, _, ok = self._zmp_planner.solve(com[:2], com_vel[:2], v_des[:2], positions, table)
+        table, feet = request.contact, request.feet
+        zmp, _, ok = plan_lip(self._zmp_planner, request, table, com, com_vel)
         if not ok:  # counted; the ZMP falls back to the centre of the stance feet
             self.stats.solver_failures += 1
-            return feet[stance_now, :2].mean(axis=0) if stance_now.any() else com[:2]
+            return feet[table[0], :2].mean(axis=0) if table[0].any() else com[:2]
         return zmp[0]
+
+
+def plan_lip(planner: ZmpPlanner, request: PlanRequest, table: np.ndarray, com: np.ndarray,
+             com_vel: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Stage 1 over `table` (the contact schedule at the ZMP planner's steps): ZmpPlanner.solve
+    with the feet over the horizon - stance feet where they are, swing feet at their footholds, and
+    a stance foot that lifts and lands again within the horizon a cycle's travel further on."""
+    feet, v_des = request.feet, request.v_des
+    positions = np.broadcast_to(feet[:, :2], (len(table), len(feet), 2)).copy()
+    for i in np.flatnonzero(table[0]):
+        lifted = np.flatnonzero(~table[:, i])
+        if lifted.size:
+            positions[lifted[0]:, i] += v_des[:2] * request.gait_period
+    return planner.solve(com[:2], com_vel[:2], v_des[:2], positions, table)
 
 
 def lip_zmp(spec: RobotSpec, config: LipZmpConfig | None = None, stepping: SteppingConfig | None = None,

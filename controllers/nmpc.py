@@ -20,13 +20,15 @@ the reference.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import casadi as ca
 import numpy as np
 from locobench.controllers.centroidal import N_CENTROIDAL, CentroidalModel
 from locobench.controllers.codegen import compiled
+from locobench.controllers.lip import ZmpPlanner, ZmpPlannerConfig, lip_omega
+from locobench.controllers.lip_zmp import plan_lip
 from locobench.controllers.mpc_qp import ForceQP, ForceQPSettings, QPResult
 from locobench.controllers.srb import GRAVITY, RigidBodyParams
 from locobench.controllers.stepping import (
@@ -39,6 +41,8 @@ from locobench.controllers.stepping import (
 )
 from locobench.envs.robots import RobotSpec
 
+REFERENCES = ("heuristic", "lip")
+
 
 @dataclass(frozen=True)
 class NMPCConfig(ForceQPSettings):
@@ -48,6 +52,18 @@ class NMPCConfig(ForceQPSettings):
     OWNER: ClassVar[str] = "nmpc"
     horizon: int = 12
     codegen: bool = True  # the model's Jacobians as compiled C (controllers/codegen.py); False: CasADi's VM
+    # a foot that lands again within the horizon lands a stride (v_des x gait period) on from where it
+    # was, instead of back on its old spot (the seed's foot locations per node); False: feet fixed
+    stride_feet: bool = True
+    # "lip": the two-stage scheme of the seed - the CoM plan of the LIP/ZMP planner (controllers/lip.py,
+    # as the quadruped's lip_dcm makes it) replaces the heuristic reference's x, y and their velocities
+    reference: str = "heuristic"
+    lip: ZmpPlannerConfig = ZmpPlannerConfig()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.reference not in REFERENCES:
+            raise ValueError(f"nmpc: reference must be one of {', '.join(REFERENCES)}, got {self.reference!r}")
 
 
 @dataclass
@@ -57,7 +73,7 @@ class RTIStep:
     qp: QPResult
     states: np.ndarray  # (N + 1, 12): x_0 .. x_N of the solution (x_0 the measured state)
     inputs: np.ndarray  # (N, n_input)
-    step_norm: float  # max |change| of the trajectory (states and inputs, in SI units)
+    step_norm: float  # max |change| of the trajectory: states in SI units, inputs per robot weight
 
 
 class NMPCPlanner:
@@ -85,6 +101,8 @@ class NMPCPlanner:
         weights = cfg.q_weights or context.profile.weights_for(self.name)
         self._qp = ForceQP(qp_cfg, np.asarray(weights, dtype=np.float64), pattern=pattern)
         self._solution: tuple[np.ndarray, np.ndarray, float] | None = None  # x_0..x_N, u_0..u_{N-1}, time
+        com_height = spec.nominal_height + float(spec.com_offset_home[2])
+        self._lip = ZmpPlanner(cfg.lip, spec.n_legs, lip_omega(com_height)) if cfg.reference == "lip" else None
 
     # ---- the RTI step -------------------------------------------------------------------------
     def _initial_guess(self, request: PlanRequest) -> tuple[np.ndarray, np.ndarray]:
@@ -103,8 +121,7 @@ class NMPCPlanner:
         if self._solution is not None:
             shift = int(round((request.state.time - self._solution[2]) / self.step_dt))
         if shift is None or not 0 <= shift < n:
-            states, inputs = self._initial_guess(request)
-            states = np.vstack([x0, states[:-1]])
+            states, inputs = self.reference_point(request)
         else:
             sol_x, sol_u, _ = self._solution
             states = sol_x[np.minimum(np.arange(n) + shift, n)]
@@ -115,12 +132,29 @@ class NMPCPlanner:
         inputs = np.where(air, 0.0, inputs)  # feet the gait has in the air carry nothing
         return states, inputs
 
+    def node_feet(self, request: PlanRequest) -> np.ndarray:
+        """(N, n_feet, 3) foot positions at each node: stance feet where they are, swing feet at their
+        footholds, and each later landing within the horizon a stride further on."""
+        feet = np.broadcast_to(request.feet, (self.horizon, self.n_feet, 3)).copy()
+        if not self.config.stride_feet:
+            return feet
+        table = request.contact
+        stride = request.v_des * request.gait_period
+        for i in range(self.n_feet):
+            landings = np.flatnonzero(table[1:, i] & ~table[:-1, i]) + 1
+            if not table[0, i]:
+                landings = landings[1:]  # the first is at its planned foothold
+            for k in landings:
+                feet[k:, i] += stride
+        return feet
+
     def rti_step(self, request: PlanRequest, around: tuple[np.ndarray, np.ndarray] | None = None) -> RTIStep:
         """One Gauss-Newton QP about `around` ((N, 12) states x_0.., (N, n_input) inputs), or about
         the shifted previous solution."""
         cfg = self.config
         xs, us = around if around is not None else self._linearisation_point(request)
-        f, a, b = self._jacobians(xs.T, us.T, request.feet.ravel(), cfg.mpc_dt)  # feet, dt: the same at every node
+        feet = self.node_feet(request).reshape(cfg.horizon, -1).T  # (3 n_feet, N)
+        f, a, b = self._jacobians(xs.T, us.T, feet, cfg.mpc_dt)
         f = f.full().T  # (N, 12): x_{k+1} of the nonlinear step from each node
         a = a.full().reshape(N_CENTROIDAL, cfg.horizon, N_CENTROIDAL).transpose(1, 0, 2)
         b = b.full().reshape(N_CENTROIDAL, cfg.horizon, -1).transpose(1, 0, 2)
@@ -133,11 +167,35 @@ class NMPCPlanner:
             return RTIStep(result, xs, us, np.inf)
         states = np.vstack([x0, result.states])
         inputs = result.plan_inputs.reshape(cfg.horizon, -1)
-        moved = max(np.abs(states[1:-1] - xs[1:]).max(), np.abs(inputs - us).max())  # x_1..x_{N-1}, u
+        # x_1..x_{N-1} in SI units, inputs per robot weight (OSQP's accuracy on forces is ~1e-4 N)
+        moved = max(np.abs(states[1:-1] - xs[1:]).max(), np.abs(inputs - us).max() / self.weight)
         return RTIStep(result, states, inputs, float(moved))
+
+    def lip_reference(self, request: PlanRequest) -> np.ndarray:
+        """The request's reference with the LIP/ZMP planner's CoM plan for x, y, vx, vy (the seed's
+        two-stage scheme), interpolated to the nodes (beyond its horizon: on at the commanded
+        velocity). A failed LIP plan is counted and leaves the heuristic reference."""
+        pc = self.config.lip
+        com, com_vel = request.x0[3:6], request.kin.com_velocity()
+        _, lip, ok = plan_lip(self._lip, request, request.schedule(pc.dt, pc.horizon), com, com_vel)
+        if not ok:
+            self.stats.solver_failures += 1
+            return request.x_ref
+        t_lip = np.arange(pc.horizon + 1) * pc.dt
+        lip = np.vstack([[com[0], com[1], com_vel[0], com_vel[1]], lip])
+        t = np.arange(1, self.horizon + 1) * request.dt
+        beyond = np.maximum(t - t_lip[-1], 0.0)
+        x_ref = request.x_ref.copy()
+        for col, j in ((3, 0), (4, 1), (9, 2), (10, 3)):
+            x_ref[:, col] = np.interp(t, t_lip, lip[:, j])
+        x_ref[:, 3] += beyond * request.v_des[0]
+        x_ref[:, 4] += beyond * request.v_des[1]
+        return x_ref
 
     def plan(self, request: PlanRequest) -> ForcePlan:
         t0 = time.perf_counter()
+        if self._lip is not None:
+            request = replace(request, x_ref=self.lip_reference(request))
         step = self.rti_step(request)
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)  # linearisation + QP: the whole RTI step
         self.stats.solver_iterations.append(step.qp.iterations)
@@ -147,10 +205,24 @@ class NMPCPlanner:
         self._solution = (step.states, step.inputs, request.state.time)
         return ForcePlan(step.qp.inputs, True, step.qp.iterations)
 
-    def iterate(self, request: PlanRequest, max_steps: int = 50, tol: float = 1e-6) -> tuple[RTIStep, int]:
-        """Gauss-Newton SQP on one request to convergence (no shift): the seed's SQPOpt. Returns
-        the last step and how many were taken."""
-        xs, us = self._linearisation_point(request)
+    def reference_point(self, request: PlanRequest) -> tuple[np.ndarray, np.ndarray]:
+        """The reference as a linearisation point: x_0 (measured), the reference's x_1 .. x_{N-1},
+        and the weight shared by the scheduled stance feet (the seed's LTVOpt linearises here)."""
+        states, inputs = self._initial_guess(request)
+        return np.vstack([request.x0[:N_CENTROIDAL], states[:-1]]), inputs
+
+    def defect(self, request: PlanRequest, step: RTIStep) -> float:
+        """The solution's dynamic infeasibility: the largest gap between its next states and the
+        nonlinear model's RK4 step from each node."""
+        feet = self.node_feet(request).reshape(self.horizon, -1).T
+        f = self._jacobians(step.states[:-1].T, step.inputs.T, feet, self.config.mpc_dt)[0].full().T
+        return float(np.abs(f - step.states[1:]).max())
+
+    def iterate(self, request: PlanRequest, max_steps: int = 50, tol: float = 1e-5,
+                around: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[RTIStep, int]:
+        """Gauss-Newton SQP on one request to convergence (no shift), from `around` or the shifted
+        previous solution: the seed's SQPOpt. Returns the last step and how many were taken."""
+        xs, us = around if around is not None else self._linearisation_point(request)
         for k in range(1, max_steps + 1):
             step = self.rti_step(request, (xs, us))
             if not step.qp.ok or step.step_norm < tol:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
@@ -104,6 +105,7 @@ class PlanRequest:
     kin: LegKinematics  # the whole-body model at this state (CoM velocity, Jacobians), for planners needing more
     ground_z: float  # height of the ground under the stance feet
     gait_period: float  # s
+    schedule: Callable[[float, int], np.ndarray]  # (dt, n) -> (n, n_feet) contact table from now, at other steps
 
 
 @dataclass
@@ -362,7 +364,8 @@ class SteppingStack:
         return PlanRequest(state=state, command=command, dt=dt, x0=x0, x_ref=x_ref, contact=contact,
                            landed=self._landed(), stance=stance, feet=feet, foot_yaw=foot_yaw, yaw=yaw,
                            v_des=v_des, kin=self.kin, ground_z=self._ground_z,
-                           gait_period=self.scheduler.gait.period)
+                           gait_period=self.scheduler.gait.period,
+                           schedule=lambda step, n: self.scheduler.contact_table(state.time, step, n))
 
     def _plan(self, state: RobotState, command: Command, feet: np.ndarray, stance: np.ndarray) -> None:
         request = self._request(state, command, feet, stance)

@@ -128,6 +128,8 @@ CONTROLLER_CASES = (
     ("biped", "convex_mpc", "flat:vx=0.3,duration=10"),
     ("quadruped", "lip_dcm", "flat:vx=0.5,duration=10"),
     ("biped", "lip_dcm", "flat:vx=0.3,duration=10"),
+    ("quadruped", "nmpc", "flat:vx=0.5,duration=10"),
+    ("biped", "nmpc", "flat:vx=0.3,duration=10"),
     ("quadruped", "ppo", "flat:vx=0.5,duration=10"),  # the shipped policies (skipped where none ships)
     ("biped", "ppo", "flat:vx=0.3,duration=10"),
 )

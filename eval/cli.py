@@ -168,6 +168,10 @@ def _bench(args: argparse.Namespace) -> int:
     if "training" in args.what:
         runs = [(r, f, bench_training(r, f, num_envs=args.num_envs)) for r in args.robot for f in ("rsl_rl", "sb3")]
         parts.append(training_markdown(runs, args.num_envs))
+    if "seeds" in args.what:
+        from locobench.eval.seeds import ltv_vs_sqp, seeds_markdown
+
+        parts.append(seeds_markdown(ltv_vs_sqp("quadruped", repeats=min(args.repeats, 3))))
     text = "\n\n".join(parts)
     print(text)
     if args.out:
@@ -270,8 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--num-envs", type=int, default=64)
     b.add_argument("--repeats", type=int, default=5)
     b.add_argument("--scale", type=float, default=1.0, help="work per timed block (smaller = quicker, noisier)")
-    b.add_argument("--what", nargs="+", choices=["env", "controllers", "training"],
-                   default=["env", "controllers", "training"])
+    b.add_argument("--what", nargs="+", choices=["env", "controllers", "training", "seeds"],
+                   default=["env", "controllers", "training"],
+                   help="seeds: the seed papers' comparisons (NMPC's LTVOpt vs SQPOpt), not run by default")
     b.add_argument("--out", help="also write the markdown table here")
     b.set_defaults(func=_bench)
 

@@ -24,8 +24,10 @@ def _requests(robot: str, scenario: str, **options):
 
 
 def _defect(planner, request, states, inputs) -> float:
-    """The largest gap between a trajectory's next states and the nonlinear model's RK4 steps."""
-    gaps = [np.abs(planner.model.step(states[k], inputs[k], request.feet, planner.config.mpc_dt) - states[k + 1]).max()
+    """The largest gap between a trajectory's next states and the nonlinear model's RK4 steps, one
+    node at a time (planner.defect does all nodes in one call)."""
+    feet = planner.node_feet(request)
+    gaps = [np.abs(planner.model.step(states[k], inputs[k], feet[k], planner.config.mpc_dt) - states[k + 1]).max()
             for k in range(planner.horizon)]
     return float(max(gaps))
 
@@ -36,13 +38,14 @@ def test_rti_from_a_converged_solution_leaves_it_unchanged_and_sqp_closes_the_de
     request = seen[-1][0]  # mid-trot, some feet in the air
     assert not request.contact.all()
     first = planner.rti_step(request, planner._linearisation_point(request))
-    converged, steps = planner.iterate(request, max_steps=30, tol=1e-7)
+    converged, steps = planner.iterate(request, max_steps=30, tol=1e-6)
     assert converged.qp.ok and 1 < steps < 30
     again = planner.rti_step(request, (converged.states[:-1], converged.inputs))
     assert again.qp.ok and again.step_norm < 1e-5  # the fixed point: nothing left to correct
     np.testing.assert_allclose(again.qp.inputs, converged.qp.inputs, atol=1e-3)
     # the SQP solution satisfies the nonlinear dynamics; one linearised step from a guess does not
     assert _defect(planner, request, converged.states, converged.inputs) < 1e-6
+    assert planner.defect(request, first) == pytest.approx(_defect(planner, request, first.states, first.inputs))
     assert _defect(planner, request, first.states, first.inputs) > 100 * _defect(planner, request, converged.states,
                                                                                  converged.inputs)
 
@@ -89,3 +92,40 @@ def test_options_are_checked():
     with pytest.raises(ValueError, match="friction_centring"):
         make_controller("nmpc", "quadruped", friction_centring=-1.0)
     assert make_controller("nmpc", "biped", friction_centring=1e-4).planner.config.friction_centring == 1e-4
+
+
+def test_a_foot_landing_again_within_the_horizon_lands_a_stride_on():
+    ctrl, _, seen = _requests("quadruped", "flat:vx=1.0,duration=1.5")  # quick steps: re-landings in the horizon
+    planner = ctrl.planner
+    for request, _ in seen[-20:]:
+        feet, table = planner.node_feet(request), request.contact
+        for i in range(4):
+            landings = np.flatnonzero(table[1:, i] & ~table[:-1, i]) + 1
+            expected = len(landings) - (0 if table[0, i] else 1)  # a swing foot's first landing: its foothold
+            moved = feet[-1, i] - request.feet[i]
+            np.testing.assert_allclose(moved, max(expected, 0) * request.v_des * request.gait_period, atol=1e-12)
+    assert any((planner.node_feet(r)[-1] != r.feet).any() for r, _ in seen[-20:])  # it happened
+
+
+def test_the_two_stage_reference_follows_the_lip_plan_and_walks():
+    ctrl, record, seen = _requests("quadruped", "flat:vx=0.5,duration=3", reference="lip")
+    assert record["success"] and record["solver_failures"] == 0
+    planner = ctrl.planner
+    request = seen[-1][0]
+    lip = planner.lip_reference(request)
+    heuristic = request.x_ref
+    assert np.abs(lip[:, [3, 4, 9, 10]] - heuristic[:, [3, 4, 9, 10]]).max() > 1e-3  # another reference
+    np.testing.assert_array_equal(lip[:, [0, 1, 2, 5, 6, 7, 8, 11, 12]], heuristic[:, [0, 1, 2, 5, 6, 7, 8, 11, 12]])
+    assert abs(lip[0, 3] - request.x0[3]) < 0.05 and abs(lip[0, 9] - request.v_des[0]) < 0.5
+    with pytest.raises(ValueError, match="reference must be one of heuristic, lip"):
+        make_controller("nmpc", "quadruped", reference="zmp")
+
+
+def test_seed_bench_sqp_closes_the_defect_that_ltv_leaves():
+    from locobench.eval.seeds import ltv_vs_sqp, seeds_markdown
+
+    rows = ltv_vs_sqp("quadruped", nodes=20, node_dt=0.03, walk_s=2.0, repeats=1, tolerances=(1e-8,))
+    r = rows[0]
+    assert r["walked"] and r["sqp_steps"] < 50
+    assert r["sqp_defect"] < 1e-6 < r["ltv_defect"]  # LTVOpt "may be dynamically infeasible"
+    assert "20 x 30 ms" in seeds_markdown(rows)

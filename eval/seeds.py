@@ -1,0 +1,85 @@
+"""`locobench bench --what seeds`: the comparisons of the seed papers, re-measured on our robots.
+
+Rathod's NMPC (LTVOpt vs SQPOpt): the quadruped trots at 0.5 m/s under `nmpc` planning over 100
+nodes of 40 ms (the seed's 4 s horizon, at its 25 Hz); at the end of that walk its last request is
+solved two ways, each from the same reference:
+- LTVOpt: one QP, the nonlinear dynamics linearised along the reference;
+- SQPOpt: Gauss-Newton SQP (the same step repeated) to convergence.
+Each is timed (median of `repeats`), with the QPs solved to 1e-8 (OSQP), and its dynamic
+infeasibility is the largest defect of the nonlinear RK4 dynamics along the solution (max over
+nodes and states, SI units: rad, m, rad/s, m/s). The seed used Gurobi and reported 200 ms against
+1-1.2 s, and that LTVOpt "may be dynamically infeasible".
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from locobench.controllers.base import ControllerStats
+from locobench.controllers.nmpc import NMPCPlanner
+from locobench.controllers.stepping import PlannerContext
+
+
+def ltv_vs_sqp(robot: str = "quadruped", nodes: int = 100, node_dt: float = 0.04, speed: float = 0.5,
+               walk_s: float = 2.0, repeats: int = 3, tolerances: tuple[float, ...] = (1e-4, 1e-8)
+               ) -> list[dict[str, Any]]:
+    """LTVOpt and SQPOpt on one request of a trot planned over `nodes` x `node_dt` (module
+    docstring), one row per OSQP tolerance: nmpc's own (1e-4), and a tight one, where a defect is
+    the linearisation's alone."""
+    from locobench.controllers import make_controller
+    from locobench.eval.runner import run_episode
+
+    ctrl = make_controller("nmpc", robot, horizon=nodes, mpc_dt=node_dt)
+    requests = []
+    plan = ctrl.planner.plan
+
+    def recording(request):
+        requests.append(request)
+        return plan(request)
+
+    ctrl.planner.plan = recording
+    record = run_episode(robot, ctrl, f"flat:vx={speed},duration={walk_s}", seed=0)
+    request = requests[-1]
+    rows = []
+    for eps in tolerances:
+        planner = NMPCPlanner(replace(ctrl.planner.config, eps_abs=eps, eps_rel=eps, max_iter=50_000), ctrl.spec)
+        planner.reset(PlannerContext(ctrl.spec, ctrl.srb, ControllerStats(), ctrl.profile))
+        start = planner.reference_point(request)
+        ltv_ms, sqp_ms = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            ltv = planner.rti_step(request, start)
+            t1 = time.perf_counter()
+            sqp, steps = planner.iterate(request, max_steps=50, around=start)
+            t2 = time.perf_counter()
+            ltv_ms.append((t1 - t0) * 1e3)
+            sqp_ms.append((t2 - t1) * 1e3)
+        if not (ltv.qp.ok and sqp.qp.ok):
+            raise RuntimeError(f"seed bench: a QP failed (LTVOpt ok={ltv.qp.ok}, SQPOpt ok={sqp.qp.ok}, eps {eps})")
+        rows.append({
+            "robot": robot, "nodes": nodes, "node_dt": node_dt, "speed": speed, "eps": eps,
+            "walked": bool(record["success"]), "walk_vel_rmse": record["vel_rmse"],
+            "ltv_ms": float(np.median(ltv_ms)), "sqp_ms": float(np.median(sqp_ms)), "sqp_steps": steps,
+            "ltv_defect": planner.defect(request, ltv), "sqp_defect": planner.defect(request, sqp),
+            "ltv_sqp_force_gap": float(np.abs(ltv.inputs - sqp.inputs).max()),
+        })
+    return rows
+
+
+def seeds_markdown(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "| robot | horizon | OSQP eps | LTVOpt ms (target <= 20) | SQPOpt ms | SQP steps | LTVOpt defect | "
+        "SQPOpt defect | largest force difference, N | the 2 s walk planning with it |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        walk = f"walked, vel RMSE {r['walk_vel_rmse']:.3f}" if r["walked"] else "fell"
+        lines.append(
+            f"| {r['robot']} | {r['nodes']} x {r['node_dt'] * 1e3:.0f} ms, trot {r['speed']} m/s | {r['eps']:g} | "
+            f"{r['ltv_ms']:.1f} | "
+            f"{r['sqp_ms']:.1f} | {r['sqp_steps']} | {r['ltv_defect']:.2e} | {r['sqp_defect']:.2e} | "
+            f"{r['ltv_sqp_force_gap']:.1f} | {walk} |")
+    return "\n".join(lines)
