@@ -27,7 +27,7 @@ from locobench.controllers.srb import GRAVITY, RigidBodyParams
 N_CENTROIDAL = 12
 
 
-def _rot_zyx(rpy: ca.SX) -> ca.SX:
+def rot_zyx(rpy: ca.SX) -> ca.SX:
     r, p, y = rpy[0], rpy[1], rpy[2]
     cr, sr, cp, sp, cy, sy = ca.cos(r), ca.sin(r), ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
     rx = ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, cr, -sr), ca.horzcat(0, sr, cr))
@@ -71,7 +71,7 @@ class CentroidalModel:
     # ---- the model ----------------------------------------------------------------------------
     def _expression(self, x: ca.SX, u: ca.SX, feet: ca.SX) -> ca.SX:
         rpy, com, omega, vel = x[0:3], x[3:6], x[6:9], x[9:12]
-        rot = _rot_zyx(rpy)
+        rot = rot_zyx(rpy)
         inertia = ca.DM(self.params.inertia)
         inertia_inv = ca.DM(np.linalg.inv(self.params.inertia))
         inertia_w = rot @ inertia @ rot.T

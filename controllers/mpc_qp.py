@@ -156,10 +156,11 @@ class ForceQP:
     """min sum_k |x_k - x_ref_k|^2_L + r |u_k|^2  s.t. dynamics and the per-foot force constraints."""
 
     def __init__(self, cfg: ForceQPConfig, state_weights: np.ndarray,
-                 pattern: tuple[np.ndarray, np.ndarray] | None = None):
+                 pattern: tuple[np.ndarray, np.ndarray] | None = None, block: np.ndarray | None = None):
         """pattern: (n, n) and (n, m) bool masks of the entries of A_k and B_k that can be nonzero
         (e.g. SingleRigidBody.discrete_pattern); entries outside it are left out of the constraint
-        matrix. None keeps the dense blocks."""
+        matrix. None keeps the dense blocks. block: indices of state entries that a per-step dense
+        quadratic couples (solve's `state_cost`; NMPC's mobility term); None: P stays diagonal."""
         self.cfg = cfg
         self.n = n = len(state_weights)
         self.m = m = cfg.n_feet * cfg.per_foot
@@ -175,10 +176,42 @@ class ForceQP:
         r[:, :, :2] += cfg.friction_centring
         r = 2.0 * cfg.input_scale**2 * r.ravel()  # the weights of the scaled inputs
         self._p = sparse.diags(np.concatenate([2.0 * self._weights, r])).tocsc()
+        self._block = None if block is None else np.asarray(block, dtype=int)
+        if self._block is not None:
+            self._hessian_pattern()
         self._build_matrix()
         self._qp = OSQPWorkspace(self._matrices, warm_starting=True, polishing=False, eps_abs=cfg.eps_abs,
                                  eps_rel=cfg.eps_rel, max_iter=cfg.max_iter)
         self._last: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _hessian_pattern(self) -> None:
+        """P's pattern with a dense upper triangle over `block` at every step: the diagonal, then
+        each step's off-diagonal pairs, in CSC order; where each diagonal and pair entry sits."""
+        n, h, blk = self.n, self.cfg.horizon, self._block
+        size = self.nx + self.nu
+        pairs = [(a, b) for a in range(len(blk)) for b in range(a + 1, len(blk))]
+        rows = list(range(size)) + [k * n + min(blk[a], blk[b]) for k in range(h) for a, b in pairs]
+        cols = list(range(size)) + [k * n + max(blk[a], blk[b]) for k in range(h) for a, b in pairs]
+        order = np.lexsort((rows, cols))
+        where = np.empty(len(order), dtype=int)
+        where[order] = np.arange(len(order))  # entry i of (rows, cols) sits at where[i] in CSC order
+        self._p_rows, self._p_cols = np.array(rows)[order], np.array(cols)[order]
+        self._p_diag = where[:size]
+        self._p_pairs = where[size:].reshape(h, len(pairs)) if pairs else np.zeros((h, 0), dtype=int)
+        self._pair_index = np.array(pairs, dtype=int).reshape(-1, 2)
+        self._p_base = self._p.diagonal()
+
+    def _p_values(self, state_cost: np.ndarray) -> np.ndarray:
+        """P's values with the per-step block Hessians (h, b, b) added."""
+        n, blk = self.n, self._block
+        values = np.zeros(len(self._p_rows))
+        diag = self._p_base.copy()
+        steps = np.arange(self.cfg.horizon)[:, None] * n
+        diag[(steps + blk[None, :]).ravel()] += np.einsum("kbb->kb", state_cost).ravel()
+        values[self._p_diag] = diag
+        if len(self._pair_index):
+            values[self._p_pairs] = state_cost[:, self._pair_index[:, 0], self._pair_index[:, 1]]
+        return values
 
     # ---- the constraint matrix: a fixed pattern whose values are gathered from a source vector ----
     def _build_matrix(self) -> None:
@@ -222,10 +255,13 @@ class ForceQP:
         return src[self._a_src]
 
     def solve(self, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray,
-              contact: np.ndarray, foot_yaw: np.ndarray, affine: np.ndarray | None = None) -> QPResult:
+              contact: np.ndarray, foot_yaw: np.ndarray, affine: np.ndarray | None = None,
+              state_cost: tuple[np.ndarray, np.ndarray] | None = None) -> QPResult:
         """a_d, b_d: discrete dynamics, one (n, n) / (n, m) pair for all steps or (N, n, n) / (N, n, m)
         per step; x_ref: (N, n); contact: (N, n_feet) bool; foot_yaw: (n_feet,); affine: (N, n), the
-        c_k of x_{k+1} = A_k x_k + B_k u_k + c_k (a linearisation away from the origin; None: 0)."""
+        c_k of x_{k+1} = A_k x_k + B_k u_k + c_k (a linearisation away from the origin; None: 0);
+        state_cost: (H (N, b, b), g (N, n)), a further cost 1/2 x_k' H_k x_k + g_k' x_k on x_1..x_N,
+        H_k over the block given at construction."""
         cfg, n, m, h = self.cfg, self.n, self.m, self.cfg.horizon
         a_d = np.broadcast_to(a_d, (h, n, n))
         b_d = np.broadcast_to(b_d, (h, n, m))
@@ -242,7 +278,15 @@ class ForceQP:
             first = a_d[0] @ x0
         self._lower[:n] = first
         self._upper[:n] = first
-        res = self._qp.solve(q, self._lower, self._upper, ax, warm=self._last)
+        p_values = None
+        if self._block is not None:
+            hess = np.zeros((h, len(self._block), len(self._block))) if state_cost is None else state_cost[0]
+            p_values = self._p_values(hess)
+            if state_cost is not None:
+                q[: self.nx] += np.asarray(state_cost[1]).ravel()
+        elif state_cost is not None:
+            raise ValueError("ForceQP: state_cost needs the block given at construction")
+        res = self._qp.solve(q, self._lower, self._upper, ax, p_values, warm=self._last)
         if not res.ok:
             self._last = None
             return QPResult(np.zeros((cfg.n_feet, cfg.per_foot)), False, res.iterations)
@@ -250,9 +294,14 @@ class ForceQP:
         u = res.x[self.nx :].reshape(h, cfg.n_feet, cfg.per_foot) * (cfg.input_scale * contact[:, :, None])
         return QPResult(u[0], True, res.iterations, res.x[: self.nx].reshape(h, n), u)
 
-    def _matrices(self, a_values: np.ndarray, p_values: None) -> tuple[sparse.csc_matrix, sparse.csc_matrix]:
-        a = sparse.csc_matrix((a_values, self._a_rows, self._a_indptr), shape=(self._n_rows, self.nx + self.nu))
-        return self._p, a
+    def _matrices(self, a_values: np.ndarray, p_values: np.ndarray | None
+                  ) -> tuple[sparse.csc_matrix, sparse.csc_matrix]:
+        size = self.nx + self.nu
+        a = sparse.csc_matrix((a_values, self._a_rows, self._a_indptr), shape=(self._n_rows, size))
+        if p_values is None:
+            return self._p, a
+        indptr = np.searchsorted(self._p_cols, np.arange(size + 1))  # explicit zeros stay in the pattern
+        return sparse.csc_matrix((p_values, self._p_rows, indptr), shape=(size, size)), a
 
     def _shifted(self, z: np.ndarray, n: int, m: int) -> np.ndarray:
         """The solution moved one step earlier (last step repeated): the next solve's warm start."""

@@ -25,11 +25,12 @@ from typing import ClassVar
 
 import casadi as ca
 import numpy as np
-from locobench.controllers.centroidal import N_CENTROIDAL, CentroidalModel
+from locobench.controllers.centroidal import N_CENTROIDAL, CentroidalModel, rot_zyx
 from locobench.controllers.codegen import compiled
 from locobench.controllers.lip import ZmpPlanner, ZmpPlannerConfig, lip_omega
 from locobench.controllers.lip_zmp import plan_lip
 from locobench.controllers.mpc_qp import ForceQP, ForceQPSettings, QPResult
+from locobench.controllers.options import check
 from locobench.controllers.srb import GRAVITY, RigidBodyParams
 from locobench.controllers.stepping import (
     ForcePlan,
@@ -59,9 +60,13 @@ class NMPCConfig(ForceQPSettings):
     # as the quadruped's lip_dcm makes it) replaces the heuristic reference's x, y and their velocities
     reference: str = "heuristic"
     lip: ZmpPlannerConfig = ZmpPlannerConfig()
+    # per m^2, the seed's mobility cost: each stance foot's offset from the CoM in the body frame
+    # against its offset at home (the hip-to-foot vector, with its reference the home pose's); 0: off
+    mobility: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        check(self.OWNER, "mobility", self.mobility, 0.0)
         if self.reference not in REFERENCES:
             raise ValueError(f"nmpc: reference must be one of {', '.join(REFERENCES)}, got {self.reference!r}")
 
@@ -89,6 +94,7 @@ class NMPCPlanner:
         self.model = CentroidalModel(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=spec.foot_type == "flat")
         step = compiled(self.model.step_jacobians_fn) if config.codegen else self.model.step_jacobians_fn
         self._jacobians = step.map(config.horizon)  # every node in one call
+        self._mobility = mobility_residual(spec).map(config.horizon) if config.mobility > 0 else None
 
     def reset(self, context: PlannerContext) -> None:
         cfg, spec = self.config, context.spec
@@ -99,7 +105,8 @@ class NMPCPlanner:
         fn = self.model.step_jacobians_fn
         pattern = (np.array(ca.DM(fn.sparsity_out(1), 1)) != 0, np.array(ca.DM(fn.sparsity_out(2), 1)) != 0)
         weights = cfg.q_weights or context.profile.weights_for(self.name)
-        self._qp = ForceQP(qp_cfg, np.asarray(weights, dtype=np.float64), pattern=pattern)
+        block = np.arange(6) if self._mobility is not None else None  # the mobility term couples rpy and the CoM
+        self._qp = ForceQP(qp_cfg, np.asarray(weights, dtype=np.float64), pattern=pattern, block=block)
         self._solution: tuple[np.ndarray, np.ndarray, float] | None = None  # x_0..x_N, u_0..u_{N-1}, time
         com_height = spec.nominal_height + float(spec.com_offset_home[2])
         self._lip = ZmpPlanner(cfg.lip, spec.n_legs, lip_omega(com_height)) if cfg.reference == "lip" else None
@@ -162,7 +169,9 @@ class NMPCPlanner:
         contact = request.contact.copy()
         contact[0] &= request.landed  # a foot still reaching for the ground carries nothing yet
         x0 = request.x0[:N_CENTROIDAL]
-        result = self._qp.solve(a, b, x0, request.x_ref[:, :N_CENTROIDAL], contact, request.foot_yaw, affine)
+        state_cost = self._mobility_cost(xs, feet, contact) if self._mobility is not None else None
+        result = self._qp.solve(a, b, x0, request.x_ref[:, :N_CENTROIDAL], contact, request.foot_yaw, affine,
+                                state_cost)
         if not result.ok:
             return RTIStep(result, xs, us, np.inf)
         states = np.vstack([x0, result.states])
@@ -191,6 +200,23 @@ class NMPCPlanner:
         x_ref[:, 3] += beyond * request.v_des[0]
         x_ref[:, 4] += beyond * request.v_des[1]
         return x_ref
+
+    def _mobility_cost(self, xs: np.ndarray, feet: np.ndarray, contact: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """The mobility term, Gauss-Newton about the linearisation point, as ForceQP's state_cost on
+        x_1..x_N: w |r + J (x - x_lin)|^2 over the feet on the ground at each node (x_N takes the
+        last node's feet and contact)."""
+        h, w = self.horizon, self.config.mobility
+        x_lin = np.vstack([xs[1:], xs[-1:]])
+        feet_k = np.hstack([feet[:, 1:], feet[:, -1:]])
+        r, jac = self._mobility(x_lin.T, feet_k)
+        r = r.full().T  # (N, 3 n_feet)
+        jac = jac.full().reshape(3 * self.n_feet, h, N_CENTROIDAL).transpose(1, 0, 2)[:, :, :6]  # rpy, CoM only
+        down = np.repeat(np.vstack([contact[1:], contact[-1:]]), 3, axis=1) * w  # (N, 3 n_feet)
+        hess = 2 * np.einsum("kri,kr,krj->kij", jac, down, jac)
+        g = np.zeros((h, N_CENTROIDAL))
+        g[:, :6] = 2 * np.einsum("kri,kr->ki", jac, down * (r - np.einsum("kri,ki->kr", jac, x_lin[:, :6])))
+        return hess, g
 
     def plan(self, request: PlanRequest) -> ForcePlan:
         t0 = time.perf_counter()
@@ -229,6 +255,17 @@ class NMPCPlanner:
                 return step, k
             xs, us = step.states[:-1], step.inputs
         return step, max_steps
+
+
+def mobility_residual(spec: RobotSpec) -> ca.Function:
+    """(x (12), feet (3 n_feet)) -> (r, dr/dx): each foot's offset from the CoM in the body frame,
+    R(rpy)^T (p_i - c), minus that offset at home."""
+    x = ca.SX.sym("x", N_CENTROIDAL)
+    feet = ca.SX.sym("feet", 3 * spec.n_legs)
+    rot = rot_zyx(x[0:3])
+    home = spec.foot_pos_home - spec.com_offset_home  # (n_feet, 3), base frame
+    r = ca.vertcat(*[rot.T @ (feet[3 * i : 3 * i + 3] - x[3:6]) - ca.DM(home[i]) for i in range(spec.n_legs)])
+    return ca.Function("mobility_residual", [x, feet], [r, ca.jacobian(r, x)], ["x", "feet"], ["r", "J"])
 
 
 def nmpc(spec: RobotSpec, config: NMPCConfig | None = None, stepping: SteppingConfig | None = None,

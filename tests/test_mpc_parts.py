@@ -217,3 +217,37 @@ def test_sparse_pattern_keeps_every_nonzero_and_the_same_plan(robot):
         np.testing.assert_allclose(r_sparse.inputs, r_dense.inputs, atol=1e-3 * spec.total_mass * 9.81)
     with pytest.raises(ValueError, match="pattern shapes"):
         ForceQP(cfg, weights, pattern=(a_mask[:-1], b_mask))
+
+
+def test_a_block_state_cost_equals_the_same_cost_as_diagonal_weights():
+    """ForceQP's per-step block cost (NMPC's mobility term goes there): a block Hessian 2 w I over the
+    CoM with gradient -2 w c* gives the plan of a QP whose CoM weight is w higher, tracking c*."""
+    spec = load_robot("quadruped")
+    srb = SingleRigidBody(RigidBodyParams.from_spec(spec), 4)
+    cfg = ForceQPConfig(horizon=8, n_feet=4, per_foot=3, mu=0.5, fz_max=300.0, input_scale=10.0,
+                        weight=spec.total_mass * 9.81, eps_abs=1e-9, eps_rel=1e-9)
+    weights = np.array([0.25, 0.25, 10, 2, 2, 50, 0, 0, 0.3, 0.5, 0.5, 0.1, 0.0])
+    com = np.array([0.0, 0.0, spec.nominal_height])
+    feet = np.c_[spec.foot_pos_home[:, :2], np.zeros(4)]
+    a, b = srb.discretize_exact(*srb.linear_continuous(0.0, com, feet), 0.03)
+    x0 = np.r_[0, 0, 0, com, 0, 0, 0, 0.2, 0, 0, -9.81]
+    x_ref = np.tile(np.r_[0, 0, 0, com, 0, 0, 0, 0.4, 0, 0, -9.81], (8, 1))
+    x_ref[:, 3] = np.arange(1, 9) * 0.012
+    contact = np.ones((8, 4), bool)
+    contact[:, [1, 2]] = False
+    w, target = 30.0, x_ref[:, 3:6] + np.array([0.01, -0.02, 0.01])
+    heavier = weights.copy()
+    heavier[3:6] += w
+    x_heavy = x_ref.copy()
+    x_heavy[:, 3:6] = (weights[3:6] * x_ref[:, 3:6] + w * target) / heavier[3:6]  # same minimiser per entry
+    plain = ForceQP(cfg, heavier).solve(a, b, x0, x_heavy, contact, np.zeros(4))
+    block = np.arange(3, 6)
+    hess = np.broadcast_to(2 * w * np.eye(3), (8, 3, 3)).copy()
+    g = np.zeros((8, 13))
+    g[:, 3:6] = -2 * w * target
+    blocked = ForceQP(cfg, weights, block=block).solve(a, b, x0, x_ref, contact, np.zeros(4), state_cost=(hess, g))
+    assert plain.ok and blocked.ok
+    np.testing.assert_allclose(blocked.plan_inputs, plain.plan_inputs, atol=1e-3)
+    np.testing.assert_allclose(blocked.states, plain.states, atol=1e-6)
+    with pytest.raises(ValueError, match="state_cost needs the block"):
+        ForceQP(cfg, weights).solve(a, b, x0, x_ref, contact, np.zeros(4), state_cost=(hess, g))

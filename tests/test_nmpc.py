@@ -129,3 +129,24 @@ def test_seed_bench_sqp_closes_the_defect_that_ltv_leaves():
     assert r["walked"] and r["sqp_steps"] < 50
     assert r["sqp_defect"] < 1e-6 < r["ltv_defect"]  # LTVOpt "may be dynamically infeasible"
     assert "20 x 30 ms" in seeds_markdown(rows)
+
+
+def test_the_mobility_term_is_zero_at_home_and_pulls_the_body_over_its_feet():
+    from locobench.controllers.nmpc import mobility_residual
+    from locobench.controllers.srb import rot_zyx, rpy_from_rot
+    from locobench.envs import load_robot
+
+    spec = load_robot("quadruped")
+    fn = mobility_residual(spec)
+    com = np.array([0.3, -0.2, spec.nominal_height + spec.com_offset_home[2]])
+    base = com - spec.com_offset_home
+    x = np.r_[0, 0, 0, com, np.zeros(6)]
+    feet = spec.foot_pos_home + base  # the feet where home puts them
+    r, _ = fn(x, feet.ravel())
+    assert np.abs(r.full()).max() < 1e-12
+    rot = rot_zyx(np.array([0.0, 0.0, 0.7]))
+    x_yawed = np.r_[rpy_from_rot(rot), com, np.zeros(6)]
+    feet_yawed = (spec.foot_pos_home - spec.com_offset_home) @ rot.T + com
+    assert np.abs(fn(x_yawed, feet_yawed.ravel())[0].full()).max() < 1e-12  # body frame: yaw does not count
+    ctrl, record, _ = _requests("quadruped", "flat:vx=0.3,duration=3", mobility=10.0)
+    assert record["success"] and ctrl.planner._qp._block is not None
