@@ -3,9 +3,10 @@
 CasADi's virtual machine evaluates the centroidal model's RK4 step and Jacobians over 12 nodes in
 3.1 ms here; the same function generated as C and compiled with `gcc -O1` takes 0.37 ms (8x). The
 compile takes about 10 s, so the library is cached under the SHA-256 of its C source (which holds
-the robot's mass and inertia as constants): each robot variant compiles once, and every later
-process loads it. Where no C compiler is found or the build fails, the function runs in the
-virtual machine, as before, with a warning.
+the robot's mass and inertia as constants), the flags, the compiler's version, CasADi's version
+and the machine: each robot variant compiles once, and every later process loads it. Where no C
+compiler is found, or the build or the load fails, the function runs in the virtual machine, as
+before, with a warning.
 
 The cache is `$LOCOBENCH_CACHE/casadi` (default `~/.cache/locobench/casadi`).
 """
@@ -14,6 +15,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -32,34 +35,57 @@ def cache_dir() -> Path:
 
 def compiled(fn: ca.Function) -> ca.Function:
     """`fn` loaded from a compiled shared library (built on first use), or `fn` itself where C
-    cannot be built here."""
-    compiler = shutil.which(os.environ.get("CC", "gcc"))
+    cannot be built or loaded here (with a warning)."""
+    command = shlex.split(os.environ.get("CC", "gcc"))  # e.g. CC="ccache gcc"
+    compiler = shutil.which(command[0]) if command else None
     if compiler is None:
-        warnings.warn(f"no C compiler found: {fn.name()} runs in CasADi's virtual machine (about 8x slower)",
-                      RuntimeWarning, stacklevel=2)
+        warnings.warn(f"no C compiler found (CC={os.environ.get('CC', 'gcc')!r}): {fn.name()} runs in CasADi's "
+                      f"virtual machine (about 8x slower)", RuntimeWarning, stacklevel=2)
         return fn
+    command = [compiler, *command[1:]]
     generator = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
     generator.add(fn)
     text = generator.dump().encode()
-    digest = hashlib.sha256(text + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:20]
+    # what makes a library loadable and right: its source, flags, compiler, CasADi and the machine
+    identity = [" ".join(COMPILER_FLAGS), _compiler_version(command), ca.__version__, platform.machine(),
+                platform.system()]
+    digest = hashlib.sha256(text + "\n".join(identity).encode()).hexdigest()[:20]
     library = cache_dir() / f"{fn.name()}_{digest}.so"
-    if not library.exists():
+    for attempt in range(2):
+        if not library.exists():
+            try:
+                _build(command, text, library)
+            except (OSError, subprocess.SubprocessError) as exc:
+                detail = getattr(exc, "stderr", b"") or b""
+                warnings.warn(f"compiling {fn.name()} failed ({exc}; {detail.decode(errors='replace')[-500:]}); "
+                              f"it runs in CasADi's virtual machine", RuntimeWarning, stacklevel=2)
+                return fn
         try:
-            _build(compiler, text, library)
-        except (OSError, subprocess.SubprocessError) as exc:
-            warnings.warn(f"compiling {fn.name()} failed ({exc}); it runs in CasADi's virtual machine",
+            return ca.external(fn.name(), str(library))
+        except RuntimeError as exc:  # a damaged cache file: build it again once, then give up
+            if attempt == 0:
+                library.unlink(missing_ok=True)
+                continue
+            warnings.warn(f"loading {library} failed ({exc}); {fn.name()} runs in CasADi's virtual machine",
                           RuntimeWarning, stacklevel=2)
-            return fn
-    return ca.external(fn.name(), str(library))
+    return fn
 
 
-def _build(compiler: str, source: bytes, library: Path) -> None:
+def _compiler_version(command: list[str]) -> str:
+    try:
+        out = subprocess.run([*command, "--version"], capture_output=True, text=True, timeout=60)
+        return out.stdout.splitlines()[0] if out.stdout else command[0]
+    except (OSError, subprocess.SubprocessError):
+        return command[0]
+
+
+def _build(command: list[str], source: bytes, library: Path) -> None:
     """Compile into a temporary file beside the target, then rename: parallel workers building the
     same library never load a half-written one."""
     library.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
         c_file, so_file = Path(tmp) / "f.c", Path(tmp) / "f.so"
         c_file.write_bytes(source)
-        subprocess.run([compiler, *COMPILER_FLAGS, str(c_file), "-o", str(so_file), "-lm"], check=True,
+        subprocess.run([*command, *COMPILER_FLAGS, str(c_file), "-o", str(so_file), "-lm"], check=True,
                        capture_output=True, timeout=600)
         os.replace(so_file, library)

@@ -342,7 +342,7 @@ def make_lip_dcm(spec: RobotSpec, **options) -> object:
     from locobench.controllers.profiles import profile_for
 
     if profile_for(spec, options.get("profile")).lip_scheme == "dcm":
-        options.pop("profile", None)
+        options.pop("profile", None)  # it chose the scheme; the DCM walker's tuning is its own config
         return LipDcmBiped(spec, **options)
     from locobench.controllers.lip_zmp import lip_zmp
 

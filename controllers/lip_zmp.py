@@ -65,6 +65,9 @@ class LipZmpPlanner:
     name = "lip_dcm"
 
     def __init__(self, config: LipZmpConfig, spec: RobotSpec):
+        if spec.foot_type != "point":
+            raise ValueError(f"lip_dcm: the LIP/ZMP planner spreads 3-D forces over point feet; robot {spec.name!r} "
+                             f"has {spec.foot_type} feet (its profile should name the 'dcm' scheme)")
         self.config = config
         self.period = config.wrench_period
         self.step_dt, self.horizon = config.planner.dt, config.planner.horizon  # stage 1's schedule

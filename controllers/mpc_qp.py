@@ -12,9 +12,11 @@ the bounds never change type, so OSQP never refactors for them. Per foot and ste
 
 The input cost is r |u - u_nom|^2 with u_nom the weight shared by the stance feet (a plain
 r |u|^2 would let the plan push early and drop the robot at the horizon's end). The cost is
-diagonal and constant, so P never changes; each solve updates the matrix values (A, B,
-sole yaw), q (the reference) and the first dynamics bound (A x_0), and warm-starts from the previous
-solution shifted by one step. Compared with the condensed form this skips the condensing products
+diagonal and constant, so P never changes (unless a per-step block cost is asked for, NMPC's
+mobility term); each solve updates the matrix values (A, B, sole yaw), q (the reference) and the
+dynamics bounds (A x_0, and the affine terms of a linearisation away from the origin), and
+warm-starts from the previous solution shifted by one step (or as many as asked). Compared with
+the condensed form this skips the condensing products
 and refactors a much sparser KKT system.
 """
 
@@ -256,12 +258,13 @@ class ForceQP:
 
     def solve(self, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray,
               contact: np.ndarray, foot_yaw: np.ndarray, affine: np.ndarray | None = None,
-              state_cost: tuple[np.ndarray, np.ndarray] | None = None) -> QPResult:
+              state_cost: tuple[np.ndarray, np.ndarray] | None = None, warm_shift: int = 1) -> QPResult:
         """a_d, b_d: discrete dynamics, one (n, n) / (n, m) pair for all steps or (N, n, n) / (N, n, m)
         per step; x_ref: (N, n); contact: (N, n_feet) bool; foot_yaw: (n_feet,); affine: (N, n), the
         c_k of x_{k+1} = A_k x_k + B_k u_k + c_k (a linearisation away from the origin; None: 0);
         state_cost: (H (N, b, b), g (N, n)), a further cost 1/2 x_k' H_k x_k + g_k' x_k on x_1..x_N,
-        H_k over the block given at construction."""
+        H_k over the block given at construction. warm_shift: steps the previous solution is moved
+        earlier to warm-start this one (1 between MPC steps; 0 for another iterate of one problem)."""
         cfg, n, m, h = self.cfg, self.n, self.m, self.cfg.horizon
         a_d = np.broadcast_to(a_d, (h, n, n))
         b_d = np.broadcast_to(b_d, (h, n, m))
@@ -286,11 +289,12 @@ class ForceQP:
                 q[: self.nx] += np.asarray(state_cost[1]).ravel()
         elif state_cost is not None:
             raise ValueError("ForceQP: state_cost needs the block given at construction")
-        res = self._qp.solve(q, self._lower, self._upper, ax, p_values, warm=self._last)
+        warm = None if self._last is None else (self._shifted(self._last[0], n, m, warm_shift), self._last[1])
+        res = self._qp.solve(q, self._lower, self._upper, ax, p_values, warm=warm)
         if not res.ok:
             self._last = None
             return QPResult(np.zeros((cfg.n_feet, cfg.per_foot)), False, res.iterations)
-        self._last = (self._shifted(res.x, n, m), res.y.copy())
+        self._last = (res.x.copy(), res.y.copy())
         u = res.x[self.nx :].reshape(h, cfg.n_feet, cfg.per_foot) * (cfg.input_scale * contact[:, :, None])
         return QPResult(u[0], True, res.iterations, res.x[: self.nx].reshape(h, n), u)
 
@@ -303,7 +307,10 @@ class ForceQP:
         indptr = np.searchsorted(self._p_cols, np.arange(size + 1))  # explicit zeros stay in the pattern
         return sparse.csc_matrix((p_values, self._p_rows, indptr), shape=(size, size)), a
 
-    def _shifted(self, z: np.ndarray, n: int, m: int) -> np.ndarray:
-        """The solution moved one step earlier (last step repeated): the next solve's warm start."""
+    def _shifted(self, z: np.ndarray, n: int, m: int, steps: int = 1) -> np.ndarray:
+        """The solution moved `steps` earlier (the last step repeated): a warm start."""
+        if steps <= 0:
+            return z
         x, u = z[: self.nx].reshape(-1, n), z[self.nx :].reshape(-1, m)
-        return np.concatenate([np.vstack([x[1:], x[-1:]]).ravel(), np.vstack([u[1:], u[-1:]]).ravel()])
+        keep = np.minimum(np.arange(len(x)) + steps, len(x) - 1)
+        return np.concatenate([x[keep].ravel(), u[keep].ravel()])

@@ -9,7 +9,8 @@ pyramid, unilateral and bounded normal force, no force for a foot the gait has i
 for flat feet the centre of pressure inside the sole (the same rows as convex MPC's QP).
 
 Real-time iteration (Diehl et al. 2005): each call linearises the nonlinear dynamics once along
-the previous solution shifted by one node (its first state replaced by the measured one), and
+the previous solution shifted by the nodes elapsed since it (its first state replaced by the
+measured one), and
 solves that one Gauss-Newton QP with OSQP (controllers/mpc_qp.py, with the affine terms
 c_k = f(x_k, u_k) - A_k x_k - B_k u_k). The exact A_k, B_k and f come from CasADi, all nodes in
 one call. `iterate()` repeats the step on one request to convergence (SQP): the seed's SQPOpt.
@@ -34,6 +35,7 @@ from locobench.controllers.options import check
 from locobench.controllers.srb import GRAVITY, RigidBodyParams
 from locobench.controllers.stepping import (
     ForcePlan,
+    PlanFailed,
     PlannerContext,
     PlanRequest,
     SteppingConfig,
@@ -108,6 +110,7 @@ class NMPCPlanner:
         block = np.arange(6) if self._mobility is not None else None  # the mobility term couples rpy and the CoM
         self._qp = ForceQP(qp_cfg, np.asarray(weights, dtype=np.float64), pattern=pattern, block=block)
         self._solution: tuple[np.ndarray, np.ndarray, float] | None = None  # x_0..x_N, u_0..u_{N-1}, time
+        self._shift = 1
         com_height = spec.nominal_height + float(spec.com_offset_home[2])
         self._lip = ZmpPlanner(cfg.lip, spec.n_legs, lip_omega(com_height)) if cfg.reference == "lip" else None
 
@@ -127,6 +130,7 @@ class NMPCPlanner:
         shift = None
         if self._solution is not None:
             shift = int(round((request.state.time - self._solution[2]) / self.step_dt))
+        self._shift = 1 if shift is None else min(max(shift, 0), n)  # the QP's warm start moves as much
         if shift is None or not 0 <= shift < n:
             states, inputs = self.reference_point(request)
         else:
@@ -159,25 +163,32 @@ class NMPCPlanner:
         """One Gauss-Newton QP about `around` ((N, 12) states x_0.., (N, n_input) inputs), or about
         the shifted previous solution."""
         cfg = self.config
-        xs, us = around if around is not None else self._linearisation_point(request)
+        if around is None:
+            xs, us = self._linearisation_point(request)
+            warm_shift = self._shift
+        else:  # another iterate of the same problem (SQP), or a given point: no shift
+            (xs, us), warm_shift = around, 0
         feet = self.node_feet(request).reshape(cfg.horizon, -1).T  # (3 n_feet, N)
         f, a, b = self._jacobians(xs.T, us.T, feet, cfg.mpc_dt)
         f = f.full().T  # (N, 12): x_{k+1} of the nonlinear step from each node
         a = a.full().reshape(N_CENTROIDAL, cfg.horizon, N_CENTROIDAL).transpose(1, 0, 2)
         b = b.full().reshape(N_CENTROIDAL, cfg.horizon, -1).transpose(1, 0, 2)
+        if not (np.isfinite(f).all() and np.isfinite(a).all() and np.isfinite(b).all()):
+            raise PlanFailed("nmpc: the linearisation is not finite (the state or plan diverged)")
         affine = f - np.einsum("kij,kj->ki", a, xs) - np.einsum("kij,kj->ki", b, us)
         contact = request.contact.copy()
         contact[0] &= request.landed  # a foot still reaching for the ground carries nothing yet
         x0 = request.x0[:N_CENTROIDAL]
-        state_cost = self._mobility_cost(xs, feet, contact) if self._mobility is not None else None
+        x_lin = np.vstack([xs[1:], f[-1:]])  # x_1 .. x_N: x_N is the model's step from the last node
+        state_cost = self._mobility_cost(x_lin, feet, contact) if self._mobility is not None else None
         result = self._qp.solve(a, b, x0, request.x_ref[:, :N_CENTROIDAL], contact, request.foot_yaw, affine,
-                                state_cost)
+                                state_cost, warm_shift)
         if not result.ok:
             return RTIStep(result, xs, us, np.inf)
         states = np.vstack([x0, result.states])
         inputs = result.plan_inputs.reshape(cfg.horizon, -1)
-        # x_1..x_{N-1} in SI units, inputs per robot weight (OSQP's accuracy on forces is ~1e-4 N)
-        moved = max(np.abs(states[1:-1] - xs[1:]).max(), np.abs(inputs - us).max() / self.weight)
+        # x_1..x_N in SI units, inputs per robot weight (OSQP's accuracy on forces is ~1e-4 N)
+        moved = max(np.abs(states[1:] - x_lin).max(), np.abs(inputs - us).max() / self.weight)
         return RTIStep(result, states, inputs, float(moved))
 
     def lip_reference(self, request: PlanRequest) -> np.ndarray:
@@ -201,13 +212,12 @@ class NMPCPlanner:
         x_ref[:, 4] += beyond * request.v_des[1]
         return x_ref
 
-    def _mobility_cost(self, xs: np.ndarray, feet: np.ndarray, contact: np.ndarray
+    def _mobility_cost(self, x_lin: np.ndarray, feet: np.ndarray, contact: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray]:
-        """The mobility term, Gauss-Newton about the linearisation point, as ForceQP's state_cost on
+        """The mobility term, Gauss-Newton about x_lin (x_1..x_N), as ForceQP's state_cost on
         x_1..x_N: w |r + J (x - x_lin)|^2 over the feet on the ground at each node (x_N takes the
         last node's feet and contact)."""
         h, w = self.horizon, self.config.mobility
-        x_lin = np.vstack([xs[1:], xs[-1:]])
         feet_k = np.hstack([feet[:, 1:], feet[:, -1:]])
         r, jac = self._mobility(x_lin.T, feet_k)
         r = r.full().T  # (N, 3 n_feet)
@@ -222,7 +232,11 @@ class NMPCPlanner:
         t0 = time.perf_counter()
         if self._lip is not None:
             request = replace(request, x_ref=self.lip_reference(request))
-        step = self.rti_step(request)
+        try:
+            step = self.rti_step(request)
+        except PlanFailed:
+            self._solution = None  # start again from the reference
+            raise
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)  # linearisation + QP: the whole RTI step
         self.stats.solver_iterations.append(step.qp.iterations)
         if not step.qp.ok:
@@ -244,17 +258,22 @@ class NMPCPlanner:
         f = self._jacobians(step.states[:-1].T, step.inputs.T, feet, self.config.mpc_dt)[0].full().T
         return float(np.abs(f - step.states[1:]).max())
 
-    def iterate(self, request: PlanRequest, max_steps: int = 50, tol: float = 1e-5,
-                around: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[RTIStep, int]:
+    def iterate(self, request: PlanRequest, max_steps: int = 50, tol: float | None = None,
+                around: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[RTIStep, int, bool]:
         """Gauss-Newton SQP on one request to convergence (no shift), from `around` or the shifted
-        previous solution: the seed's SQPOpt. Returns the last step and how many were taken."""
+        previous solution: the seed's SQPOpt. Converged: a step moved the trajectory less than
+        `tol` (default 10x the QP's tolerance, below which a step is OSQP's noise, and at least
+        1e-5). Returns the last step, how many were taken, and whether it converged."""
+        tol = max(1e-5, 10 * max(self.config.eps_abs, self.config.eps_rel)) if tol is None else tol
         xs, us = around if around is not None else self._linearisation_point(request)
         for k in range(1, max_steps + 1):
             step = self.rti_step(request, (xs, us))
-            if not step.qp.ok or step.step_norm < tol:
-                return step, k
+            if not step.qp.ok:
+                return step, k, False
+            if step.step_norm < tol:
+                return step, k, True
             xs, us = step.states[:-1], step.inputs
-        return step, max_steps
+        return step, max_steps, False
 
 
 def mobility_residual(spec: RobotSpec) -> ca.Function:

@@ -12,8 +12,8 @@ stance feet. A plan may carry feedback gains: between plans the forces are then
 u = u_plan + K (x - x_pred), x_pred the planned state interpolated to now, instead of a zero-order
 hold.
 
-Planners: convex MPC (controllers/convex_mpc.py), the quadruped's two-stage LIP/ZMP scheme
-(controllers/lip_zmp.py). Tuning that differs per robot comes from its ControllerProfile
+Planners: convex MPC (controllers/convex_mpc.py), NMPC (controllers/nmpc.py), the quadruped's
+two-stage LIP/ZMP scheme (controllers/lip_zmp.py). Tuning that differs per robot comes from its ControllerProfile
 (controllers/profiles.py).
 """
 
@@ -88,7 +88,8 @@ class SteppingConfig:
 
 @dataclass
 class PlanRequest:
-    """What a planner is asked: the state now, where to go and when each foot is down, where."""
+    """What a planner is asked: the state now, where to go and when each foot is down, where.
+    `kin` and `schedule` are live (the stack's own model and gait clock): valid during plan() only."""
 
     state: RobotState
     command: Command
@@ -113,7 +114,9 @@ class ForcePlan:
     """A planner's answer. forces: (n_feet, per_foot) to apply now (ground on robot). With `gains`
     (n_feet * per_foot, 13) and `x_pred` (13,), the state the plan predicts one step (`dt`) ahead,
     the stack applies forces + K (x - x_pred(t)) between plans, x_pred(t) interpolated from the
-    request's x0; `mu` then bounds the corrected forces' tangential part."""
+    request's x0; `mu` then bounds the corrected forces' tangential part and `fz_max` (N) their
+    normal one. A flat foot's corrected moments are not re-bounded to its sole (no planner here
+    returns gains yet; iLQG will)."""
 
     forces: np.ndarray
     ok: bool
@@ -121,6 +124,12 @@ class ForcePlan:
     gains: np.ndarray | None = None
     x_pred: np.ndarray | None = None
     mu: float | None = None
+    fz_max: float | None = None
+
+
+class PlanFailed(RuntimeError):
+    """Raised by a planner whose solver diverged: the stack counts it like a plan that is not ok
+    and answers with its fallback. Any other exception from a planner is a bug and propagates."""
 
 
 @dataclass
@@ -372,12 +381,12 @@ class SteppingStack:
         try:
             plan = self.planner.plan(request)
             ok = plan.ok and bool(np.all(np.isfinite(plan.forces)))
-        except (ArithmeticError, np.linalg.LinAlgError, RuntimeError):  # a diverged solver (CasADi raises
-            plan, ok = None, False  # RuntimeError): counted below, like a plan that says it failed
+        except PlanFailed:  # a planner's own word that it diverged; any other exception is a bug and propagates
+            plan, ok = None, False
         if ok:
             self._forces = plan.forces
             if plan.gains is not None and plan.x_pred is not None:
-                self._feedback = (plan.gains, request.x0, plan.x_pred, state.time, request.dt, plan.mu)
+                self._feedback = (plan.gains, request.x0, plan.x_pred, state.time, request.dt, plan.mu, plan.fz_max)
             else:
                 self._feedback = None
         else:  # counted, and answered by the weight shared over the feet on the ground
@@ -389,12 +398,13 @@ class SteppingStack:
         """The plan's forces, corrected by its feedback gains where it has them."""
         if self._feedback is None:
             return self._forces
-        gains, x0, x_pred, t_plan, dt, mu = self._feedback
+        gains, x0, x_pred, t_plan, dt, mu, fz_max = self._feedback
         frac = min(1.0, (state.time - t_plan) / dt)
         error = self.srb_now(state) - (x0 + frac * (x_pred - x0))
+        error[2] = (error[2] + np.pi) % (2 * np.pi) - np.pi  # yaw: the short way round
         forces = self._forces + (gains @ error).reshape(self._forces.shape)
         forces[~stance] = 0.0
-        forces[:, 2] = np.maximum(forces[:, 2], 0.0)
+        forces[:, 2] = np.clip(forces[:, 2], 0.0, np.inf if fz_max is None else fz_max)
         if mu is not None:
             tangential = np.linalg.norm(forces[:, :2], axis=1)
             scale = np.minimum(1.0, mu * forces[:, 2] / np.maximum(tangential, 1e-9))

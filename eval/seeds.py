@@ -5,10 +5,12 @@ nodes of 40 ms (the seed's 4 s horizon, at its 25 Hz); at the end of that walk i
 solved two ways, each from the same reference:
 - LTVOpt: one QP, the nonlinear dynamics linearised along the reference;
 - SQPOpt: Gauss-Newton SQP (the same step repeated) to convergence.
-Each is timed (median of `repeats`), with the QPs solved to 1e-8 (OSQP), and its dynamic
-infeasibility is the largest defect of the nonlinear RK4 dynamics along the solution (max over
-nodes and states, SI units: rad, m, rad/s, m/s). The seed used Gurobi and reported 200 ms against
-1-1.2 s, and that LTVOpt "may be dynamically infeasible".
+Each is timed from a cold OSQP workspace (median of `repeats`; setup and factorisation included,
+as a one-off solve has them), once at nmpc's own QP tolerance (1e-4) and once at 1e-8, where a
+defect is the linearisation's alone. A solution's dynamic infeasibility is the largest defect of
+the nonlinear RK4 dynamics along it (max over nodes and states, SI units: rad, m, rad/s, m/s).
+The seed used Gurobi and reported 200 ms against 1-1.2 s, and that LTVOpt "may be dynamically
+infeasible".
 """
 
 from __future__ import annotations
@@ -45,24 +47,32 @@ def ltv_vs_sqp(robot: str = "quadruped", nodes: int = 100, node_dt: float = 0.04
     request = requests[-1]
     rows = []
     for eps in tolerances:
-        planner = NMPCPlanner(replace(ctrl.planner.config, eps_abs=eps, eps_rel=eps, max_iter=50_000), ctrl.spec)
-        planner.reset(PlannerContext(ctrl.spec, ctrl.srb, ControllerStats(), ctrl.profile))
-        start = planner.reference_point(request)
-        ltv_ms, sqp_ms = [], []
+        config = replace(ctrl.planner.config, eps_abs=eps, eps_rel=eps, max_iter=50_000)
+
+        def fresh(config=config) -> NMPCPlanner:  # a new OSQP workspace: each timed solve starts cold
+            planner = NMPCPlanner(config, ctrl.spec)
+            planner.reset(PlannerContext(ctrl.spec, ctrl.srb, ControllerStats(), ctrl.profile))
+            return planner
+
+        ltv_ms, sqp_ms, steps = [], [], []
         for _ in range(repeats):
+            planner = fresh()
+            start = planner.reference_point(request)
             t0 = time.perf_counter()
             ltv = planner.rti_step(request, start)
-            t1 = time.perf_counter()
-            sqp, steps = planner.iterate(request, max_steps=50, around=start)
-            t2 = time.perf_counter()
-            ltv_ms.append((t1 - t0) * 1e3)
-            sqp_ms.append((t2 - t1) * 1e3)
+            ltv_ms.append((time.perf_counter() - t0) * 1e3)
+            planner = fresh()
+            t0 = time.perf_counter()
+            sqp, n_steps, converged = planner.iterate(request, max_steps=50, around=start)
+            sqp_ms.append((time.perf_counter() - t0) * 1e3)
+            steps.append(n_steps)
         if not (ltv.qp.ok and sqp.qp.ok):
             raise RuntimeError(f"seed bench: a QP failed (LTVOpt ok={ltv.qp.ok}, SQPOpt ok={sqp.qp.ok}, eps {eps})")
         rows.append({
             "robot": robot, "nodes": nodes, "node_dt": node_dt, "speed": speed, "eps": eps,
             "walked": bool(record["success"]), "walk_vel_rmse": record["vel_rmse"],
-            "ltv_ms": float(np.median(ltv_ms)), "sqp_ms": float(np.median(sqp_ms)), "sqp_steps": steps,
+            "ltv_ms": float(np.median(ltv_ms)), "sqp_ms": float(np.median(sqp_ms)),
+            "sqp_steps": int(np.median(steps)), "sqp_converged": converged,
             "ltv_defect": planner.defect(request, ltv), "sqp_defect": planner.defect(request, sqp),
             "ltv_sqp_force_gap": float(np.abs(ltv.inputs - sqp.inputs).max()),
         })
@@ -71,7 +81,7 @@ def ltv_vs_sqp(robot: str = "quadruped", nodes: int = 100, node_dt: float = 0.04
 
 def seeds_markdown(rows: list[dict[str, Any]]) -> str:
     lines = [
-        "| robot | horizon | OSQP eps | LTVOpt ms (target <= 20) | SQPOpt ms | SQP steps | LTVOpt defect | "
+        "| robot | horizon | OSQP eps | LTVOpt ms (target <= 20) | SQPOpt ms | SQP steps (converged) | LTVOpt defect | "
         "SQPOpt defect | largest force difference, N | the 2 s walk planning with it |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -80,6 +90,7 @@ def seeds_markdown(rows: list[dict[str, Any]]) -> str:
         lines.append(
             f"| {r['robot']} | {r['nodes']} x {r['node_dt'] * 1e3:.0f} ms, trot {r['speed']} m/s | {r['eps']:g} | "
             f"{r['ltv_ms']:.1f} | "
-            f"{r['sqp_ms']:.1f} | {r['sqp_steps']} | {r['ltv_defect']:.2e} | {r['sqp_defect']:.2e} | "
+            f"{r['sqp_ms']:.1f} | {r['sqp_steps']} ({'yes' if r['sqp_converged'] else 'no'}) | "
+            f"{r['ltv_defect']:.2e} | {r['sqp_defect']:.2e} | "
             f"{r['ltv_sqp_force_gap']:.1f} | {walk} |")
     return "\n".join(lines)

@@ -35,8 +35,19 @@ def test_without_a_compiler_it_warns_and_runs_in_the_virtual_machine(tmp_path, m
         assert codegen.compiled(fn) is fn
 
 
+def test_a_damaged_cache_file_is_built_again(tmp_path, monkeypatch):
+    monkeypatch.setenv("LOCOBENCH_CACHE", str(tmp_path))
+    fn = _tiny()
+    codegen.compiled(fn)
+    library = next((tmp_path / "casadi").glob("tiny_test_fn_*.so"))
+    library.write_bytes(b"not a shared library")
+    again = codegen.compiled(fn)
+    assert again is not fn and library.stat().st_size > 100
+    np.testing.assert_allclose(again([0.3, 2.0])[0].full(), fn([0.3, 2.0])[0].full(), atol=1e-15)
+
+
 @pytest.mark.parametrize("robot", ["quadruped", "biped"])
-def test_the_compiled_centroidal_jacobians_equal_the_virtual_machine(robot):
+def test_the_compiled_centroidal_jacobians_equal_the_virtual_machine(robot):  # in the session cache
     spec = load_robot(robot)
     model = CentroidalModel(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=spec.foot_type == "flat")
     vm = model.step_jacobians_fn.map(5)

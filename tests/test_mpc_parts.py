@@ -251,3 +251,19 @@ def test_a_block_state_cost_equals_the_same_cost_as_diagonal_weights():
     np.testing.assert_allclose(blocked.states, plain.states, atol=1e-6)
     with pytest.raises(ValueError, match="state_cost needs the block"):
         ForceQP(cfg, weights).solve(a, b, x0, x_ref, contact, np.zeros(4), state_cost=(hess, g))
+
+
+def test_block_hessians_land_in_the_upper_triangle_of_p_where_they_belong():
+    cfg = ForceQPConfig(horizon=3, n_feet=4, per_foot=3, mu=0.5, fz_max=300.0, weight=100.0)
+    weights = np.arange(1.0, 14.0)
+    block = np.array([5, 0, 3])  # unsorted on purpose
+    qp = ForceQP(cfg, weights, block=block)
+    rng = np.random.default_rng(0)
+    hess = np.array([(lambda m: m @ m.T)(rng.normal(size=(3, 3))) for _ in range(3)])
+    p, _ = qp._matrices(np.ones(len(qp._a_rows)), qp._p_values(hess))
+    expected = np.diag(qp._p.diagonal())
+    for k in range(3):
+        idx = 13 * k + block
+        expected[np.ix_(idx, idx)] += hess[k]
+    np.testing.assert_allclose(p.toarray(), np.triu(expected), atol=1e-12)
+    assert p.nnz == len(qp._p_rows)  # the pattern keeps every entry, zeros included

@@ -38,8 +38,8 @@ def test_rti_from_a_converged_solution_leaves_it_unchanged_and_sqp_closes_the_de
     request = seen[-1][0]  # mid-trot, some feet in the air
     assert not request.contact.all()
     first = planner.rti_step(request, planner._linearisation_point(request))
-    converged, steps = planner.iterate(request, max_steps=30, tol=1e-6)
-    assert converged.qp.ok and 1 < steps < 30
+    converged, steps, done = planner.iterate(request, max_steps=30, tol=1e-6)
+    assert done and converged.qp.ok and 1 < steps < 30
     again = planner.rti_step(request, (converged.states[:-1], converged.inputs))
     assert again.qp.ok and again.step_norm < 1e-5  # the fixed point: nothing left to correct
     np.testing.assert_allclose(again.qp.inputs, converged.qp.inputs, atol=1e-3)
@@ -97,14 +97,23 @@ def test_options_are_checked():
 def test_a_foot_landing_again_within_the_horizon_lands_a_stride_on():
     ctrl, _, seen = _requests("quadruped", "flat:vx=1.0,duration=1.5")  # quick steps: re-landings in the horizon
     planner = ctrl.planner
+    stride_seen = False
     for request, _ in seen[-20:]:
         feet, table = planner.node_feet(request), request.contact
+        stride = request.v_des * request.gait_period
         for i in range(4):
-            landings = np.flatnonzero(table[1:, i] & ~table[:-1, i]) + 1
-            expected = len(landings) - (0 if table[0, i] else 1)  # a swing foot's first landing: its foothold
-            moved = feet[-1, i] - request.feet[i]
-            np.testing.assert_allclose(moved, max(expected, 0) * request.v_des * request.gait_period, atol=1e-12)
-    assert any((planner.node_feet(r)[-1] != r.feet).any() for r, _ in seen[-20:])  # it happened
+            down_before = bool(table[0, i])  # walk the schedule node by node, counting touch-downs
+            landed_once = down_before
+            offset = np.zeros(3)
+            for k in range(planner.horizon):
+                if table[k, i] and not down_before:  # a touch-down at node k
+                    if landed_once:
+                        offset = offset + stride  # a later landing: one stride on
+                        stride_seen = True
+                    landed_once = True
+                down_before = bool(table[k, i])
+                np.testing.assert_allclose(feet[k, i], request.feet[i] + offset, atol=1e-12)
+    assert stride_seen  # the quick trot does re-land within the horizon
 
 
 def test_the_two_stage_reference_follows_the_lip_plan_and_walks():
@@ -126,7 +135,7 @@ def test_seed_bench_sqp_closes_the_defect_that_ltv_leaves():
 
     rows = ltv_vs_sqp("quadruped", nodes=20, node_dt=0.03, walk_s=2.0, repeats=1, tolerances=(1e-8,))
     r = rows[0]
-    assert r["walked"] and r["sqp_steps"] < 50
+    assert r["walked"] and r["sqp_converged"] and r["sqp_steps"] < 50
     assert r["sqp_defect"] < 1e-6 < r["ltv_defect"]  # LTVOpt "may be dynamically infeasible"
     assert "20 x 30 ms" in seeds_markdown(rows)
 
@@ -148,5 +157,21 @@ def test_the_mobility_term_is_zero_at_home_and_pulls_the_body_over_its_feet():
     x_yawed = np.r_[rpy_from_rot(rot), com, np.zeros(6)]
     feet_yawed = (spec.foot_pos_home - spec.com_offset_home) @ rot.T + com
     assert np.abs(fn(x_yawed, feet_yawed.ravel())[0].full()).max() < 1e-12  # body frame: yaw does not count
-    ctrl, record, _ = _requests("quadruped", "flat:vx=0.3,duration=3", mobility=10.0)
+    ctrl, record, seen = _requests("quadruped", "flat:vx=0.3,duration=3", mobility=10.0)
     assert record["success"] and ctrl.planner._qp._block is not None
+    # Gauss-Newton about x_lin: H x_lin + g is the gradient of w sum |r|^2 over the feet down there
+    planner, request = ctrl.planner, seen[-1][0]
+    xs, _ = planner._linearisation_point(request)
+    x_lin = np.vstack([xs[1:], xs[-1:]]) + np.random.default_rng(0).normal(scale=0.02, size=(planner.horizon, 12))
+    feet = planner.node_feet(request).reshape(planner.horizon, -1).T
+    contact = request.contact
+    hess, g = planner._mobility_cost(x_lin, feet, contact)
+    feet_k = np.hstack([feet[:, 1:], feet[:, -1:]])
+    down_k = np.vstack([contact[1:], contact[-1:]])
+    for k in (0, planner.horizon - 1):
+        def cost(x, k=k):
+            r = fn(x, feet_k[:, k])[0].full().ravel()
+            return 10.0 * float(np.sum(np.repeat(down_k[k], 3) * r**2))
+        grad = np.array([(cost(x_lin[k] + e) - cost(x_lin[k] - e)) / 2e-6 for e in np.eye(12) * 1e-6])
+        np.testing.assert_allclose(hess[k] @ x_lin[k, :6] + g[k, :6], grad[:6], rtol=1e-5, atol=1e-6)
+        assert np.abs(grad[6:]).max() < 1e-6 and np.all(np.linalg.eigvalsh(hess[k]) > -1e-9)  # convex

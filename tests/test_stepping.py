@@ -5,7 +5,14 @@ import pytest
 from locobench.controllers import make_controller
 from locobench.controllers.profiles import QUADRUPED, ControllerProfile, profile_for, register_profile
 from locobench.controllers.srb import GRAVITY
-from locobench.controllers.stepping import ForcePlan, PlannerContext, PlanRequest, SteppingConfig, SteppingStack
+from locobench.controllers.stepping import (
+    ForcePlan,
+    PlanFailed,
+    PlannerContext,
+    PlanRequest,
+    SteppingConfig,
+    SteppingStack,
+)
 from locobench.envs import load_robot
 from locobench.eval.runner import run_episode
 
@@ -27,12 +34,12 @@ class WeightSharing:
     def plan(self, request: PlanRequest) -> ForcePlan:
         self.requests.append(request)
         if self.fail:
-            raise RuntimeError("diverged")
+            raise PlanFailed("diverged")
         down = request.contact[0] & request.landed
         forces = np.zeros((len(down), self.per_foot))
         forces[down, 2] = self.weight / max(int(down.sum()), 1)
         x_pred = None if self.gains is None else request.x0.copy()
-        return ForcePlan(forces, True, 1, gains=self.gains, x_pred=x_pred, mu=0.5)
+        return ForcePlan(forces, True, 1, gains=self.gains, x_pred=x_pred, mu=0.5, fz_max=400.0)
 
 
 def test_a_planner_written_here_stands_the_quadruped_on_the_stack():
@@ -47,6 +54,17 @@ def test_a_planner_written_here_stands_the_quadruped_on_the_stack():
     assert req.x_ref.shape == (5, 13) and req.contact.shape == (5, 4) and req.contact.all()
     np.testing.assert_allclose(req.x_ref[:, 5], req.ground_z + spec.nominal_height + spec.com_offset_home[2])
     assert req.x0[12] == -GRAVITY and abs(req.x0[5] - req.x_ref[0, 5]) < 0.02  # standing at the CoM height
+
+
+def test_a_planner_bug_is_not_mistaken_for_a_solver_failure():
+    class Broken(WeightSharing):
+        def plan(self, request):
+            raise IndexError("a bug")
+
+    spec = load_robot("quadruped")
+    r = run_episode(spec, SteppingStack(spec, Broken(), SteppingConfig(gait="stand")), "flat:vx=0,duration=0.1", seed=0)
+    assert not r["success"] and "IndexError: a bug" in r["error"]  # the episode says so; not a solver failure
+    assert r["solver_failures"] == 0
 
 
 def test_a_planner_that_raises_is_counted_and_answered_with_the_weight_shared():
@@ -103,6 +121,8 @@ def test_a_second_quadruped_gets_its_own_profile_or_a_clear_error():
         ControllerProfile(default_gait="trot", gaits={"trot": {"perod": 0.3}}, state_weights={},
                           lip_scheme="lip_zmp")
     assert profile_for(load_robot("biped")).lip_scheme == "dcm"
+    with pytest.raises(ValueError, match="point feet"):
+        make_controller("lip_dcm", "biped", profile="quadruped")  # the LIP/ZMP planner on soles: named
 
 
 def test_options_go_to_the_stack_or_the_planner_and_meaningless_ones_are_refused():
