@@ -158,6 +158,7 @@ def bench_controller(robot: str, controller: str, scenario: str, repeats: int = 
         runs.append({
             "solve_ms_median": float(np.median(s.solve_ms)) if s.solve_ms else float("nan"),
             "solve_ms_p95": float(np.percentile(s.solve_ms, 95)) if s.solve_ms else float("nan"),
+            "tick_act_ms_median": float(np.median(s.solve_tick_act_ms)) if s.solve_tick_act_ms else float("nan"),
             "tick_act_ms_p95": (float(np.percentile(s.solve_tick_act_ms, 95)) if s.solve_tick_act_ms
                                 else float("nan")),
             "act_ms_median": float(np.median(s.act_ms)),
@@ -170,13 +171,14 @@ def bench_controller(robot: str, controller: str, scenario: str, repeats: int = 
 
 def controller_markdown(results: list[tuple[str, str, str, dict[str, float]]]) -> str:
     lines = [
-        "| robot | controller | scenario | QP solve median ms | QP solve p95 ms | act() p95 at solve ticks, ms | "
-        "act() median / p95 all ticks, ms | real-time factor (physics + control) |",
+        "| robot | controller | scenario | QP solve median ms | QP solve p95 ms | "
+        "act() median / p95 at solve ticks, ms | act() median / p95 all ticks, ms | "
+        "real-time factor (physics + control) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for robot, controller, scenario, r in results:
         lines.append(f"| {robot} | {controller} | `{scenario}` | {_ms(r['solve_ms_median'])} | "
-                     f"{_ms(r['solve_ms_p95'])} | {_ms(r['tick_act_ms_p95'])} | "
+                     f"{_ms(r['solve_ms_p95'])} | {_ms(r['tick_act_ms_median'])} / {_ms(r['tick_act_ms_p95'])} | "
                      f"{r['act_ms_median']:.2f} / {r['act_ms_p95']:.2f} | "
                      f"{r['real_time_factor']:.1f} |")
     return "\n".join(lines)
