@@ -70,7 +70,9 @@ class LipZmpPlanner:
                              f"has {spec.foot_type} feet (its profile should name the 'dcm' scheme)")
         self.config = config
         self.period = config.wrench_period
-        self.step_dt, self.horizon = config.planner.dt, config.planner.horizon  # stage 1's schedule
+        # the stack's request covers this tick only (every tick, 500 Hz); stage 1 asks the schedule
+        # for its own horizon when it plans
+        self.step_dt, self.horizon = config.planner.dt, 1
         self.com_height = spec.nominal_height + float(spec.com_offset_home[2])
         self.omega = lip_omega(self.com_height)
 
@@ -110,7 +112,8 @@ class LipZmpPlanner:
 
     def _plan_zmp(self, request: PlanRequest, com: np.ndarray, com_vel: np.ndarray) -> np.ndarray:
         """The ZMP for now from the LIP plan over the support polygons ahead (stage 1)."""
-        table, feet = request.contact, request.feet
+        pc, feet = self.config.planner, request.feet
+        table = request.schedule(pc.dt, pc.horizon)
         zmp, _, ok = plan_lip(self._zmp_planner, request, table, com, com_vel)
         if not ok:  # counted; the ZMP falls back to the centre of the stance feet
             self.stats.solver_failures += 1

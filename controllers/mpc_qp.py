@@ -108,6 +108,14 @@ class QPResult:
     plan_inputs: np.ndarray | None = None  # (N, n_feet, per_foot): u_0 .. u_{N-1}, feet in the air zeroed
 
 
+def shared_weight(contact: np.ndarray, weight: float, per_foot: int) -> np.ndarray:
+    """The weight shared equally by the feet on the ground, straight up: (..., n_feet, per_foot) for
+    a (..., n_feet) contact mask. The QPs' nominal input, NMPC's first guess, the stack's fallback."""
+    forces = np.zeros((*contact.shape, per_foot))
+    forces[..., 2] = contact * (weight / np.maximum(contact.sum(axis=-1, keepdims=True), 1))
+    return forces
+
+
 def foot_constraint_rows(cfg: ForceQPConfig, n_steps: int):
     """Per foot and step: friction pyramid, normal-force bounds, and for flat feet the centre of
     pressure and torsion rows, on inputs ordered [step][foot][per_foot] (columns 0 .. n_steps*m-1).
@@ -269,8 +277,7 @@ class ForceQP:
         a_d = np.broadcast_to(a_d, (h, n, n))
         b_d = np.broadcast_to(b_d, (h, n, m))
         ax = self._values(a_d, b_d, contact, foot_yaw)
-        nominal = np.zeros((cfg.horizon, cfg.n_feet, cfg.per_foot))
-        nominal[:, :, 2] = contact * (cfg.weight / np.maximum(contact.sum(axis=1, keepdims=True), 1))
+        nominal = shared_weight(contact, cfg.weight, cfg.per_foot)
         r = 2.0 * cfg.r_weight * cfg.input_scale  # d/du' of r |s u' - u_nom|^2 at u' = 0, per unit of u_nom
         q = np.concatenate([-2.0 * self._weights * x_ref.ravel(), -r * nominal.ravel()])
         if affine is not None:

@@ -20,6 +20,7 @@ the reference.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, replace
 from typing import ClassVar
@@ -30,7 +31,7 @@ from locobench.controllers.centroidal import N_CENTROIDAL, CentroidalModel, rot_
 from locobench.controllers.codegen import compiled
 from locobench.controllers.lip import ZmpPlanner, ZmpPlannerConfig, lip_omega
 from locobench.controllers.lip_zmp import plan_lip
-from locobench.controllers.mpc_qp import ForceQP, ForceQPSettings, QPResult
+from locobench.controllers.mpc_qp import ForceQP, ForceQPSettings, QPResult, shared_weight
 from locobench.controllers.options import check
 from locobench.controllers.srb import GRAVITY, RigidBodyParams
 from locobench.controllers.stepping import (
@@ -93,8 +94,9 @@ class NMPCPlanner:
         self.period = self.step_dt = config.mpc_dt
         self.horizon = config.horizon
         # built here, not at reset: a first compile (controllers/codegen.py) takes seconds, not episode time
-        self.model = CentroidalModel(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=spec.foot_type == "flat")
-        step = compiled(self.model.step_jacobians_fn) if config.codegen else self.model.step_jacobians_fn
+        params = RigidBodyParams.from_spec(spec)
+        self.model, step = _centroidal(params.mass, tuple(params.inertia.ravel()), spec.n_legs,
+                                       spec.foot_type == "flat", config.codegen)
         self._jacobians = step.map(config.horizon)  # every node in one call
         self._mobility = mobility_residual(spec).map(config.horizon) if config.mobility > 0 else None
 
@@ -117,10 +119,8 @@ class NMPCPlanner:
     # ---- the RTI step -------------------------------------------------------------------------
     def _initial_guess(self, request: PlanRequest) -> tuple[np.ndarray, np.ndarray]:
         """The reference and the weight shared by the scheduled stance feet."""
-        contact = request.contact
-        u = np.zeros((self.horizon, self.n_feet, self.per_foot))
-        u[:, :, 2] = contact * (self.weight / np.maximum(contact.sum(axis=1, keepdims=True), 1))
-        return request.x_ref[:, :N_CENTROIDAL].copy(), u.reshape(self.horizon, -1)
+        inputs = shared_weight(request.contact, self.weight, self.per_foot).reshape(self.horizon, -1)
+        return request.x_ref[:, :N_CENTROIDAL].copy(), inputs
 
     def _linearisation_point(self, request: PlanRequest) -> tuple[np.ndarray, np.ndarray]:
         """x_0 .. x_{N-1} (the measured state first) and u_0 .. u_{N-1} to linearise about: the
@@ -274,6 +274,16 @@ class NMPCPlanner:
                 return step, k, True
             xs, us = step.states[:-1], step.inputs
         return step, max_steps, False
+
+
+@functools.lru_cache(maxsize=16)
+def _centroidal(mass: float, inertia: tuple[float, ...], n_feet: int, wrench_feet: bool,
+                codegen: bool) -> tuple[CentroidalModel, ca.Function]:
+    """One centroidal model and its (compiled) step Jacobians per robot and process: building the
+    model takes 0.06 s and generating its C source (to find the cached library) 0.14 s, and a sweep
+    makes a controller per episode. Both are immutable, so planners share them."""
+    model = CentroidalModel(RigidBodyParams(mass, np.array(inertia).reshape(3, 3)), n_feet, wrench_feet=wrench_feet)
+    return model, compiled(model.step_jacobians_fn) if codegen else model.step_jacobians_fn
 
 
 def mobility_residual(spec: RobotSpec) -> ca.Function:

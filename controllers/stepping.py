@@ -30,6 +30,7 @@ from locobench.controllers.base import ControllerStats
 from locobench.controllers.footstep import FootstepConfig, plan_foothold, predicted_hip
 from locobench.controllers.gait import Gait, GaitScheduler, make_gait
 from locobench.controllers.leg_control import LegKinematics, SwingGains
+from locobench.controllers.mpc_qp import shared_weight
 from locobench.controllers.options import check, configure
 from locobench.controllers.profiles import ControllerProfile, profile_for
 from locobench.controllers.srb import GRAVITY, N_STATE, RigidBodyParams, SingleRigidBody, rot_z, srb_state
@@ -336,10 +337,7 @@ class SteppingStack:
 
     def _static_forces(self, stance: np.ndarray) -> np.ndarray:
         """Fallback plan: the weight shared by the stance feet, straight up."""
-        u = np.zeros((self.spec.n_legs, self.per_foot))
-        n = max(int(stance.sum()), 1)
-        u[stance, 2] = self.srb.params.mass * GRAVITY / n
-        return u
+        return shared_weight(stance, self.srb.params.mass * GRAVITY, self.per_foot)
 
     def srb_now(self, state: RobotState) -> np.ndarray:
         """The SRB state of the whole robot now: its CoM (legs included), not the base's."""
