@@ -9,6 +9,10 @@ compiler is found, or the build or the load fails, the function runs in the virt
 before, with a warning.
 
 The cache is `$LOCOBENCH_CACHE/casadi` (default `~/.cache/locobench/casadi`).
+
+`BufferedFunction` calls a function through CasADi's buffer interface, on numpy arrays bound once:
+turning a DM result into numpy costs about 0.1 us per entry (1.4 ms for the 14,400 of a 100-node
+Jacobian), more than the compiled function itself.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import warnings
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
 
@@ -69,6 +74,47 @@ def compiled(fn: ca.Function) -> ca.Function:
             warnings.warn(f"loading {library} failed ({exc}); {fn.name()} runs in CasADi's virtual machine",
                           RuntimeWarning, stacklevel=2)
     return fn
+
+
+class BufferedFunction:
+    """`fn` called on numpy arrays through its buffer: dense inputs (scalars broadcast), dense
+    outputs (column-major, as CasADi stores them; sparse outputs scattered into zeros)."""
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self._buf, self._eval = fn.buffer()
+        self._inputs = []
+        for i in range(fn.n_in()):
+            if not fn.sparsity_in(i).is_dense():
+                raise ValueError(f"BufferedFunction: input {i} of {fn.name()} is sparse")
+            self._inputs.append(np.zeros(fn.sparsity_in(i).shape, order="F"))
+            self._buf.set_arg(i, memoryview(self._inputs[-1].T))  # the transpose: C-contiguous, same bytes
+        self._outputs, self._scatter = [], []
+        self._shapes = [fn.sparsity_out(i).shape for i in range(fn.n_out())]
+        for i in range(fn.n_out()):
+            sp = fn.sparsity_out(i)
+            self._outputs.append(np.zeros(sp.nnz()))
+            self._buf.set_res(i, memoryview(self._outputs[-1]))
+            rows, cols = np.array(sp.row(), dtype=np.intp), np.array(sp.get_col(), dtype=np.intp)
+            self._scatter.append(None if sp.is_dense() else np.ravel_multi_index((rows, cols), sp.shape, order="F"))
+
+    def __call__(self, *args: np.ndarray | float) -> list[np.ndarray]:
+        if len(args) != len(self._inputs):
+            raise TypeError(f"{self.fn.name()} takes {len(self._inputs)} inputs, got {len(args)}")
+        for dst, value in zip(self._inputs, args, strict=True):
+            dst[...] = value
+        self._eval()
+        if self._buf.ret() != 0:
+            raise RuntimeError(f"{self.fn.name()} failed (return code {self._buf.ret()})")
+        out = []
+        for values, where, shape in zip(self._outputs, self._scatter, self._shapes, strict=True):
+            if where is None:
+                flat = values.copy()
+            else:
+                flat = np.zeros(shape[0] * shape[1])
+                flat[where] = values
+            out.append(np.ascontiguousarray(flat.reshape(shape, order="F")))  # row-major, as DM.full() gives
+        return out
 
 
 def _compiler_version(command: list[str]) -> str:

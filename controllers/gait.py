@@ -116,9 +116,10 @@ class GaitScheduler:
         progress = np.where(stance, p / g.duty, (p - g.duty) / max(1.0 - g.duty, 1e-9))
         return stance, progress
 
-    def time_left(self, t: float) -> np.ndarray:
-        """(n_legs,) s until each leg's current stance or swing ends."""
-        stance, progress = self.phases(t)
+    def time_left(self, t: float, phases: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """(n_legs,) s until each leg's current stance or swing ends; `phases` is phases(t) if the
+        caller has it already."""
+        stance, progress = self.phases(t) if phases is None else phases
         g = self.gait
         return np.where(stance, (1.0 - progress) * g.stance_s, (1.0 - progress) * g.swing_s)
 

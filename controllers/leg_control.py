@@ -66,29 +66,45 @@ class LegKinematics:
         self.data = mujoco.MjData(self.model)
         self.rows = 6 if spec.foot_type == "flat" else 3
         self._jac = np.zeros((spec.n_legs, 6, self.model.nv))
-        self._dofs = [spec.dof_idx[s] for s in spec.leg_joint_slices]
+        self._dofs = [np.asarray(spec.dof_idx[s]) for s in spec.leg_joint_slices]
         self._mass = np.zeros((self.model.nv, self.model.nv))
+        if len({len(d) for d in self._dofs}) != 1:
+            raise ValueError(f"{spec.name}: legs with different joint counts {[len(d) for d in self._dofs]} "
+                             "are not supported by LegKinematics")
+        dofs = np.array(self._dofs)  # (legs, joints per leg)
+        legs = np.arange(spec.n_legs)[:, None, None]
+        # fancy indices that gather every leg's Jacobian block and joint-space inertia in one step
+        self._jac_index = (legs, np.arange(self.rows)[None, :, None], dofs[:, None, :])
+        self._mass_index = (dofs[:, :, None], dofs[:, None, :])
+        self._leg_jac = np.zeros((spec.n_legs, self.rows, dofs.shape[1]))
+        self._bias = np.zeros((spec.n_legs, dofs.shape[1]))
+        self._inertia: np.ndarray | None = None
 
     def update(self, state: RobotState) -> None:
-        """Kinematics, Jacobians and bias forces at the state (one mj_forward, no contacts)."""
+        """Kinematics, Jacobians and bias forces at the state (no contacts: the model has no ground)."""
         d, spec = self.data, self.spec
         d.qpos[0:3], d.qpos[3:7] = state.base_pos, state.base_quat
         d.qpos[spec.qpos_idx] = state.q
         d.qvel[0:3] = state.base_lin_vel_world
         d.qvel[3:6] = state.base_ang_vel_body
         d.qvel[spec.dof_idx] = state.dq
-        mujoco.mj_forward(self.model, d)
+        mujoco.mj_fwdPosition(self.model, d)  # kinematics, CoM, the inertia matrix
+        mujoco.mj_fwdVelocity(self.model, d)  # cvel and the bias forces; no accelerations needed
         for k, site in enumerate(spec.foot_site_ids):
             mujoco.mj_jacSite(self.model, d, self._jac[k, :3], self._jac[k, 3:], site)
         mujoco.mj_fullM(self.model, d, self._mass)
+        # each leg's block in Fortran order, the layout a[:, idx] gives: J^T @ w then runs as before, to the bit
+        self._leg_jac = np.ascontiguousarray(self._jac[self._jac_index].transpose(0, 2, 1)).transpose(0, 2, 1)
+        self._bias = d.qfrc_bias[self._mass_index[1][:, 0, :]]
+        self._inertia = None  # computed for every leg at the first foot_inertia() of this state
 
     def foot_inertia(self, leg: int) -> np.ndarray:
         """(rows, rows) inertia of the leg seen at its foot, the base held still: (J M^-1 J^T)^-1."""
-        dofs = self._dofs[leg]
-        jac = self.leg_jacobian(leg)
-        m_leg = self._mass[np.ix_(dofs, dofs)]
-        mobility = jac @ np.linalg.solve(m_leg, jac.T)
-        return np.linalg.inv(mobility + 1e-6 * np.eye(len(mobility)))
+        if self._inertia is None:  # all legs in one batched solve (per-leg calls cost more in numpy overhead)
+            jac = self._leg_jac
+            mobility = jac @ np.linalg.solve(self._mass[self._mass_index], jac.transpose(0, 2, 1))
+            self._inertia = np.linalg.inv(mobility + 1e-6 * np.eye(self.rows))
+        return self._inertia[leg]
 
     def com(self) -> np.ndarray:
         """Whole-robot CoM (world) at the last update()."""
@@ -110,11 +126,11 @@ class LegKinematics:
 
     def leg_jacobian(self, leg: int) -> np.ndarray:
         """(rows, joints of the leg): foot linear (and angular) velocity per joint velocity."""
-        return self._jac[leg, : self.rows][:, self._dofs[leg]]
+        return self._leg_jac[leg]
 
     def leg_bias(self, leg: int) -> np.ndarray:
         """Gravity + Coriolis torques at the leg's joints (compensated for swing legs)."""
-        return self.data.qfrc_bias[self._dofs[leg]]
+        return self._bias[leg]
 
     def stance_torque(self, leg: int, wrench: np.ndarray) -> np.ndarray:
         """-J^T w + bias: the joint torques that make the foot press with ground-on-robot wrench w.

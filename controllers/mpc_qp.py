@@ -266,13 +266,16 @@ class ForceQP:
 
     def solve(self, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray,
               contact: np.ndarray, foot_yaw: np.ndarray, affine: np.ndarray | None = None,
-              state_cost: tuple[np.ndarray, np.ndarray] | None = None, warm_shift: int = 1) -> QPResult:
+              state_cost: tuple[np.ndarray, np.ndarray] | None = None, warm_shift: int = 1,
+              guess: tuple[np.ndarray, np.ndarray] | None = None) -> QPResult:
         """a_d, b_d: discrete dynamics, one (n, n) / (n, m) pair for all steps or (N, n, n) / (N, n, m)
         per step; x_ref: (N, n); contact: (N, n_feet) bool; foot_yaw: (n_feet,); affine: (N, n), the
         c_k of x_{k+1} = A_k x_k + B_k u_k + c_k (a linearisation away from the origin; None: 0);
         state_cost: (H (N, b, b), g (N, n)), a further cost 1/2 x_k' H_k x_k + g_k' x_k on x_1..x_N,
         H_k over the block given at construction. warm_shift: steps the previous solution is moved
-        earlier to warm-start this one (1 between MPC steps; 0 for another iterate of one problem)."""
+        earlier to warm-start this one (1 between MPC steps; 0 for another iterate of one problem).
+        guess: (x_1..x_N (N, n), u (N, n_feet, per_foot) in N), where the first solve of this QP
+        starts (a one-off problem's linearisation point); later solves start from the last one."""
         cfg, n, m, h = self.cfg, self.n, self.m, self.cfg.horizon
         a_d = np.broadcast_to(a_d, (h, n, n))
         b_d = np.broadcast_to(b_d, (h, n, m))
@@ -296,7 +299,14 @@ class ForceQP:
                 q[: self.nx] += np.asarray(state_cost[1]).ravel()
         elif state_cost is not None:
             raise ValueError("ForceQP: state_cost needs the block given at construction")
-        warm = None if self._last is None else (self._shifted(self._last[0], n, m, warm_shift), self._last[1])
+        if self._last is not None:
+            warm = (self._shifted(self._last[0], n, m, warm_shift), self._last[1])
+        elif guess is not None:  # no previous solution: start from the caller's (x_1..x_N, u_0..u_N-1), no duals
+            scale = np.broadcast_to(cfg.input_scale, (cfg.per_foot,))
+            u = (np.asarray(guess[1]).reshape(h, cfg.n_feet, cfg.per_foot) / scale).ravel()
+            warm = (np.concatenate([np.asarray(guess[0]).ravel(), u]), np.zeros(self._n_rows))
+        else:
+            warm = None
         res = self._qp.solve(q, self._lower, self._upper, ax, p_values, warm=warm)
         if not res.ok:
             self._last = None

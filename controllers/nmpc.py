@@ -28,7 +28,7 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 from locobench.controllers.centroidal import N_CENTROIDAL, CentroidalModel, rot_zyx
-from locobench.controllers.codegen import compiled
+from locobench.controllers.codegen import BufferedFunction, compiled
 from locobench.controllers.lip import ZmpPlanner, ZmpPlannerConfig, lip_omega
 from locobench.controllers.lip_zmp import plan_lip
 from locobench.controllers.mpc_qp import ForceQP, ForceQPSettings, QPResult, shared_weight
@@ -97,7 +97,7 @@ class NMPCPlanner:
         params = RigidBodyParams.from_spec(spec)
         self.model, step = _centroidal(params.mass, tuple(params.inertia.ravel()), spec.n_legs,
                                        spec.foot_type == "flat", config.codegen)
-        self._jacobians = step.map(config.horizon)  # every node in one call
+        self._jacobians = BufferedFunction(step.map(config.horizon))  # every node in one call
         self._mobility = mobility_residual(spec).map(config.horizon) if config.mobility > 0 else None
 
     def reset(self, context: PlannerContext) -> None:
@@ -170,9 +170,9 @@ class NMPCPlanner:
             (xs, us), warm_shift = around, 0
         feet = self.node_feet(request).reshape(cfg.horizon, -1).T  # (3 n_feet, N)
         f, a, b = self._jacobians(xs.T, us.T, feet, cfg.mpc_dt)
-        f = f.full().T  # (N, 12): x_{k+1} of the nonlinear step from each node
-        a = a.full().reshape(N_CENTROIDAL, cfg.horizon, N_CENTROIDAL).transpose(1, 0, 2)
-        b = b.full().reshape(N_CENTROIDAL, cfg.horizon, -1).transpose(1, 0, 2)
+        f = f.T  # (N, 12): x_{k+1} of the nonlinear step from each node
+        a = a.reshape(N_CENTROIDAL, cfg.horizon, N_CENTROIDAL).transpose(1, 0, 2)
+        b = b.reshape(N_CENTROIDAL, cfg.horizon, -1).transpose(1, 0, 2)
         if not (np.isfinite(f).all() and np.isfinite(a).all() and np.isfinite(b).all()):
             raise PlanFailed("nmpc: the linearisation is not finite (the state or plan diverged)")
         affine = f - np.einsum("kij,kj->ki", a, xs) - np.einsum("kij,kj->ki", b, us)
@@ -182,7 +182,7 @@ class NMPCPlanner:
         x_lin = np.vstack([xs[1:], f[-1:]])  # x_1 .. x_N: x_N is the model's step from the last node
         state_cost = self._mobility_cost(x_lin, feet, contact) if self._mobility is not None else None
         result = self._qp.solve(a, b, x0, request.x_ref[:, :N_CENTROIDAL], contact, request.foot_yaw, affine,
-                                state_cost, warm_shift)
+                                state_cost, warm_shift, guess=None if around is None else (x_lin, us))
         if not result.ok:
             return RTIStep(result, xs, us, np.inf)
         states = np.vstack([x0, result.states])
@@ -255,7 +255,7 @@ class NMPCPlanner:
         """The solution's dynamic infeasibility: the largest gap between its next states and the
         nonlinear model's RK4 step from each node."""
         feet = self.node_feet(request).reshape(self.horizon, -1).T
-        f = self._jacobians(step.states[:-1].T, step.inputs.T, feet, self.config.mpc_dt)[0].full().T
+        f = self._jacobians(step.states[:-1].T, step.inputs.T, feet, self.config.mpc_dt)[0].T
         return float(np.abs(f - step.states[1:]).max())
 
     def iterate(self, request: PlanRequest, max_steps: int = 50, tol: float | None = None,

@@ -51,6 +51,8 @@ class OSQPWorkspace:
             p, a = self._build(a_values, p_values)
             self._solver = osqp.OSQP()
             self._solver.setup(p, q, a, lower, upper, **self._settings)
+            if warm is not None:  # a first guess of the solution
+                self._solver.warm_start(x=warm[0], y=warm[1])
         else:
             update = {"Ax": a_values, "q": q, "l": lower, "u": upper}
             if p_values is not None:

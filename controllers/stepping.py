@@ -171,6 +171,7 @@ class SteppingStack:
         self.stats = ControllerStats()
         self.profile = profile_for(spec, profile)
         self.flat_feet = spec.foot_type == "flat"
+        self._site_height = np.zeros(spec.n_legs) if self.flat_feet else spec.foot_size[:, 0].copy()
         self.srb = SingleRigidBody(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=self.flat_feet)
         self.per_foot = self.srb.per_foot
         self._use_gait(cfg.gait or self.profile.default_gait)  # an unknown gait is named here
@@ -197,6 +198,9 @@ class SteppingStack:
         self.gait = make_gait(name, spec.n_legs, period=pick(cfg.gait_period, "period", None),
                               duty=pick(cfg.gait_duty, "duty", None))
         self._stance_width = pick(cfg.stance_width, "stance_width", 1.0)
+        # each foot's nominal place relative to the base (xy, base frame): the hip plus its offset
+        self._hip_body = [spec.hip_pos[i] * np.array([1.0, 1.0, 0.0]) + self._stance_offset(i)
+                          for i in range(spec.n_legs)]
         self._velocity_ki = pick(cfg.velocity_ki, "velocity_ki", 0.0)
         self._period_per_speed = pick(cfg.period_per_speed, "period_per_speed", 0.0)
         self._quick_above = pick(cfg.quick_steps_above, "quick_steps_above", 0.5)
@@ -232,7 +236,7 @@ class SteppingStack:
         touched = self._track_landing(state, stance)
         self._track_liftoff(state, stance)
         self.kin.update(state)  # Jacobians, bias forces and the CoM, once per tick
-        footholds = self._footholds(state, command, stance)
+        footholds = self._footholds(state, command, stance, progress)
         # a foot that touches down between plans has no force in the plan: plan again at once
         scheduled = self._tick % self.plan_ticks == 0
         planning = scheduled or bool(touched.any())
@@ -271,7 +275,7 @@ class SteppingStack:
 
     def _foot_site_height(self) -> np.ndarray:
         """Height of each foot site above the ground it stands on (sphere radius, or 0 for soles)."""
-        return np.zeros(self.spec.n_legs) if self.flat_feet else self.spec.foot_size[:, 0].copy()
+        return self._site_height
 
     def _track_landing(self, state: RobotState, stance: np.ndarray) -> np.ndarray:
         """Note when each planned-stance foot first touches the ground (swing feet: not yet); the
@@ -312,21 +316,22 @@ class SteppingStack:
         self._v_integral = np.clip(self._v_integral + self._velocity_ki * self.planner.period * err,
                                    -cfg.velocity_integral_max, cfg.velocity_integral_max)
 
-    def _footholds(self, state: RobotState, command: Command, stance: np.ndarray) -> np.ndarray:
+    def _footholds(self, state: RobotState, command: Command, stance: np.ndarray,
+                   progress: np.ndarray) -> np.ndarray:
         """Planned touch-down point (world) of every leg; stance legs keep their current one."""
-        spec, cfg, g = self.spec, self.config, self.scheduler.gait
+        cfg, g = self.config, self.scheduler.gait
         yaw, v_des = self.desired(state, command)
-        left = self.scheduler.time_left(state.time)
+        left = self.scheduler.time_left(state.time, (stance, progress))
         height = state.base_pos[2] - self._ground_z
         out = state.foot_pos.copy()
         for i in np.flatnonzero(~stance):
-            hip = predicted_hip(spec.hip_pos[i] * np.array([1.0, 1.0, 0.0]) + self._stance_offset(i), state.base_pos,
+            hip = predicted_hip(self._hip_body[i], state.base_pos,
                                 yaw, v_des, command.yaw_rate, left[i], g.stance_s)
             out[i, :2] = plan_foothold(hip, state.base_lin_vel_world, v_des, command.yaw_rate, height, g.stance_s,
                                        self._footstep)
             ground = (float(state.terrain_height(out[i, 0], out[i, 1])) if cfg.see_terrain and state.terrain_height
                       else self._ground_z)
-            out[i, 2] = ground + self._foot_site_height()[i]
+            out[i, 2] = ground + self._site_height[i]
         return out
 
     def _stance_offset(self, leg: int) -> np.ndarray:

@@ -724,16 +724,19 @@ class LocomotionCore:
         m, d, idx = slot.model, slot.data, slot.index
         force = np.zeros((self.spec.n_legs, 3))
         contact = np.zeros(self.spec.n_legs, dtype=bool)
+        if not d.ncon:
+            return force, contact
         local = np.zeros(6)
-        for c in range(d.ncon):
-            con = d.contact[c]
-            g1, g2 = con.geom
-            foot, sign = (idx.foot_of_geom[g2], 1.0) if idx.is_terrain[g1] else (idx.foot_of_geom[g1], -1.0)
+        contacts = d.contact  # one view of the contact arrays (each attribute access builds one)
+        frames = contacts.frame
+        foot_of, is_terrain = idx.foot_list, idx.terrain_list
+        for c, (g1, g2) in enumerate(contacts.geom.tolist()):
+            foot, sign = (foot_of[g2], 1.0) if is_terrain[g1] else (foot_of[g1], -1.0)
             if foot < 0:
                 continue
             mujoco.mj_contactForce(m, d, c, local)
             # contact frame rows are the normal and tangents; the force acts on geom2 along +normal
-            force[foot] += sign * (con.frame.reshape(3, 3).T @ local[:3])
+            force[foot] += sign * (frames[c].reshape(3, 3).T @ local[:3])
             contact[foot] = True
         return force, contact
 

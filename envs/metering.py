@@ -61,7 +61,7 @@ class ContactMeter:
         n = len(self.foot_sites)
         self._prev_pos: np.ndarray | None = None
         self._prev_dq: np.ndarray | None = None  # joint speeds the last step's torques were computed at
-        self._in_contact = np.zeros(n, dtype=bool)
+        self._in_contact = [False] * n
         self._heating = heating_coefficient(self.model, self.actuators)
         self._envelope = MotorEnvelope.of(self.model, self.actuators)
         self._vel6 = np.zeros(6)
@@ -71,30 +71,34 @@ class ContactMeter:
     def step(self, d: mujoco.MjData) -> None:
         pos = d.site_xpos[self.foot_sites]
         vel = None if self._prev_pos is None else (pos - self._prev_pos) / self.dt
-        contact = np.zeros(len(self.foot_sites), dtype=bool)
+        contact = [False] * len(self.foot_sites)
         where: dict[int, tuple[int, int]] = {}  # foot -> (its geom, one contact of it)
         self._elapsed += 1
         settled = self._elapsed > self._settle_steps
+        contacts = d.contact  # one view of the contact arrays (each attribute access builds one)
         if d.ncon:
-            dist = d.contact.dist
-            for k, (g1, g2) in enumerate(d.contact.geom.tolist()):
-                robot = g2 if self.terrain_of_geom[g1] else g1
-                if self.terrain_of_geom[robot]:
+            terrain, foot_of = self.terrain_of_geom, self.foot_of_geom
+            dist = contacts.dist
+            for k, (g1, g2) in enumerate(contacts.geom.tolist()):
+                robot = g2 if terrain[g1] else g1
+                if terrain[robot]:
                     continue
                 if settled:
                     self.penetration = max(self.penetration, -float(dist[k]))
-                foot = self.foot_of_geom[robot]
+                foot = foot_of[robot]
                 if foot >= 0:
                     contact[foot] = True
                     where.setdefault(foot, (robot, k))
         if vel is not None and settled:
-            for i in np.flatnonzero(contact & ~self._in_contact):
-                self.touchdown.append(max(0.0, -float(vel[i, 2])))
-            for i in np.flatnonzero(contact & self._in_contact):
-                geom, k = where[int(i)]
-                self.slip.append(self._contact_point_speed(d, geom, d.contact.pos[k]))
+            was = self._in_contact
+            for i, now in enumerate(contact):
+                if now and not was[i]:
+                    self.touchdown.append(max(0.0, -float(vel[i, 2])))
+                elif now:
+                    geom, k = where[i]
+                    self.slip.append(self._contact_point_speed(d, geom, contacts.pos[k]))
         self._in_contact = contact
-        self._prev_pos = pos.copy()
+        self._prev_pos = pos
         tau = d.actuator_force[self.actuators]
         if self._prev_dq is not None:
             low, high = self._envelope.bounds(self._prev_dq)
@@ -105,10 +109,12 @@ class ContactMeter:
         self.heat += float(self._heating @ (tau * tau)) * self.dt
 
     def _contact_point_speed(self, d: mujoco.MjData, geom: int, point: np.ndarray) -> float:
-        """Horizontal speed of the geom's material point at `point` (world): v + w x r."""
+        """Horizontal speed of the geom's material point at `point` (world): v + w x r (its x and y)."""
         mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_GEOM, geom, self._vel6, 0)
-        v = self._vel6[3:] + np.cross(self._vel6[:3], point - d.geom_xpos[geom])
-        return float(np.hypot(v[0], v[1]))
+        w0, w1, w2, v0, v1, _ = self._vel6.tolist()
+        c = d.geom_xpos[geom].tolist()
+        r0, r1, r2 = point[0] - c[0], point[1] - c[1], point[2] - c[2]
+        return float(np.hypot(v0 + (w1 * r2 - w2 * r1), v1 + (w2 * r0 - w0 * r2)))
 
     def summary(self) -> MeterSummary:
         td = np.asarray(self.touchdown)

@@ -57,3 +57,19 @@ def test_the_compiled_centroidal_jacobians_equal_the_virtual_machine(robot):  # 
             rng.normal(scale=0.3, size=3 * spec.n_legs), 0.03)
     for out_fast, out_vm in zip(fast(*args), vm(*args), strict=True):
         np.testing.assert_allclose(out_fast.full(), out_vm.full(), rtol=1e-12, atol=1e-12)
+
+
+def test_a_buffered_call_gives_exactly_the_dm_results_call_after_call():
+    spec = load_robot("quadruped")
+    model = CentroidalModel(RigidBodyParams.from_spec(spec), spec.n_legs)
+    fn = model.step_jacobians_fn.map(4)  # sparse Jacobian outputs, a scalar step broadcast to every node
+    assert not fn.sparsity_out(1).is_dense()
+    buffered = codegen.BufferedFunction(fn)
+    rng = np.random.default_rng(1)
+    for _ in range(2):  # the second call must not see the first's numbers
+        args = (rng.normal(scale=0.3, size=(12, 4)), rng.normal(scale=50, size=(model.n_input, 4)),
+                rng.normal(scale=0.3, size=(3 * spec.n_legs, 4)), 0.03)
+        for out, ref in zip(buffered(*args), fn(*args), strict=True):
+            assert out.flags.c_contiguous and np.array_equal(out, ref.full())
+    with pytest.raises(TypeError, match="takes 4 inputs, got 3"):
+        buffered(*args[:3])

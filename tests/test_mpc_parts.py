@@ -126,6 +126,32 @@ def test_swing_trajectory_ends_and_apex():
     np.testing.assert_allclose(swing_point(start, end, apex, duration, t)[1], fd, atol=1e-6)
 
 
+def _standing_quadruped(horizon: int, fz_max: float, eps: float, exact: bool = False):
+    """A ForceQPConfig for the quadruped, its CoM at home height and the SRB dynamics there (a, b)."""
+    spec = load_robot("quadruped")
+    srb = SingleRigidBody(RigidBodyParams.from_spec(spec), 4)
+    cfg = ForceQPConfig(horizon=horizon, n_feet=4, per_foot=3, mu=0.5, fz_max=fz_max, input_scale=10.0,
+                        weight=spec.total_mass * 9.81, eps_abs=eps, eps_rel=eps)
+    com = np.array([0.0, 0.0, spec.nominal_height])
+    feet = np.c_[spec.foot_pos_home[:, :2], np.zeros(4)]
+    continuous = srb.linear_continuous(0.0, com, feet)
+    a, b = srb.discretize_exact(*continuous, 0.03) if exact else srb.discretize(*continuous, 0.03)
+    return cfg, com, a, b
+
+
+def test_a_first_guess_starts_a_fresh_force_qp_at_it():
+    cfg, com, a, b = _standing_quadruped(horizon=10, fz_max=400.0, eps=1e-7)
+    weights = np.array([0.25, 0.25, 10, 2, 2, 50, 0, 0, 0.3, 0.2, 0.2, 0.1, 0.0])
+    x0 = np.r_[0, 0, 0, com, 0, 0, 0, 0.4, -0.3, 0, -9.81]
+    x_ref = np.tile(np.r_[0, 0, 0, com, 0, 0, 0, 1.0, 0.5, 0, -9.81], (10, 1))
+    contact = np.tile([True, False, False, True], (10, 1))
+    cold = ForceQP(cfg, weights).solve(a, b, x0, x_ref, contact, np.zeros(4))
+    guessed = ForceQP(cfg, weights).solve(a, b, x0, x_ref, contact, np.zeros(4),
+                                          guess=(cold.states, cold.plan_inputs))
+    assert cold.ok and guessed.ok and guessed.iterations < cold.iterations
+    np.testing.assert_allclose(guessed.plan_inputs, cold.plan_inputs, atol=1e-3)
+
+
 @pytest.mark.parametrize("robot", ["quadruped", "biped"])
 def test_force_qp_respects_friction_and_normal_bounds(robot):
     spec = load_robot(robot)
@@ -222,14 +248,8 @@ def test_sparse_pattern_keeps_every_nonzero_and_the_same_plan(robot):
 def test_a_block_state_cost_equals_the_same_cost_as_diagonal_weights():
     """ForceQP's per-step block cost (NMPC's mobility term goes there): a block Hessian 2 w I over the
     CoM with gradient -2 w c* gives the plan of a QP whose CoM weight is w higher, tracking c*."""
-    spec = load_robot("quadruped")
-    srb = SingleRigidBody(RigidBodyParams.from_spec(spec), 4)
-    cfg = ForceQPConfig(horizon=8, n_feet=4, per_foot=3, mu=0.5, fz_max=300.0, input_scale=10.0,
-                        weight=spec.total_mass * 9.81, eps_abs=1e-9, eps_rel=1e-9)
+    cfg, com, a, b = _standing_quadruped(horizon=8, fz_max=300.0, eps=1e-9, exact=True)
     weights = np.array([0.25, 0.25, 10, 2, 2, 50, 0, 0, 0.3, 0.5, 0.5, 0.1, 0.0])
-    com = np.array([0.0, 0.0, spec.nominal_height])
-    feet = np.c_[spec.foot_pos_home[:, :2], np.zeros(4)]
-    a, b = srb.discretize_exact(*srb.linear_continuous(0.0, com, feet), 0.03)
     x0 = np.r_[0, 0, 0, com, 0, 0, 0, 0.2, 0, 0, -9.81]
     x_ref = np.tile(np.r_[0, 0, 0, com, 0, 0, 0, 0.4, 0, 0, -9.81], (8, 1))
     x_ref[:, 3] = np.arange(1, 9) * 0.012
