@@ -102,7 +102,8 @@ class BufferedFunction:
         if len(args) != len(self._inputs):
             raise TypeError(f"{self.fn.name()} takes {len(self._inputs)} inputs, got {len(args)}")
         for dst, value in zip(self._inputs, args, strict=True):
-            dst[...] = value
+            value = np.asarray(value, dtype=np.float64)
+            dst[...] = value.reshape(dst.shape) if value.size == dst.size else value  # (n,) fills an (n, 1) column
         self._eval()
         if self._buf.ret() != 0:
             raise RuntimeError(f"{self.fn.name()} failed (return code {self._buf.ret()})")

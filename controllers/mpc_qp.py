@@ -54,23 +54,19 @@ class ForceQPConfig:
 
 
 @dataclass(frozen=True)
-class ForceQPSettings:
-    """What the MPC planners (convex MPC, NMPC) set of their force QP, and its checks; `OWNER` names
-    the planner in errors."""
+class PlannerSettings:
+    """What every force planner over a horizon (convex MPC, NMPC, iLQG) sets the same way, and its
+    checks; `OWNER` names the planner in errors."""
 
-    OWNER: ClassVar[str] = "force QP"
+    OWNER: ClassVar[str] = "force planner"
     horizon: int = 10
     mpc_dt: float = 0.03  # s per step, and between solves
     mu: float = 0.6  # friction coefficient the plan assumes (below the ground's, for margin)
     fz_max: float = 1.5  # max normal force per foot, in units of m g
     # state weights: roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz
     q_weights: tuple[float, ...] | None = None  # None: the robot profile's (state_weights)
-    r_weight: float = 1e-5  # per N^2 (and per (N m)^2 of foot moments), on the deviation from the shared weight
-    friction_centring: float = 0.0  # per N^2 on tangential forces (Rathod's regulariser); 0: off
-    qp_input_scale: float = 10.0  # N per QP unit: forces near 1 condition ADMM well (25 vs 125 iterations)
-    eps_abs: float = 1e-4
-    eps_rel: float = 1e-4
-    max_iter: int = 4000
+    r_weight: float = 1e-5  # per N^2 (and per (N m)^2 of foot moments), on the deviation from the nominal forces
+    friction_centring: float = 0.0  # on tangential forces (Rathod's regulariser); 0: off
 
     def __post_init__(self) -> None:
         o = self.OWNER
@@ -82,6 +78,22 @@ class ForceQPSettings:
             check_each(o, "q_weights", self.q_weights, 12, 0.0)
         check(o, "r_weight", self.r_weight, 0.0)
         check(o, "friction_centring", self.friction_centring, 0.0)
+
+
+@dataclass(frozen=True)
+class ForceQPSettings(PlannerSettings):
+    """What the QP planners (convex MPC, NMPC) set of their force QP: PlannerSettings' fields (the
+    friction-centring weight per N^2) and OSQP's."""
+
+    OWNER: ClassVar[str] = "force QP"
+    qp_input_scale: float = 10.0  # N per QP unit: forces near 1 condition ADMM well (25 vs 125 iterations)
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
+    max_iter: int = 4000
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        o = self.OWNER
         check(o, "qp_input_scale", self.qp_input_scale, 0.0, low_open=True)
         check(o, "eps_abs", self.eps_abs, 0.0, 1.0, low_open=True)
         check(o, "eps_rel", self.eps_rel, 0.0, 1.0, low_open=True)

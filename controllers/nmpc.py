@@ -144,20 +144,8 @@ class NMPCPlanner:
         return states, inputs
 
     def node_feet(self, request: PlanRequest) -> np.ndarray:
-        """(N, n_feet, 3) foot positions at each node: stance feet where they are, swing feet at their
-        footholds, and each later landing within the horizon a stride further on."""
-        feet = np.broadcast_to(request.feet, (self.horizon, self.n_feet, 3)).copy()
-        if not self.config.stride_feet:
-            return feet
-        table = request.contact
-        stride = request.v_des * request.gait_period
-        for i in range(self.n_feet):
-            landings = np.flatnonzero(table[1:, i] & ~table[:-1, i]) + 1
-            if not table[0, i]:
-                landings = landings[1:]  # the first is at its planned foothold
-            for k in landings:
-                feet[k:, i] += stride
-        return feet
+        """(N, n_feet, 3) foot positions at each node (PlanRequest.node_feet, strides per the config)."""
+        return request.node_feet(self.horizon, self.config.stride_feet)
 
     def rti_step(self, request: PlanRequest, around: tuple[np.ndarray, np.ndarray] | None = None) -> RTIStep:
         """One Gauss-Newton QP about `around` ((N, 12) states x_0.., (N, n_input) inputs), or about

@@ -75,7 +75,8 @@ QUADRUPED = ControllerProfile(
         "pronk": {"period": 0.3, "duty": 0.6, "feedback_gain": 0.03},  # 0.4 duty (flights of 0.24 s) fell
     },
     state_weights={"convex_mpc": (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
-                   "nmpc": (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1)},
+                   "nmpc": (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
+                   "ilqg": (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1)},
     lip_scheme="lip_zmp",
 )
 
@@ -91,7 +92,7 @@ BIPED = ControllerProfile(
     default_gait="walk",
     gaits={"walk": {"period": 0.6, "velocity_ki": 0.5, "quick_steps_above": 0.0, "swing_height": 0.05}},
     state_weights={planner: (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1)
-                   for planner in ("convex_mpc", "nmpc")},
+                   for planner in ("convex_mpc", "nmpc", "ilqg")},
     lip_scheme="dcm",
     swing=SwingGains(kp=(1500.0, 1500.0, 1500.0), kd=(40.0, 40.0, 40.0)),
 )

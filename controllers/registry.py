@@ -17,6 +17,7 @@ from typing import Any
 
 from locobench.controllers.base import Controller, limit_blas_threads
 from locobench.controllers.convex_mpc import convex_mpc
+from locobench.controllers.ilqg import ilqg_controller
 from locobench.controllers.lip_dcm import make_lip_dcm
 from locobench.controllers.nmpc import nmpc
 from locobench.controllers.ppo import PPOController
@@ -36,9 +37,9 @@ CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "convex_mpc": convex_mpc,
     "lip_dcm": lambda spec, **options: make_lip_dcm(spec, **options),
     "nmpc": nmpc,
+    "ilqg": ilqg_controller,
     "ppo": _ppo,
 }
-PLANNED = ("ilqg",)
 # package.module:Factory, then optionally :options
 IMPORT_PATH = re.compile(r"^(?P<module>[A-Za-z_][\w.]*):(?P<attr>[A-Za-z_]\w*)(?::(?P<options>.*))?$")
 PROTOCOL = ("name", "control_dt", "stats", "reset", "act")
@@ -67,7 +68,7 @@ def parse_options(rest: str, text: str) -> dict[str, Any]:
 def split_controller(text: str) -> tuple[str, dict[str, Any]]:
     """(the registered name or `module:Factory` import path, options) of a controller string."""
     match = IMPORT_PATH.match(text.strip())
-    if match and match["module"] not in CONTROLLERS and match["module"] not in PLANNED:
+    if match and match["module"] not in CONTROLLERS:
         return f"{match['module']}:{match['attr']}", parse_options(match["options"] or "", text)
     return parse_spec_string(text)
 
@@ -111,8 +112,7 @@ def make_controller(name: str, robot: str | RobotSpec, **options: Any) -> Contro
     elif base in CONTROLLERS:
         factory = CONTROLLERS[base]
     else:
-        later = f" ({base!r} is planned but not implemented yet)" if base in PLANNED else ""
-        raise ValueError(f"unknown controller {base!r}{later}; available: {', '.join(CONTROLLERS)}, "
+        raise ValueError(f"unknown controller {base!r}; available: {', '.join(CONTROLLERS)}, "
                          f"or package.module:Factory")
     limit_blas_threads()
     spec = load_robot(robot)

@@ -107,7 +107,26 @@ class PlanRequest:
     kin: LegKinematics  # the whole-body model at this state (CoM velocity, Jacobians), for planners needing more
     ground_z: float  # height of the ground under the stance feet
     gait_period: float  # s
+    gait_duty: float  # stance fraction of the gait in force now
     schedule: Callable[[float, int], np.ndarray]  # (dt, n) -> (n, n_feet) contact table from now, at other steps
+
+    def node_feet(self, horizon: int, stride: bool = True) -> np.ndarray:
+        """(horizon, n_feet, 3) foot positions at steps 0..horizon-1: stance feet where they are,
+        swing feet at their footholds, and (`stride`) each later landing within the horizon a
+        stride (v_des x gait period) on from the one before, not back on its old spot."""
+        n_feet = len(self.feet)
+        feet = np.broadcast_to(self.feet, (horizon, n_feet, 3)).copy()
+        if not stride:
+            return feet
+        table = self.contact[:horizon]
+        step = self.v_des * self.gait_period
+        for i in range(n_feet):
+            landings = np.flatnonzero(table[1:, i] & ~table[:-1, i]) + 1
+            if not table[0, i]:
+                landings = landings[1:]  # the first is at its planned foothold
+            for k in landings:
+                feet[k:, i] += step
+        return feet
 
 
 @dataclass
@@ -376,7 +395,7 @@ class SteppingStack:
         return PlanRequest(state=state, command=command, dt=dt, x0=x0, x_ref=x_ref, contact=contact,
                            landed=self._landed(), stance=stance, feet=feet, foot_yaw=foot_yaw, yaw=yaw,
                            v_des=v_des, kin=self.kin, ground_z=self._ground_z,
-                           gait_period=self.scheduler.gait.period,
+                           gait_period=self.scheduler.gait.period, gait_duty=self.scheduler.gait.duty,
                            schedule=lambda step, n: self.scheduler.contact_table(state.time, step, n))
 
     def _plan(self, state: RobotState, command: Command, feet: np.ndarray, stance: np.ndarray) -> None:

@@ -216,11 +216,11 @@ def test_options_from_python_accept_numpy_numbers_and_paths(tmp_path):
         make_controller("stand:kp_scale=nan", "biped")
 
 
-def test_planned_and_broken_controllers_are_named(tmp_path, monkeypatch):
+def test_unknown_and_broken_controllers_are_named(tmp_path, monkeypatch):
     from locobench.controllers import make_controller
 
-    with pytest.raises(ValueError, match="'ilqg' is planned but not implemented"):
-        make_controller("ilqg:horizon=10", "quadruped")
+    with pytest.raises(ValueError, match="unknown controller 'ilqr'; available: .*ilqg"):
+        make_controller("ilqr:horizon=10", "quadruped")
     broken = tmp_path / "src" / "brokenpkg"
     broken.mkdir(parents=True)
     (broken / "__init__.py").write_text("def Walker(spec):\n    return None\n\n\nraise NameError('boom at import')\n")

@@ -5,22 +5,12 @@ import pytest
 from locobench.controllers import make_controller
 from locobench.controllers.centroidal import N_CENTROIDAL
 from locobench.eval.runner import run_episode
+from planning import assert_inside_the_foot_constraints, recorded_plans
 
 
 def _requests(robot: str, scenario: str, **options):
     """A controller that walked `scenario`, with every PlanRequest and ForcePlan it made."""
-    ctrl = make_controller("nmpc", robot, **options)
-    seen = []
-    plan = ctrl.planner.plan
-
-    def recording(request):
-        out = plan(request)
-        seen.append((request, out))
-        return out
-
-    ctrl.planner.plan = recording
-    record = run_episode(robot, ctrl, scenario, seed=0)
-    return ctrl, record, seen
+    return recorded_plans("nmpc", robot, scenario, **options)
 
 
 def _defect(planner, request, states, inputs) -> float:
@@ -58,16 +48,7 @@ def test_every_planned_force_is_inside_its_cone_and_feet_in_the_air_carry_nothin
     weight = ctrl.srb.params.mass * 9.81
     tol = 1e-3 * weight
     for request, plan in seen:
-        f = plan.forces
-        down = request.contact[0] & request.landed
-        assert np.all(f[~down] == 0.0)
-        assert np.all(f[:, 2] >= -tol) and np.all(f[:, 2] <= cfg.fz_max * weight + tol)
-        assert np.all(np.abs(f[:, 0]) <= cfg.mu * f[:, 2] + tol) and np.all(np.abs(f[:, 1]) <= cfg.mu * f[:, 2] + tol)
-        if spec.foot_type == "flat":  # the centre of pressure inside the sole (sole frame)
-            half = spec.foot_size[0]
-            c, s = np.cos(request.foot_yaw), np.sin(request.foot_yaw)
-            assert np.all(np.abs(c * f[:, 3] + s * f[:, 4]) <= half[1] * f[:, 2] + tol)
-            assert np.all(np.abs(-s * f[:, 3] + c * f[:, 4]) <= half[0] * f[:, 2] + tol)
+        assert_inside_the_foot_constraints(request, plan.forces, spec, cfg.mu, cfg.fz_max * weight, tol)
     assert record["success"] and record["solver_failures"] == 0
     assert seen[-1][0].x0.shape == (13,) and ctrl.planner._solution[0].shape == (cfg.horizon + 1, N_CENTROIDAL)
 

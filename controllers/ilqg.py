@@ -1,0 +1,315 @@
+"""`ilqg`: iLQG MPC on single-rigid-body dynamics (the bounding seed), a planner on the stepping stack.
+
+The model is NMPC's CentroidalModel (controllers/centroidal.py): 12 states, one RK4 step per node,
+the feet where the stack plans them (a stride on at each later landing). The solver is
+control-limited iLQG (controllers/ilqg_solver.py: box-QP backward pass, Levenberg-Marquardt
+regularisation, line search), warm-started from the previous solution shifted by the nodes
+elapsed, a few iterations per plan.
+
+**Every force constraint is a box.** iLQG handles bounds on its controls, not general
+inequalities, so each foot's input is written in coordinates where the friction pyramid, the
+unilateral and bounded normal force and (flat feet) the centre of pressure and torsion limits
+are bounds:
+
+    v = (rho_x, rho_y, s[, c_x, c_y, c_z]),  fz = s m g,  fx = rho_x fz,  fy = rho_y fz,
+    sole-frame moments (c_x fz, c_y fz), torsion c_z fz, turned by the sole's yaw into the world,
+
+with |rho| <= mu, 0 <= s <= fz_max (0 for a foot the gait has in the air, or that has not landed
+yet), |c_x| <= half width, |c_y| <= half length, |c_z| <= torsion_mu: the same region as convex
+MPC's and NMPC's rows. The dynamics in v are exact (CasADi differentiates through the map); the
+force cost is Gauss-Newton through it.
+
+**Cost** (the seed's x~'Q x~ + u~'R u~): the stack's reference with the robot profile's state
+weights, r |u - u_ref|^2 on the forces, and friction_centring |rho|^2 (which also keeps Q_uu
+positive definite for feet in the air). u_ref is the seed's heuristic, vertical impulse scaling
+(its eq. 18): each stance foot carries m g T_p / (n_feet T_s) = m g / (n_feet duty) upward plus
+its share of the centripetal force m (w x v_des) of a commanded turn (the seed writes the turn's
+force along the heading; perpendicular to the velocity is what turns). The heuristic is also the
+first guess for a foot that has no previous solution to start from.
+
+**Feedback.** The plan carries the first node's gains, K_u = (du/dv) K_0, and the predicted next
+state: between plans the stack applies u + K_u (x - x_pred(t)) (MuJoCo MPC's iLQG policy does
+the same with its time-varying gains), clipped to the friction pyramid and normal-force bound.
+
+A plan whose regularisation ran away, or that is not finite, raises PlanFailed: the stack counts
+it and falls back to the shared weight; the next plan starts from the heuristic.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+from typing import ClassVar
+
+import casadi as ca
+import numpy as np
+from locobench.controllers.centroidal import N_CENTROIDAL, CentroidalModel
+from locobench.controllers.codegen import BufferedFunction, compiled
+from locobench.controllers.ilqg_solver import CompiledBackwardPass, ILQGSettings, Quadratic, ilqg
+from locobench.controllers.mpc_qp import PlannerSettings
+from locobench.controllers.options import check
+from locobench.controllers.srb import GRAVITY, RigidBodyParams
+from locobench.controllers.stepping import (
+    ForcePlan,
+    PlanFailed,
+    PlannerContext,
+    PlanRequest,
+    SteppingConfig,
+    SteppingStack,
+    make_stepping_controller,
+)
+from locobench.envs.robots import RobotSpec
+
+
+@dataclass(frozen=True)
+class ILQGConfig(PlannerSettings):
+    """PlannerSettings' fields (NMPC's horizon; friction_centring weighs the ratios of the box
+    coordinates, rho and c, squared) and iLQG's own."""
+
+    OWNER: ClassVar[str] = "ilqg"
+    horizon: int = 12
+    friction_centring: float = 1e-3  # also keeps Q_uu positive definite for feet in the air: > 0
+    torsion_mu: float = 0.02  # m: |m_z| <= torsion_mu fz (flat feet)
+    max_iterations: int = 3  # per plan; the previous plan's warm start does the rest
+    tolerance: float = 1e-4  # relative cost change at which a plan has converged
+    feedback: bool = True  # hand the first node's gains to the stack (False: a zero-order hold of forces)
+    stride_feet: bool = True  # as NMPC's
+    codegen: bool = True  # compiled C for the model's functions (controllers/codegen.py)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        o = self.OWNER
+        check(o, "horizon", self.horizon, 2, 200, whole=True)
+        check(o, "friction_centring", self.friction_centring, 0.0, low_open=True)
+        check(o, "torsion_mu", self.torsion_mu, 0.0, 1.0)
+        check(o, "max_iterations", self.max_iterations, 1, 1000, whole=True)
+        check(o, "tolerance", self.tolerance, 0.0)
+
+
+class BoxInputs:
+    """The box coordinates v of the foot inputs u (module docstring): the map u = g(v, sole yaw) in
+    CasADi, and each foot's bounds."""
+
+    def __init__(self, n_feet: int, per_foot: int, weight: float):
+        self.n_feet, self.per_foot, self.weight = n_feet, per_foot, weight
+        self.n_input = n_feet * per_foot
+
+    def forces(self, v: ca.SX, yaw: ca.SX) -> ca.SX:
+        parts = []
+        for i in range(self.n_feet):
+            vi = v[i * self.per_foot : (i + 1) * self.per_foot]
+            fz = self.weight * vi[2]
+            parts += [vi[0] * fz, vi[1] * fz, fz]
+            if self.per_foot == 6:
+                c, s = ca.cos(yaw[i]), ca.sin(yaw[i])
+                mx_sole, my_sole = vi[3] * fz, vi[4] * fz
+                parts += [c * mx_sole - s * my_sole, s * mx_sole + c * my_sole, vi[5] * fz]
+        return ca.vertcat(*parts)
+
+    def bounds(self, contact: np.ndarray, mu: float, fz_max: float, sole: tuple[float, float],
+               torsion_mu: float) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper), each (N, n_input), for a (N, n_feet) contact table; fz_max in m g."""
+        per = [mu, mu, fz_max] + ([sole[1], sole[0], torsion_mu] if self.per_foot == 6 else [])
+        upper = np.tile(np.array(per), (*contact.shape, 1))
+        lower = -upper
+        lower[..., 2] = 0.0
+        upper[..., 2] = np.where(contact, fz_max, 0.0)
+        n = contact.shape[0]
+        return lower.reshape(n, -1), upper.reshape(n, -1)
+
+    def of_forces(self, u: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """v for forces u (N, n_input) where fz > 0 (ratios 0 where a foot carries nothing)."""
+        u = u.reshape(len(u), self.n_feet, self.per_foot)
+        v = np.zeros_like(u)
+        fz = u[..., 2]
+        safe = np.where(fz > 1e-9, fz, 1.0)
+        v[..., 2] = fz / self.weight
+        v[..., 0] = np.where(fz > 1e-9, u[..., 0] / safe, 0.0)
+        v[..., 1] = np.where(fz > 1e-9, u[..., 1] / safe, 0.0)
+        if self.per_foot == 6:
+            c, s = np.cos(yaw), np.sin(yaw)
+            mx_sole = c * u[..., 3] + s * u[..., 4]
+            my_sole = -s * u[..., 3] + c * u[..., 4]
+            v[..., 3] = np.where(fz > 1e-9, mx_sole / safe, 0.0)
+            v[..., 4] = np.where(fz > 1e-9, my_sole / safe, 0.0)
+            v[..., 5] = np.where(fz > 1e-9, u[..., 5] / safe, 0.0)
+        return v.reshape(len(u), -1)
+
+
+@functools.lru_cache(maxsize=16)
+def _functions(mass: float, inertia: tuple[float, ...], n_feet: int, flat: bool, codegen: bool
+               ) -> tuple[CentroidalModel, BoxInputs, ca.Function, ca.Function, ca.Function]:
+    """Per robot and process: the model, its box inputs and three node functions (compiled where
+    possible): node(x, v, feet, yaw, dt) -> (x+, A, B_v), inputs(v, yaw) -> (u, du/dv), and
+    closed(x^, x, v, k, K, lower, upper, feet, yaw, alpha, dt) -> (x^+, v^): one node of the
+    clamped closed-loop forward pass."""
+    model = CentroidalModel(RigidBodyParams(mass, np.array(inertia).reshape(3, 3)), n_feet, wrench_feet=flat)
+    box = BoxInputs(n_feet, model.per_foot, mass * GRAVITY)
+    m = box.n_input
+    x, xh = ca.SX.sym("x", N_CENTROIDAL), ca.SX.sym("xh", N_CENTROIDAL)
+    v, k = ca.SX.sym("v", m), ca.SX.sym("k", m)
+    gains = ca.SX.sym("K", m * N_CENTROIDAL)
+    lower, upper = ca.SX.sym("lower", m), ca.SX.sym("upper", m)
+    feet, yaw = ca.SX.sym("feet", 3 * n_feet), ca.SX.sym("yaw", n_feet)
+    dt, alpha = ca.SX.sym("dt"), ca.SX.sym("alpha")
+    u = box.forces(v, yaw)
+    x_next = model.step_fn(x, u, feet, dt)
+    node = ca.Function("ilqg_node", [x, v, feet, yaw, dt], [x_next, ca.jacobian(x_next, x), ca.jacobian(x_next, v)])
+    inputs = ca.Function("ilqg_inputs", [v, yaw], [u, ca.jacobian(u, v)])
+    vh = ca.fmin(ca.fmax(v + alpha * k + ca.reshape(gains, m, N_CENTROIDAL) @ (xh - x), lower), upper)
+    closed = ca.Function("ilqg_closed", [xh, x, v, k, gains, lower, upper, feet, yaw, alpha, dt],
+                         [model.step_fn(xh, box.forces(vh, yaw), feet, dt), vh])
+    if codegen:
+        node, inputs, closed = compiled(node), compiled(inputs), compiled(closed)
+    return model, box, node, inputs, closed
+
+
+class CentroidalTrajectory:
+    """One plan's problem for ilqg(): the request's nodes, reference, heuristic and boxes, its
+    functions evaluated over all nodes per call (TrajectoryProblem)."""
+
+    def __init__(self, planner: ILQGPlanner, request: PlanRequest, contact: np.ndarray, u_ref: np.ndarray):
+        cfg, n = planner.config, planner.horizon
+        self.p = planner
+        self.feet = request.node_feet(n, cfg.stride_feet).reshape(n, -1).T  # (3 n_feet, N)
+        self.yaw = np.tile(request.foot_yaw[:, None], (1, n))  # (n_feet, N)
+        self.x_ref = np.vstack([request.x0[:N_CENTROIDAL], request.x_ref[:, :N_CENTROIDAL]])  # nodes 0..N
+        self.u_ref = u_ref
+        self.lower, self.upper = planner.box.bounds(contact, cfg.mu, cfg.fz_max, planner.sole, cfg.torsion_mu)
+        self.weights = planner.weights
+        self.ratio = np.tile(planner.ratio_mask, n).reshape(n, -1) * cfg.friction_centring
+        self.dt = np.full(n, cfg.mpc_dt)
+        self.fast_backward = planner.backward  # ilqg() tries it first; box QPs where a bound binds
+
+    def inputs(self, vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(u (N, m), du/dv (N, m, m)) along vs."""
+        u, g = self.p.inputs(vs.T, self.yaw)
+        m = vs.shape[1]
+        return u.T, g.reshape(m, len(vs), m).transpose(1, 0, 2)
+
+    def linearize(self, xs: np.ndarray, vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n, m = vs.shape
+        _, a, b = self.p.node(xs[:-1].T, vs.T, self.feet, self.yaw, self.dt)
+        return (a.reshape(N_CENTROIDAL, n, N_CENTROIDAL).transpose(1, 0, 2),
+                b.reshape(N_CENTROIDAL, n, m).transpose(1, 0, 2))
+
+    def quadratize(self, xs: np.ndarray, vs: np.ndarray) -> Quadratic:
+        n, m = vs.shape
+        r = self.p.config.r_weight
+        u, g = self.inputs(vs)
+        lx = 2.0 * self.weights * (xs - self.x_ref)
+        lx[0] = 0.0  # x_0 is measured: its cost is a constant
+        lxx = np.zeros((n + 1, N_CENTROIDAL, N_CENTROIDAL))
+        lxx[1:] = np.diag(2.0 * self.weights)
+        lu = 2.0 * r * np.einsum("kij,ki->kj", g, u - self.u_ref) + 2.0 * self.ratio * vs
+        luu = 2.0 * r * np.einsum("kij,kil->kjl", g, g)
+        luu[:, np.arange(m), np.arange(m)] += 2.0 * self.ratio
+        return Quadratic(lx, lxx, lu, luu, np.zeros((n, m, N_CENTROIDAL)))
+
+    def cost(self, xs: np.ndarray, vs: np.ndarray) -> float:
+        u, _ = self.inputs(vs)
+        dx = xs[1:] - self.x_ref[1:]
+        return float(np.sum(self.weights * dx * dx) + self.p.config.r_weight * np.sum((u - self.u_ref) ** 2)
+                     + np.sum(self.ratio * vs * vs))
+
+    def rollout(self, x0: np.ndarray, xs: np.ndarray, vs: np.ndarray, k: np.ndarray, K: np.ndarray,
+                alpha: float) -> tuple[np.ndarray, np.ndarray]:
+        n, m = vs.shape
+        gains = K.transpose(0, 2, 1).reshape(n, -1).T  # column-major K_t per node, as CasADi reshapes
+        x_next, v = self.p.closed(x0, xs[:-1].T, vs.T, k.T, gains, self.lower.T, self.upper.T, self.feet, self.yaw,
+                                  np.full(n, alpha), self.dt)
+        return np.vstack([x0, x_next.T]), v.T
+
+
+class ILQGPlanner:
+    """iLQG on the centroidal model (module docstring)."""
+
+    name = "ilqg"
+
+    def __init__(self, config: ILQGConfig, spec: RobotSpec):
+        self.config = config
+        self.period = self.step_dt = config.mpc_dt
+        self.horizon = config.horizon
+        params = RigidBodyParams.from_spec(spec)
+        flat = spec.foot_type == "flat"
+        self.model, self.box, node, inputs, closed = _functions(params.mass, tuple(params.inertia.ravel()),
+                                                                spec.n_legs, flat, config.codegen)
+        self.node = BufferedFunction(node.map(config.horizon))
+        self.inputs = BufferedFunction(inputs.map(config.horizon))
+        self.closed = BufferedFunction(closed.mapaccum(config.horizon))
+        self.backward = CompiledBackwardPass(N_CENTROIDAL, self.box.n_input, config.horizon, config.codegen)
+        half = spec.foot_size[0] if flat else np.zeros(3)
+        self.sole = (float(half[0]), float(half[1]))  # half length, half width
+        per = self.box.per_foot
+        self.ratio_mask = np.tile(np.array([1.0, 1.0, 0.0, 1.0, 1.0, 1.0][:per]), spec.n_legs)
+        self.settings = ILQGSettings(max_iterations=config.max_iterations, tolerance=config.tolerance)
+
+    def reset(self, context: PlannerContext) -> None:
+        self.stats, self.spec = context.stats, context.spec
+        self.weights = np.asarray(self.config.q_weights or context.profile.weights_for(self.name), dtype=np.float64)
+        self._solution: tuple[np.ndarray, float] | None = None  # v_0..v_{N-1} and its time
+        self._mu: float | None = None
+        self.last = None  # the last ILQGResult (for benchmarks and tests)
+
+    # ---- the heuristic --------------------------------------------------------------------------
+    def heuristic_forces(self, request: PlanRequest, contact: np.ndarray) -> np.ndarray:
+        """(N, n_input) u_ref: vertical impulse scaling plus the commanded turn's centripetal force,
+        per stance foot (module docstring)."""
+        n_feet, per = self.box.n_feet, self.box.per_foot
+        m = self.box.weight / GRAVITY
+        share = 1.0 / (n_feet * request.gait_duty)  # T_p / (n_feet T_s)
+        turn = request.command.yaw_rate
+        centripetal = m * np.array([-turn * request.v_des[1], turn * request.v_des[0], GRAVITY])
+        u = np.zeros((len(contact), n_feet, per))
+        u[..., :3] = contact[..., None] * (share * centripetal)
+        return u.reshape(len(contact), -1)
+
+    def _first_guess(self, request: PlanRequest, u_ref: np.ndarray) -> np.ndarray:
+        """The previous solution shifted by the nodes elapsed (its last node repeated); the heuristic
+        for feet that carried nothing there."""
+        v_ref = self.box.of_forces(u_ref, request.foot_yaw)
+        if self._solution is None:
+            return v_ref
+        v_prev, t_prev = self._solution
+        shift = int(round((request.state.time - t_prev) / self.step_dt))
+        if not 0 <= shift < self.horizon:
+            return v_ref
+        v = v_prev[np.minimum(np.arange(self.horizon) + shift, self.horizon - 1)].copy()
+        per = self.box.per_foot
+        empty = np.repeat(v.reshape(self.horizon, -1, per)[..., 2] <= 1e-9, per, axis=1)
+        return np.where(empty, v_ref, v)
+
+    # ---- ForcePlanner -------------------------------------------------------------------------
+    def plan(self, request: PlanRequest) -> ForcePlan:
+        t0 = time.perf_counter()
+        cfg = self.config
+        contact = request.contact.copy()
+        contact[0] &= request.landed  # a foot still reaching for the ground carries nothing yet
+        u_ref = self.heuristic_forces(request, contact)
+        problem = CentroidalTrajectory(self, request, contact, u_ref)
+        x0 = request.x0[:N_CENTROIDAL]
+        result = ilqg(problem, x0, self._first_guess(request, u_ref), self.settings, mu=self._mu)
+        self.last = result
+        self.stats.solver_iterations.append(result.iterations)
+        if result.failed or not (np.isfinite(result.cost) and np.isfinite(result.us).all()):
+            self._solution, self._mu = None, None
+            self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
+            raise PlanFailed(f"ilqg: no improving step (regularisation {result.mu:.3g}, cost {result.cost:.4g})")
+        self._solution, self._mu = (result.us, request.state.time), result.mu
+        u, g = problem.inputs(result.us)
+        forces = u[0].reshape(self.box.n_feet, self.box.per_foot)
+        plan = ForcePlan(forces, True, result.iterations)
+        if cfg.feedback:
+            gains = np.zeros((self.box.n_input, N_CENTROIDAL + 1))  # the SRB state's 13th entry (gravity) is fixed
+            gains[:, :N_CENTROIDAL] = g[0] @ result.K[0]
+            plan.gains, plan.x_pred = gains, np.append(result.xs[1], -GRAVITY)
+            plan.mu, plan.fz_max = cfg.mu, cfg.fz_max * self.box.weight
+        self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
+        return plan
+
+
+def ilqg_controller(spec: RobotSpec, config: ILQGConfig | None = None, stepping: SteppingConfig | None = None,
+                    **options) -> SteppingStack:
+    """iLQG on the stepping stack; options are either config's fields (or `profile`)."""
+    return make_stepping_controller(spec, ILQGPlanner, ILQGConfig, options, "ilqg", stepping, config)

@@ -1,0 +1,416 @@
+"""Control-limited iLQG (Tassa, Mansard and Todorov, ICRA 2014), for any problem over a horizon.
+
+iLQG improves a control sequence u_0..u_{N-1} (and the trajectory x_0..x_N it produces from a fixed
+x_0) by repeating two passes:
+- backward: the dynamics linearised along the trajectory (first derivatives only: that is what
+  makes it iLQG rather than DDP) and the cost quadratised give, node by node from the end, a
+  quadratic model Q(dx, du) of the cost-to-go. Its minimiser over du, with the controls kept in
+  their box, is a box QP (`box_qp`, projected Newton). The result is an open-loop step k_t and
+  feedback gains K_t on the controls that are not clamped.
+- forward: the new controls u_t + alpha k_t + K_t (x_t - x_t_old), clamped into the box, are rolled
+  out through the nonlinear dynamics; a line search over alpha accepts the first that reduces
+  the cost by at least a fraction of the reduction the quadratic model expected.
+Levenberg-Marquardt regularisation mu I on Q_uu keeps the backward pass well posed; mu falls after
+an accepted step and rises after a failed one (Tassa's schedule).
+
+A problem supplies, over whole trajectories (so a planner can evaluate all nodes in one call):
+`linearize`, `quadratize`, `cost`, `rollout` (the clamped closed-loop forward pass) and the box
+`lower` / `upper`. `StepProblem` builds the rollout from a plain step function.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import casadi as ca
+import numpy as np
+from locobench.controllers.options import check
+from scipy.linalg import lapack
+
+
+@dataclass(frozen=True)
+class ILQGSettings:
+    """Iterations, convergence and the regularisation schedule (Tassa's defaults where they apply)."""
+
+    max_iterations: int = 20
+    tolerance: float = 1e-6  # converged: an accepted step reduced the cost by less than this fraction
+    gradient_tolerance: float = 1e-5  # converged: the step k is this small against the controls
+    mu_init: float = 1e-6  # Levenberg-Marquardt term on Q_uu (0: plain Newton steps)
+    mu_min: float = 1e-8
+    mu_max: float = 1e8
+    mu_factor: float = 1.6
+    alphas: tuple[float, ...] = tuple(10.0 ** np.linspace(0.0, -3.0, 11))
+    accept_ratio: float = 0.0  # accept a step whose actual / expected reduction exceeds this
+
+    def __post_init__(self) -> None:
+        o = "ilqg"
+        check(o, "max_iterations", self.max_iterations, 1, 10_000, whole=True)
+        check(o, "tolerance", self.tolerance, 0.0)
+        check(o, "gradient_tolerance", self.gradient_tolerance, 0.0)
+        check(o, "mu_init", self.mu_init, 0.0)
+        check(o, "mu_min", self.mu_min, 0.0)
+        check(o, "mu_max", self.mu_max, 0.0, low_open=True)
+        check(o, "mu_factor", self.mu_factor, 1.0, low_open=True)
+        if not self.alphas or any(not 0.0 < a <= 1.0 for a in self.alphas):
+            raise ValueError(f"ilqg: alphas must be step sizes in (0, 1], got {self.alphas!r}")
+
+
+@dataclass
+class Quadratic:
+    """The cost's derivatives along a trajectory: running terms at nodes 0..N-1, lx and lxx also at N."""
+
+    lx: np.ndarray  # (N + 1, n)
+    lxx: np.ndarray  # (N + 1, n, n)
+    lu: np.ndarray  # (N, m)
+    luu: np.ndarray  # (N, m, m)
+    lux: np.ndarray  # (N, m, n)
+
+
+class TrajectoryProblem(Protocol):
+    lower: np.ndarray  # (N, m) control bounds
+    upper: np.ndarray
+
+    def linearize(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(A (N, n, n), B (N, n, m)): d x_{t+1} / d x_t and / d u_t along the trajectory."""
+        ...
+
+    def quadratize(self, xs: np.ndarray, us: np.ndarray) -> Quadratic: ...
+
+    def cost(self, xs: np.ndarray, us: np.ndarray) -> float: ...
+
+    def rollout(self, x0: np.ndarray, xs: np.ndarray, us: np.ndarray, k: np.ndarray, K: np.ndarray,
+                alpha: float) -> tuple[np.ndarray, np.ndarray]:
+        """The closed-loop forward pass: u_t = clip(us_t + alpha k_t + K_t (x_t - xs_t)), x_{t+1} = f(x_t, u_t)."""
+        ...
+
+
+@dataclass
+class BoxQPResult:
+    x: np.ndarray
+    free: np.ndarray  # bool: the variables not held at a bound
+    solved: np.ndarray | None  # H_ff^-1 rhs[free] for the caller's `rhs` (None: none asked, or none free)
+    ok: bool  # False: H was not positive definite on the free set
+
+
+def _solve_pd(H: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
+    """H^-1 rhs by one Cholesky solve (LAPACK dposv), or None if H is not positive definite."""
+    _, x, info = lapack.dposv(H, rhs)
+    return x if info == 0 else None
+
+
+def box_qp(H: np.ndarray, g: np.ndarray, lower: np.ndarray, upper: np.ndarray, x0: np.ndarray | None = None,
+           rhs: np.ndarray | None = None, max_iter: int = 100, tol: float = 1e-8, armijo: float = 0.1,
+           shrink: float = 0.6) -> BoxQPResult:
+    """min 1/2 x'Hx + g'x s.t. lower <= x <= upper, by projected Newton (Tassa's boxQP): Newton steps
+    on the variables not clamped (at a bound with the gradient pushing outward), a projected line
+    search, until the free gradient vanishes or no descent is left. Also returns H_ff^-1 rhs[free]
+    (iLQG's feedback gains need it with the final free set).
+
+    Variables whose bounds meet (a foot in the air has no normal force to choose) are constants.
+    When the Newton point of the rest lies inside the box it is the answer at once: that takes one
+    LAPACK call, and it is the common case in MPC."""
+    x = np.clip(np.zeros_like(g) if x0 is None else x0, lower, upper)
+    movable = lower < upper
+    if not movable.all():  # solve over the movable variables, the fixed ones folded into g
+        free = np.zeros_like(movable)
+        if not movable.any():
+            return BoxQPResult(x, free, None, True)
+        sub = box_qp(H[np.ix_(movable, movable)], g[movable] + H[np.ix_(movable, ~movable)] @ x[~movable],
+                     lower[movable], upper[movable], x[movable], None if rhs is None else rhs[movable],
+                     max_iter, tol, armijo, shrink)
+        x[movable] = sub.x
+        free[movable] = sub.free
+        return BoxQPResult(x, free, sub.solved, sub.ok)
+    both = _solve_pd(H, -g[:, None] if rhs is None else np.column_stack([-g, rhs]))
+    if both is None:
+        return BoxQPResult(x, movable, None, False)
+    newton = both[:, 0]
+    if np.all(newton >= lower) and np.all(newton <= upper):
+        return BoxQPResult(newton, movable, None if rhs is None else both[:, 1:], True)
+    value = 0.5 * x @ H @ x + g @ x
+    free = movable
+    for _ in range(max_iter):
+        grad = g + H @ x
+        free = ~(((x <= lower) & (grad > 0)) | ((x >= upper) & (grad < 0)))
+        if not free.any():
+            return BoxQPResult(x, free, None, True)
+        grad_free = grad[free]
+        if grad_free @ grad_free < tol * tol:
+            break
+        # Newton on the free variables, the clamped ones held where they are
+        held = g[free] + H[np.ix_(free, ~free)] @ x[~free]
+        step_free = _solve_pd(H[np.ix_(free, free)], -held[:, None])
+        if step_free is None:
+            return BoxQPResult(x, free, None, False)
+        search = np.zeros_like(x)
+        search[free] = step_free[:, 0] - x[free]
+        slope = search @ grad
+        if slope >= -1e-14:  # no descent left
+            break
+        step = 1.0
+        while True:
+            trial = np.clip(x + step * search, lower, upper)
+            trial_value = 0.5 * trial @ H @ trial + g @ trial
+            if (trial_value - value) / (step * slope) > armijo:
+                break
+            step *= shrink
+            if step < 1e-10:
+                break
+        if step < 1e-10:
+            break
+        x, value = trial, trial_value
+    solved = None
+    if rhs is not None and free.any():
+        solved = _solve_pd(H[np.ix_(free, free)], rhs[free])
+        if solved is None:
+            return BoxQPResult(x, free, None, False)
+    return BoxQPResult(x, free, solved, True)
+
+
+@dataclass
+class ILQGResult:
+    xs: np.ndarray  # (N + 1, n)
+    us: np.ndarray  # (N, m)
+    k: np.ndarray  # (N, m) the last backward pass's open-loop step
+    K: np.ndarray  # (N, m, n) its feedback gains (zero rows for clamped controls)
+    cost: float
+    costs: list[float] = field(default_factory=list)  # the initial cost, then after each accepted step
+    iterations: int = 0  # backward passes
+    converged: bool = False
+    mu: float = 0.0  # the regularisation it ended with (warm-start the next solve with it)
+    failed: bool = False  # the regularisation ran past mu_max without an improving step
+
+
+def backward_pass(A: np.ndarray, B: np.ndarray, quad: Quadratic, us: np.ndarray, lower: np.ndarray,
+                  upper: np.ndarray, mu: float, k_guess: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(k, K, dV) with dV = (sum k'Q_u, sum 1/2 k'Q_uu k) for the expected reduction; None where a
+    Q_uu + mu I was not positive definite on its free controls."""
+    n_nodes, m = us.shape
+    n = A.shape[1]
+    k = np.zeros((n_nodes, m))
+    K = np.zeros((n_nodes, m, n))
+    dV = np.zeros(2)
+    vx, vxx = quad.lx[-1].copy(), quad.lxx[-1].copy()
+    eye = np.eye(m)
+    for t in range(n_nodes - 1, -1, -1):
+        a, b = A[t], B[t]
+        qx = quad.lx[t] + a.T @ vx
+        qu = quad.lu[t] + b.T @ vx
+        vxx_a = vxx @ a
+        qxx = quad.lxx[t] + a.T @ vxx_a
+        qux = quad.lux[t] + b.T @ vxx_a
+        quu = quad.luu[t] + b.T @ vxx @ b
+        quu = 0.5 * (quu + quu.T)
+        box = box_qp(quu + mu * eye, qu, lower[t] - us[t], upper[t] - us[t],
+                     None if k_guess is None else k_guess[t], rhs=qux)
+        if not box.ok:
+            return None
+        kt, free = box.x, box.free
+        Kt = np.zeros((m, n))
+        if free.any():
+            Kt[free] = -box.solved
+        k[t], K[t] = kt, Kt
+        dV += (kt @ qu, 0.5 * kt @ quu @ kt)
+        vx = qx + Kt.T @ quu @ kt + Kt.T @ qu + qux.T @ kt
+        vxx = qxx + Kt.T @ quu @ Kt + Kt.T @ qux + qux.T @ Kt
+        vxx = 0.5 * (vxx + vxx.T)
+    return k, K, dV
+
+
+def _riccati_node(n: int, m: int) -> ca.Function:
+    """One node of the backward pass for a given active set, symbolic: (V_x, V_xx) at t+1, A, B, the
+    cost terms, mu, the free-control mask and the steps of the held controls -> (V_x, V_xx) at t,
+    k, K, dV, and the smallest Cholesky pivot of Q_uu + mu I over the free controls (<= 0: not
+    positive definite). A held control (at a bound, or with bounds that meet) takes its given step
+    and no gains, as box_qp's clamped ones; the free ones minimise Q given it."""
+    vx, vxx = ca.SX.sym("vx", n), ca.SX.sym("vxx", n, n)
+    a, b = ca.SX.sym("a", n, n), ca.SX.sym("b", n, m)
+    lx, lxx, lu, luu, lux = (ca.SX.sym("lx", n), ca.SX.sym("lxx", n, n), ca.SX.sym("lu", m), ca.SX.sym("luu", m, m),
+                             ca.SX.sym("lux", m, n))
+    mu, mask, held = ca.SX.sym("mu"), ca.SX.sym("mask", m), ca.SX.sym("held", m)
+    qx, qu = lx + a.T @ vx, lu + b.T @ vx
+    qxx, qux, quu = lxx + a.T @ vxx @ a, lux + b.T @ vxx @ a, luu + b.T @ vxx @ b
+    quu = 0.5 * (quu + quu.T)
+    k_held = (1 - mask) * held
+    # Q_uu + mu I on the free controls, the identity on the held ones; their right-hand sides zeroed
+    h = ca.diag(mask) @ (quu + mu * ca.SX.eye(m)) @ ca.diag(mask) + ca.diag(1 - mask)
+    rhs = ca.diag(mask) @ ca.horzcat(-(qu + quu @ k_held), -qux)
+    low = ca.SX(m, m)  # Cholesky h = L L' (structurally lower triangular: the solves below substitute)
+    pivots = []
+    for j in range(m):
+        d = h[j, j] - ca.sumsqr(low[j, :j]) if j else h[j, j]
+        pivots.append(d)
+        low[j, j] = ca.sqrt(ca.fmax(d, 1e-300))
+        for i in range(j + 1, m):
+            low[i, j] = (h[i, j] - (ca.dot(low[i, :j].T, low[j, :j].T) if j else 0)) / low[j, j]
+    sol = ca.solve(low.T, ca.solve(low, rhs))
+    k, K = sol[:, 0] + k_held, sol[:, 1:]
+    vx_new = qx + K.T @ quu @ k + K.T @ qu + qux.T @ k
+    vxx_new = qxx + K.T @ quu @ K + K.T @ qux + qux.T @ K
+    vxx_new = 0.5 * (vxx_new + vxx_new.T)
+    d_v = ca.vertcat(k.T @ qu, 0.5 * k.T @ quu @ k)
+    pivot = pivots[0]
+    for d in pivots[1:]:
+        pivot = ca.fmin(pivot, d)
+    return ca.Function("riccati_node", [vx, vxx, a, b, lx, lxx, lu, luu, lux, mu, mask, held],
+                       [vx_new, vxx_new, k, K, d_v, pivot])
+
+
+@functools.lru_cache(maxsize=8)
+def _riccati_function(n: int, m: int, codegen: bool) -> ca.Function:
+    """_riccati_node, compiled (controllers/codegen.py) where asked: once per size and process."""
+    from locobench.controllers.codegen import compiled
+
+    node = _riccati_node(n, m)
+    return compiled(node) if codegen else node
+
+
+class CompiledBackwardPass:
+    """The backward pass in one compiled call over all nodes, with an active-set loop around it: a
+    pass whose step k leaves its box at some controls runs again with those controls held at the
+    bound they crossed (no gains for them), up to `attempts` passes. The free-set choice is box_qp's
+    clamped set when each crossed bound is one the optimum rests on, which is the usual case; it
+    returns None (and ilqg() runs `backward_pass`, with its exact box QPs) when the passes run out
+    or Q_uu + mu I is not positive definite. With no bound active it equals `backward_pass` up to
+    rounding."""
+
+    def __init__(self, n: int, m: int, horizon: int, codegen: bool = True, attempts: int = 4):
+        from locobench.controllers.codegen import BufferedFunction
+
+        self.n, self.m, self.horizon, self.attempts = n, m, horizon, attempts
+        node = _riccati_function(n, m, codegen)
+        self._fold = BufferedFunction(node.mapaccum("riccati", horizon, 2))  # (V_x, V_xx) carried node to node
+
+    def __call__(self, A: np.ndarray, B: np.ndarray, quad: Quadratic, us: np.ndarray, lower: np.ndarray,
+                 upper: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        n, m, h = self.n, self.m, self.horizon
+        rev = slice(None, None, -1)  # the fold runs from the last node to the first
+
+        def cols(x: np.ndarray) -> np.ndarray:  # (N, r, c) per node -> (r, N * c), column blocks as CasADi maps
+            x = x[rev]
+            return x.transpose(1, 0, 2).reshape(x.shape[1], -1)
+
+        fixed_args = (quad.lx[-1], quad.lxx[-1], cols(A), cols(B), quad.lx[:-1][rev].T, cols(quad.lxx[:-1]),
+                      quad.lu[rev].T, cols(quad.luu), cols(quad.lux), np.full(h, mu))
+        low, high = lower - us, upper - us  # the box of the step k
+        held = ~(lower < upper)
+        held_at = np.zeros_like(us)
+        for _ in range(self.attempts):
+            _, _, k, K, d_v, pivot = self._fold(*fixed_args, (~held)[rev].T.astype(np.float64), held_at[rev].T)
+            if not np.all(pivot > 0.0):
+                return None
+            k = k.T[rev]
+            below, above = k < low - 1e-12, k > high + 1e-12
+            if not (below.any() or above.any()):
+                return k, K.reshape(m, h, n).transpose(1, 0, 2)[rev], d_v.sum(axis=1)
+            held = held | below | above
+            held_at = np.where(below, low, np.where(above, high, held_at))
+        return None
+
+
+def ilqg(problem: TrajectoryProblem, x0: np.ndarray, us: np.ndarray, settings: ILQGSettings = ILQGSettings(),
+         mu: float | None = None) -> ILQGResult:
+    """Control-limited iLQG from the controls `us` (clipped into the box); `mu` overrides the
+    settings' initial regularisation (a warm start)."""
+    s = settings
+    n_nodes, m = us.shape
+    us = np.clip(us, problem.lower, problem.upper)
+    zeros_k = np.zeros((n_nodes, m))
+    zeros_K = np.zeros((n_nodes, m, len(x0)))
+    xs, us = problem.rollout(x0, np.zeros((n_nodes + 1, len(x0))), us, zeros_k, zeros_K, 0.0)
+    cost = problem.cost(xs, us)
+    if not np.isfinite(cost):
+        return ILQGResult(xs, us, zeros_k, zeros_K, cost, [cost], 0, False, 0.0, True)
+    result = ILQGResult(xs, us, zeros_k, zeros_K, cost, [cost])
+    mu = s.mu_init if mu is None else mu
+    factor = s.mu_factor
+    k = None
+    for iteration in range(1, s.max_iterations + 1):
+        result.iterations = iteration
+        A, B = problem.linearize(xs, us)
+        quad = problem.quadratize(xs, us)
+        fast = getattr(problem, "fast_backward", None)  # an optional compiled pass (CompiledBackwardPass)
+        while True:  # the backward pass, with more regularisation until Q_uu is positive definite
+            backward = None if fast is None else fast(A, B, quad, us, problem.lower, problem.upper, mu)
+            if backward is None:
+                backward = backward_pass(A, B, quad, us, problem.lower, problem.upper, mu, k)
+            if backward is not None:
+                break
+            factor = max(factor * s.mu_factor, s.mu_factor)
+            mu = max(s.mu_min, mu * factor)
+            if mu > s.mu_max:
+                result.failed, result.mu = True, mu
+                return result
+        k, K, dV = backward
+        result.k, result.K = k, K
+        if np.mean(np.max(np.abs(k) / (np.abs(us) + 1.0), axis=1)) < s.gradient_tolerance:
+            result.converged = True
+            break
+        accepted = False
+        for alpha in s.alphas:
+            new_xs, new_us = problem.rollout(x0, xs, us, k, K, alpha)
+            new_cost = problem.cost(new_xs, new_us)
+            expected = -alpha * (dV[0] + alpha * dV[1])
+            actual = cost - new_cost
+            ratio = actual / expected if expected > 0 else np.sign(actual)
+            if np.isfinite(new_cost) and ratio > s.accept_ratio:
+                accepted = True
+                break
+        if accepted:
+            factor = min(factor / s.mu_factor, 1.0 / s.mu_factor)
+            mu = mu * factor if mu * factor > s.mu_min else 0.0
+            xs, us = new_xs, new_us
+            improvement = cost - new_cost
+            cost = new_cost
+            result.xs, result.us, result.cost = xs, us, cost
+            result.costs.append(cost)
+            if improvement < s.tolerance * max(abs(cost), 1e-12):
+                result.converged = True
+                break
+        else:
+            factor = max(factor * s.mu_factor, s.mu_factor)
+            mu = max(s.mu_min, mu * factor)
+            if mu > s.mu_max:
+                result.failed = True
+                break
+    result.mu = mu
+    return result
+
+
+@dataclass
+class StepProblem:
+    """A TrajectoryProblem from plain callables: `step(x, u) -> x_next`, `step_jacobians(x, u) ->
+    (A, B)`, and a cost given by `running(x, u)`, `terminal(x)` and their `quadratize`. For tests and
+    small problems; planners supply their own batched version."""
+
+    step: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    step_jacobians: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    running: Callable[[np.ndarray, np.ndarray], float]
+    terminal: Callable[[np.ndarray], float]
+    quadratize_fn: Callable[[np.ndarray, np.ndarray], Quadratic]
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def linearize(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pairs = [self.step_jacobians(x, u) for x, u in zip(xs[:-1], us, strict=True)]
+        return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+
+    def quadratize(self, xs: np.ndarray, us: np.ndarray) -> Quadratic:
+        return self.quadratize_fn(xs, us)
+
+    def cost(self, xs: np.ndarray, us: np.ndarray) -> float:
+        return float(sum(self.running(x, u) for x, u in zip(xs[:-1], us, strict=True)) + self.terminal(xs[-1]))
+
+    def rollout(self, x0: np.ndarray, xs: np.ndarray, us: np.ndarray, k: np.ndarray, K: np.ndarray,
+                alpha: float) -> tuple[np.ndarray, np.ndarray]:
+        new_xs = np.zeros_like(xs)
+        new_us = np.zeros_like(us)
+        new_xs[0] = x0
+        for t in range(len(us)):
+            new_us[t] = np.clip(us[t] + alpha * k[t] + K[t] @ (new_xs[t] - xs[t]), self.lower[t], self.upper[t])
+            new_xs[t + 1] = self.step(new_xs[t], new_us[t])
+        return new_xs, new_us

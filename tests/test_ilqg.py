@@ -1,0 +1,89 @@
+"""ilqg on the stepping stack: its box coordinates, its constraints, its gains, failures, both robots."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from locobench.controllers import make_controller
+from locobench.controllers.ilqg import BoxInputs
+from locobench.controllers.stepping import PlanFailed
+from locobench.eval.runner import run_episode
+from planning import assert_inside_the_foot_constraints, recorded_plans
+
+
+def _plans(robot: str, scenario: str, **options):
+    return recorded_plans("ilqg", robot, scenario, **options)
+
+
+@pytest.mark.parametrize("per_foot", [3, 6])
+def test_box_coordinates_map_forces_both_ways(per_foot):
+    box = BoxInputs(n_feet=2, per_foot=per_foot, weight=120.0)
+    v, yaw = ca.SX.sym("v", box.n_input), ca.SX.sym("yaw", 2)
+    forces = ca.Function("g", [v, yaw], [box.forces(v, yaw)])
+    rng = np.random.default_rng(0)
+    feet_yaw = rng.uniform(-np.pi, np.pi, 2)
+    u = rng.normal(size=(1, box.n_input))
+    u.reshape(2, per_foot)[:, 2] = [60.0, 0.0]  # one foot on the ground, one carrying nothing
+    u.reshape(2, per_foot)[1] = 0.0
+    back = box.of_forces(u, feet_yaw)
+    np.testing.assert_allclose(forces(back[0], feet_yaw).full().ravel(), u[0], atol=1e-12)
+    assert np.all(back.reshape(2, per_foot)[1] == 0.0)
+
+
+@pytest.mark.parametrize("robot,scenario", [("quadruped", "push:dv=0.5,dir=90,t=1.0"),
+                                            ("biped", "flat:vx=0.3,duration=2.5")])
+def test_every_planned_force_is_inside_its_cone_and_the_plan_carries_gains(robot, scenario):
+    ctrl, record, seen = _plans(robot, scenario)
+    cfg, spec = ctrl.planner.config, ctrl.spec
+    weight = ctrl.srb.params.mass * 9.81
+    tol = 1e-9 * weight
+    for request, plan in seen:
+        f = plan.forces
+        down = request.contact[0] & request.landed
+        assert_inside_the_foot_constraints(request, f, spec, cfg.mu, cfg.fz_max * weight, tol, cfg.torsion_mu)
+        assert np.all(f[:, 2] >= 0.0)  # a bound of the box coordinates: exact
+        assert plan.gains.shape == (f.size, 13) and np.all(plan.gains[:, 12] == 0.0)
+        assert np.all(plan.gains.reshape(*f.shape, 13)[~down] == 0.0)  # no feedback through a foot in the air
+        assert plan.x_pred.shape == (13,) and plan.x_pred[12] == -9.81
+    assert record["success"] and record["solver_failures"] == 0
+    costs = ctrl.planner.last.costs
+    assert np.all(np.diff(costs) <= 0.0)  # the last plan's accepted iterations
+
+
+def test_without_feedback_the_stack_holds_the_plan():
+    ctrl, record, seen = _plans("quadruped", "flat:vx=0.5,duration=3", feedback=False)
+    assert record["success"] and all(plan.gains is None for _, plan in seen)
+
+
+def test_a_diverged_plan_is_a_plan_failure_and_the_next_starts_from_the_heuristic():
+    ctrl, _, seen = _plans("quadruped", "flat:vx=0.3,duration=0.5")
+    request = seen[-1][0]
+    request.x0 = request.x0.copy()
+    request.x0[9] = np.nan  # a state the model cannot roll out from
+    with pytest.raises(PlanFailed, match="ilqg"):
+        ctrl.planner.plan(request)
+    assert ctrl.planner._solution is None
+
+
+def test_the_stack_counts_failures_and_falls_back():
+    ctrl = make_controller("ilqg", "quadruped")
+    def failing(request):
+        raise PlanFailed("ilqg: test")
+    ctrl.planner.plan = failing
+    record = run_episode("quadruped", ctrl, "flat:vx=0,duration=0.5", seed=0)
+    assert record["solver_failures"] > 0 and record["error"] is None
+
+
+def test_trots_at_one_metre_per_second_and_the_biped_walks():
+    r = run_episode("quadruped", "ilqg", "flat:vx=1.0,duration=5", seed=1)
+    assert r["success"] and r["vel_rmse"] < 0.10 and r["solver_failures"] == 0
+    r = run_episode("biped", "ilqg", "flat:vx=0.3,duration=5", seed=1)
+    assert r["success"] and r["vel_rmse"] < 0.12 and r["solver_failures"] == 0
+
+
+def test_options_are_checked():
+    with pytest.raises(ValueError, match="ilqg: max_iterations must be a whole number in"):
+        make_controller("ilqg", "quadruped", max_iterations=0)
+    with pytest.raises(ValueError, match="friction_centring"):
+        make_controller("ilqg", "quadruped", friction_centring=0.0)  # it keeps Q_uu positive definite
+    with pytest.raises(ValueError, match="unknown option"):
+        make_controller("ilqg", "quadruped", eps_abs=1e-4)  # an OSQP setting: ilqg has no QP
