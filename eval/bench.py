@@ -130,6 +130,8 @@ CONTROLLER_CASES = (
     ("biped", "lip_dcm", "flat:vx=0.3,duration=10"),
     ("quadruped", "nmpc", "flat:vx=0.5,duration=10"),
     ("biped", "nmpc", "flat:vx=0.3,duration=10"),
+    ("quadruped", "ilqg", "flat:vx=0.5,duration=10"),
+    ("biped", "ilqg", "flat:vx=0.3,duration=10"),
     ("quadruped", "ppo", "flat:vx=0.5,duration=10"),  # the shipped policies (skipped where none ships)
     ("biped", "ppo", "flat:vx=0.3,duration=10"),
 )
