@@ -45,6 +45,7 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 from locobench.controllers.centroidal import N_CENTROIDAL, CentroidalModel
+from locobench.controllers.centroidal_nlp import CentroidalNLP
 from locobench.controllers.codegen import BufferedFunction, compiled
 from locobench.controllers.ilqg_solver import CompiledBackwardPass, ILQGSettings, Quadratic, ilqg
 from locobench.controllers.mpc_qp import PlannerSettings
@@ -61,6 +62,8 @@ from locobench.controllers.stepping import (
 )
 from locobench.envs.robots import RobotSpec
 
+SOLVERS = ("ilqg", "ipopt")
+
 
 @dataclass(frozen=True)
 class ILQGConfig(PlannerSettings):
@@ -76,10 +79,15 @@ class ILQGConfig(PlannerSettings):
     feedback: bool = True  # hand the first node's gains to the stack (False: a zero-order hold of forces)
     stride_feet: bool = True  # as NMPC's
     codegen: bool = True  # compiled C for the model's functions (controllers/codegen.py)
+    # "ipopt": the same problem solved to convergence by IPOPT each plan (controllers/centroidal_nlp.py),
+    # no feedback gains: the seed's SQP comparison, in the loop
+    solver: str = "ilqg"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         o = self.OWNER
+        if self.solver not in SOLVERS:
+            raise ValueError(f"ilqg: solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         check(o, "horizon", self.horizon, 2, 200, whole=True)
         check(o, "friction_centring", self.friction_centring, 0.0, low_open=True)
         check(o, "torsion_mu", self.torsion_mu, 0.0, 1.0)
@@ -250,6 +258,7 @@ class ILQGPlanner:
         self.weights = np.asarray(self.config.q_weights or context.profile.weights_for(self.name), dtype=np.float64)
         self._solution: tuple[np.ndarray, float] | None = None  # v_0..v_{N-1} and its time
         self._mu: float | None = None
+        self._nlp: CentroidalNLP | None = None  # built at the first plan with solver=ipopt
         self.last = None  # the last ILQGResult (for benchmarks and tests)
 
     # ---- the heuristic --------------------------------------------------------------------------
@@ -289,6 +298,8 @@ class ILQGPlanner:
         u_ref = self.heuristic_forces(request, contact)
         problem = CentroidalTrajectory(self, request, contact, u_ref)
         x0 = request.x0[:N_CENTROIDAL]
+        if cfg.solver == "ipopt":
+            return self._plan_ipopt(request, problem, x0, u_ref, t0)
         result = ilqg(problem, x0, self._first_guess(request, u_ref), self.settings, mu=self._mu)
         self.last = result
         self.stats.solver_iterations.append(result.iterations)
@@ -307,6 +318,30 @@ class ILQGPlanner:
             plan.mu, plan.fz_max = cfg.mu, cfg.fz_max * self.box.weight
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
         return plan
+
+
+    def _plan_ipopt(self, request: PlanRequest, problem: CentroidalTrajectory, x0: np.ndarray, u_ref: np.ndarray,
+                    t0: float) -> ForcePlan:
+        """The same problem to convergence by IPOPT, from the same first guess; a zero-order hold."""
+        cfg = self.config
+        if self._nlp is None:
+            self._nlp = CentroidalNLP(self.model.step_fn, self.box.forces, self.box.n_feet, self.box.n_input,
+                                      self.horizon, self.weights, cfg.r_weight)
+        vs = self._first_guess(request, u_ref)
+        n = self.horizon
+        xs, vs = problem.rollout(x0, np.zeros((n + 1, N_CENTROIDAL)), vs, np.zeros_like(vs),
+                                 np.zeros((n, vs.shape[1], N_CENTROIDAL)), 0.0)
+        sol = self._nlp.solve(x0, problem.x_ref[1:], u_ref, problem.feet, problem.yaw, problem.ratio, cfg.mpc_dt,
+                              problem.lower, problem.upper, (xs[1:], vs))
+        self.last = sol
+        self.stats.solver_iterations.append(sol.iterations)
+        self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
+        if not (sol.ok and np.isfinite(sol.vs).all()):
+            self._solution = None
+            raise PlanFailed(f"ilqg (ipopt): {sol.status}")
+        self._solution = (sol.vs, request.state.time)
+        u, _ = problem.inputs(sol.vs)
+        return ForcePlan(u[0].reshape(self.box.n_feet, self.box.per_foot), True, sol.iterations)
 
 
 def ilqg_controller(spec: RobotSpec, config: ILQGConfig | None = None, stepping: SteppingConfig | None = None,

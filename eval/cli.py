@@ -169,9 +169,10 @@ def _bench(args: argparse.Namespace) -> int:
         runs = [(r, f, bench_training(r, f, num_envs=args.num_envs)) for r in args.robot for f in ("rsl_rl", "sb3")]
         parts.append(training_markdown(runs, args.num_envs))
     if "seeds" in args.what:
-        from locobench.eval.seeds import ltv_vs_sqp, seeds_markdown
+        from locobench.eval.seeds import ilqg_seed_markdown, ilqg_vs_sqp, ltv_vs_sqp, seeds_markdown
 
         parts.append(seeds_markdown(ltv_vs_sqp("quadruped", repeats=min(args.repeats, 3))))
+        parts.append(ilqg_seed_markdown(ilqg_vs_sqp("quadruped", repeats=min(args.repeats, 3))))
     text = "\n\n".join(parts)
     print(text)
     if args.out:

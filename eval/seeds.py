@@ -94,3 +94,104 @@ def seeds_markdown(rows: list[dict[str, Any]]) -> str:
             f"{r['ltv_defect']:.2e} | {r['sqp_defect']:.2e} | "
             f"{r['ltv_sqp_force_gap']:.1f} | {walk} |")
     return "\n".join(lines)
+
+
+def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10, walk_s: float = 2.0,
+                repeats: int = 3, max_iterations: int = 100) -> dict[str, Any]:
+    """The bounding seed's comparison on our robot: one request of a bound at `speed` (planned over
+    one gait cycle, `horizon` nodes of 30 ms), solved three ways on the same problem - iLQG to
+    convergence from the heuristic, IPOPT on the same transcription from the same guess, NMPC's
+    one RTI step - each timed (median of `repeats`) and scored by ilqg's own cost."""
+    from locobench.controllers import make_controller
+    from locobench.controllers.ilqg import CentroidalTrajectory, ILQGPlanner
+    from locobench.controllers.nmpc import NMPCConfig, NMPCPlanner
+    from locobench.eval.runner import run_episode
+
+    ctrl = make_controller(f"ilqg:gait=bound,horizon={horizon}", robot)
+    requests = []
+    plan = ctrl.planner.plan
+
+    def recording(request):
+        requests.append(request)
+        return plan(request)
+
+    ctrl.planner.plan = recording
+    record = run_episode(robot, ctrl, f"flat:vx={speed},duration={walk_s}", seed=0)
+    request = requests[-1]
+
+    def fresh(planner_class, config):
+        planner = planner_class(config, ctrl.spec)
+        planner.reset(PlannerContext(ctrl.spec, ctrl.srb, ControllerStats(), ctrl.profile))
+        return planner
+
+    base = ctrl.planner.config
+    judge = fresh(ILQGPlanner, base)
+    contact = request.contact.copy()
+    contact[0] &= request.landed
+    problem = CentroidalTrajectory(judge, request, contact, judge.heuristic_forces(request, contact))
+    x0 = request.x0[:12]
+
+    def scored(vs: np.ndarray) -> tuple[float, np.ndarray]:
+        """ilqg's cost of the controls (rolled out through the model) and their forces (N, m)."""
+        vs = np.clip(vs, problem.lower, problem.upper)
+        xs, vs = problem.rollout(x0, np.zeros((len(vs) + 1, 12)), vs, np.zeros_like(vs),
+                                 np.zeros((len(vs), vs.shape[1], 12)), 0.0)
+        return problem.cost(xs, vs), problem.inputs(vs)[0]
+
+    rows: dict[str, dict[str, Any]] = {}
+    times, result = [], None
+    for _ in range(repeats):
+        planner = fresh(ILQGPlanner, replace(base, max_iterations=max_iterations, tolerance=1e-10))
+        t0 = time.perf_counter()
+        planner.plan(request)
+        times.append((time.perf_counter() - t0) * 1e3)
+        result = planner.last
+    cost, forces = scored(result.us)
+    rows["iLQG"] = {"ms": float(np.median(times)), "iterations": result.iterations, "converged": result.converged,
+                    "cost": cost, "forces": forces, "costs": list(result.costs)}
+    times, sol = [], None
+    ipopt = fresh(ILQGPlanner, replace(base, solver="ipopt"))
+    for _ in range(repeats + 1):  # the first builds the NLP (not timed)
+        ipopt._solution = None  # each from the heuristic, as iLQG
+        t0 = time.perf_counter()
+        ipopt.plan(request)
+        times.append((time.perf_counter() - t0) * 1e3)
+        sol = ipopt.last
+    cost, forces = scored(sol.vs)
+    rows["SQP (IPOPT)"] = {"ms": float(np.median(times[1:])), "iterations": sol.iterations, "converged": sol.ok,
+                           "cost": cost, "forces": forces}
+    times = []
+    nmpc_config = NMPCConfig(horizon=horizon, mpc_dt=base.mpc_dt, q_weights=tuple(judge.weights))
+    for _ in range(repeats):
+        rti = fresh(NMPCPlanner, nmpc_config)
+        t0 = time.perf_counter()
+        step = rti.rti_step(request, rti.reference_point(request))
+        times.append((time.perf_counter() - t0) * 1e3)
+    cost, forces = scored(judge.box.of_forces(step.inputs, request.foot_yaw))
+    rows["NMPC RTI (one QP)"] = {"ms": float(np.median(times)), "iterations": 1, "converged": bool(step.qp.ok),
+                                 "cost": cost, "forces": forces}
+    reference = rows["SQP (IPOPT)"]
+    for row in rows.values():
+        row["cost_gap"] = (row["cost"] - reference["cost"]) / abs(reference["cost"])
+        row["force_gap"] = float(np.abs(row["forces"] - reference["forces"]).max())
+    return {"robot": robot, "speed": speed, "horizon": horizon, "node_dt": base.mpc_dt, "walked": record["success"],
+            "walk_vel_rmse": record["vel_rmse"], "weight": judge.box.weight, "rows": rows}
+
+
+def ilqg_seed_markdown(out: dict[str, Any]) -> str:
+    lines = [
+        f"One request of a bound at {out['speed']} m/s ({out['robot']}, {out['horizon']} nodes of "
+        f"{out['node_dt'] * 1e3:.0f} ms, one gait cycle), each solver from the seed's heuristic:",
+        "",
+        "| solver | ms | iterations | converged | cost (ilqg's) | cost above IPOPT's (relative) | largest force "
+        "difference from IPOPT's over the horizon, N |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, r in out["rows"].items():
+        lines.append(f"| {name} | {r['ms']:.1f} | {r['iterations']} | {'yes' if r['converged'] else 'no'} | "
+                     f"{r['cost']:.6g} | {r['cost_gap']:+.1e} | {r['force_gap']:.2g} |")
+    costs = out["rows"]["iLQG"]["costs"]
+    shown = ", ".join(f"{c:.5g}" for c in costs[:8]) + (" ..." if len(costs) > 8 else "")
+    lines += ["", f"iLQG's cost after each accepted iteration (the convergence plot's points): {shown}",
+              f"(robot weight {out['weight']:.0f} N)"]
+    return "\n".join(lines)

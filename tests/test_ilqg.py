@@ -87,3 +87,21 @@ def test_options_are_checked():
         make_controller("ilqg", "quadruped", friction_centring=0.0)  # it keeps Q_uu positive definite
     with pytest.raises(ValueError, match="unknown option"):
         make_controller("ilqg", "quadruped", eps_abs=1e-4)  # an OSQP setting: ilqg has no QP
+
+
+def test_ilqg_to_convergence_reaches_ipopts_optimum_on_the_same_problem():
+    """The seed's comparison in miniature: iLQG from the heuristic and IPOPT on the same
+    transcription (controllers/centroidal_nlp.py) find the same plan of a bounding request."""
+    from locobench.eval.seeds import ilqg_vs_sqp
+
+    out = ilqg_vs_sqp("quadruped", speed=1.0, horizon=10, walk_s=1.0, repeats=1, max_iterations=50)
+    ilqg_row, ipopt_row, rti_row = out["rows"]["iLQG"], out["rows"]["SQP (IPOPT)"], out["rows"]["NMPC RTI (one QP)"]
+    assert ilqg_row["converged"] and ipopt_row["converged"]
+    assert abs(ilqg_row["cost_gap"]) < 1e-5 and ilqg_row["force_gap"] < 0.05  # N, on a 125 N robot
+    assert ilqg_row["costs"][-1] < 0.8 * ilqg_row["costs"][0]  # it had something to do from the heuristic
+    assert rti_row["cost_gap"] > -1e-6  # one QP step does not beat the optimum
+
+
+def test_the_ipopt_solver_walks_in_the_loop():
+    r = run_episode("quadruped", "ilqg:solver=ipopt", "flat:vx=0.5,duration=2", seed=0)
+    assert r["success"] and r["solver_failures"] == 0

@@ -1,0 +1,79 @@
+"""ilqg's trajectory problem as one nonlinear program, for IPOPT: the bounding seed's SQP comparison.
+
+The same transcription as ilqg's (controllers/ilqg.py): the centroidal model's RK4 step per node,
+the box coordinates v of the foot inputs with their bounds, the same cost. Multiple shooting: the
+states x_1..x_N are variables too, tied by the dynamics as equality constraints, so IPOPT solves
+the problem to convergence where iLQG takes a few iterations of its own. Built once per robot and
+horizon; everything that changes per plan (x_0, the reference, the heuristic forces, the feet, the
+bounds) is a parameter or a bound.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from locobench.controllers.centroidal import N_CENTROIDAL
+
+
+@dataclass
+class NLPSolution:
+    xs: np.ndarray  # (N + 1, 12)
+    vs: np.ndarray  # (N, m)
+    cost: float
+    iterations: int
+    ok: bool  # IPOPT reports success (or an acceptable level)
+    status: str
+    solve_ms: float
+
+
+class CentroidalNLP:
+    """min sum_{k>=1} |x_k - x_ref_k|^2_W + r |g(v_k) - u_ref_k|^2 + |v_k|^2_ratio over x_1..x_N, v_0..v_{N-1},
+    s.t. x_{k+1} = f(x_k, g(v_k)), lower <= v <= upper."""
+
+    def __init__(self, step: ca.Function, forces, n_feet: int, n_input: int, horizon: int, weights: np.ndarray,
+                 r_weight: float, tol: float = 1e-8, max_iter: int = 500):
+        n, m, h = N_CENTROIDAL, n_input, horizon
+        self.n, self.m, self.horizon = n, m, h
+        xs, vs = ca.SX.sym("x", n, h), ca.SX.sym("v", m, h)  # x_1..x_N and v_0..v_{N-1}
+        x0, x_ref, u_ref = ca.SX.sym("x0", n), ca.SX.sym("x_ref", n, h), ca.SX.sym("u_ref", m, h)
+        feet, yaw = ca.SX.sym("feet", 3 * n_feet, h), ca.SX.sym("yaw", n_feet, h)
+        ratio, dt = ca.SX.sym("ratio", m, h), ca.SX.sym("dt")
+        w = ca.DM(np.asarray(weights, dtype=np.float64))
+        cost, gaps = 0, []
+        prev = x0
+        for k in range(h):
+            u = forces(vs[:, k], yaw[:, k])
+            gaps.append(xs[:, k] - step(prev, u, feet[:, k], dt))
+            dx = xs[:, k] - x_ref[:, k]
+            du = u - u_ref[:, k]
+            cost += ca.dot(w * dx, dx) + r_weight * ca.dot(du, du) + ca.dot(ratio[:, k] * vs[:, k], vs[:, k])
+            prev = xs[:, k]
+        z = ca.vertcat(ca.vec(xs), ca.vec(vs))
+        p = ca.vertcat(x0, ca.vec(x_ref), ca.vec(u_ref), ca.vec(feet), ca.vec(yaw), ca.vec(ratio), dt)
+        opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0, "ipopt.tol": tol,
+                "ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "exact"}
+        self._solver = ca.nlpsol("centroidal_nlp", "ipopt", {"x": z, "f": cost, "g": ca.vertcat(*gaps), "p": p}, opts)
+        self._cost = ca.Function("cost", [z, p], [cost])
+
+    def solve(self, x0: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray, feet: np.ndarray, yaw: np.ndarray,
+              ratio: np.ndarray, dt: float, lower: np.ndarray, upper: np.ndarray,
+              guess: tuple[np.ndarray, np.ndarray]) -> NLPSolution:
+        """x_ref (N, 12) for x_1..x_N; u_ref, ratio, lower, upper (N, m); feet (3 n_feet, N); yaw
+        (n_feet, N); guess (x_1..x_N (N, 12), v (N, m))."""
+        n, h = self.n, self.horizon
+        p = np.concatenate([x0, x_ref.ravel(), u_ref.ravel(), feet.T.ravel(), yaw.T.ravel(), ratio.ravel(), [dt]])
+        z0 = np.concatenate([guess[0].ravel(), np.clip(guess[1], lower, upper).ravel()])
+        free = np.full(n * h, np.inf)
+        t0 = time.perf_counter()
+        out = self._solver(x0=z0, p=p, lbg=0.0, ubg=0.0, lbx=np.concatenate([-free, lower.ravel()]),
+                           ubx=np.concatenate([free, upper.ravel()]))
+        ms = (time.perf_counter() - t0) * 1e3
+        stats = self._solver.stats()
+        z = out["x"].full().ravel()
+        xs = np.vstack([x0, z[: n * h].reshape(h, n)])
+        vs = z[n * h :].reshape(h, self.m)
+        ok = bool(stats["success"]) or stats["return_status"] == "Solved_To_Acceptable_Level"
+        return NLPSolution(xs, vs, float(out["f"]), int(stats["iter_count"]), ok, str(stats["return_status"]), ms)
