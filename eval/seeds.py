@@ -25,16 +25,10 @@ from locobench.controllers.nmpc import NMPCPlanner
 from locobench.controllers.stepping import PlannerContext
 
 
-def ltv_vs_sqp(robot: str = "quadruped", nodes: int = 100, node_dt: float = 0.04, speed: float = 0.5,
-               walk_s: float = 2.0, repeats: int = 3, tolerances: tuple[float, ...] = (1e-4, 1e-8)
-               ) -> list[dict[str, Any]]:
-    """LTVOpt and SQPOpt on one request of a trot planned over `nodes` x `node_dt` (module
-    docstring), one row per OSQP tolerance: nmpc's own (1e-4), and a tight one, where a defect is
-    the linearisation's alone."""
-    from locobench.controllers import make_controller
+def _walk_and_keep_last_request(ctrl: Any, robot: str, scenario: str) -> tuple[dict[str, Any], Any]:
+    """(record, the last PlanRequest) of a seed-0 episode of a stepping controller."""
     from locobench.eval.runner import run_episode
 
-    ctrl = make_controller("nmpc", robot, horizon=nodes, mpc_dt=node_dt)
     requests = []
     plan = ctrl.planner.plan
 
@@ -43,8 +37,20 @@ def ltv_vs_sqp(robot: str = "quadruped", nodes: int = 100, node_dt: float = 0.04
         return plan(request)
 
     ctrl.planner.plan = recording
-    record = run_episode(robot, ctrl, f"flat:vx={speed},duration={walk_s}", seed=0)
-    request = requests[-1]
+    record = run_episode(robot, ctrl, scenario, seed=0)
+    return record, requests[-1]
+
+
+def ltv_vs_sqp(robot: str = "quadruped", nodes: int = 100, node_dt: float = 0.04, speed: float = 0.5,
+               walk_s: float = 2.0, repeats: int = 3, tolerances: tuple[float, ...] = (1e-4, 1e-8)
+               ) -> list[dict[str, Any]]:
+    """LTVOpt and SQPOpt on one request of a trot planned over `nodes` x `node_dt` (module
+    docstring), one row per OSQP tolerance: nmpc's own (1e-4), and a tight one, where a defect is
+    the linearisation's alone."""
+    from locobench.controllers import make_controller
+
+    ctrl = make_controller("nmpc", robot, horizon=nodes, mpc_dt=node_dt)
+    record, request = _walk_and_keep_last_request(ctrl, robot, f"flat:vx={speed},duration={walk_s}")
     rows = []
     for eps in tolerances:
         config = replace(ctrl.planner.config, eps_abs=eps, eps_rel=eps, max_iter=50_000)
@@ -105,19 +111,9 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
     from locobench.controllers import make_controller
     from locobench.controllers.ilqg import CentroidalTrajectory, ILQGPlanner
     from locobench.controllers.nmpc import NMPCConfig, NMPCPlanner
-    from locobench.eval.runner import run_episode
 
     ctrl = make_controller(f"ilqg:gait=bound,horizon={horizon}", robot)
-    requests = []
-    plan = ctrl.planner.plan
-
-    def recording(request):
-        requests.append(request)
-        return plan(request)
-
-    ctrl.planner.plan = recording
-    record = run_episode(robot, ctrl, f"flat:vx={speed},duration={walk_s}", seed=0)
-    request = requests[-1]
+    record, request = _walk_and_keep_last_request(ctrl, robot, f"flat:vx={speed},duration={walk_s}")
 
     def fresh(planner_class, config):
         planner = planner_class(config, ctrl.spec)
