@@ -315,7 +315,7 @@ class ILQGPlanner:
             gains = np.zeros((self.box.n_input, N_CENTROIDAL + 1))  # the SRB state's 13th entry (gravity) is fixed
             gains[:, :N_CENTROIDAL] = g[0] @ result.K[0]
             plan.gains, plan.x_pred = gains, np.append(result.xs[1], -GRAVITY)
-            plan.mu, plan.fz_max = cfg.mu, cfg.fz_max * self.box.weight
+            plan.mu, plan.fz_max, plan.torsion_mu = cfg.mu, cfg.fz_max * self.box.weight, cfg.torsion_mu
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
         return plan
 

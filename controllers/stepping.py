@@ -135,8 +135,8 @@ class ForcePlan:
     (n_feet * per_foot, 13) and `x_pred` (13,), the state the plan predicts one step (`dt`) ahead,
     the stack applies forces + K (x - x_pred(t)) between plans, x_pred(t) interpolated from the
     request's x0; `mu` then bounds the corrected forces' tangential part and `fz_max` (N) their
-    normal one. A flat foot's corrected moments are not re-bounded to its sole (no planner here
-    returns gains yet; iLQG will)."""
+    normal one; a sole's corrected moments are put back inside the sole (centre of pressure), and
+    their torsion within `torsion_mu` (m) x fz if given."""
 
     forces: np.ndarray
     ok: bool
@@ -145,6 +145,7 @@ class ForcePlan:
     x_pred: np.ndarray | None = None
     mu: float | None = None
     fz_max: float | None = None
+    torsion_mu: float | None = None
 
 
 class PlanFailed(RuntimeError):
@@ -240,7 +241,8 @@ class SteppingStack:
         self._v_integral = np.zeros(2)
         self._queued_for: float | None = None
         self._forces = self._static_forces(np.ones(self.spec.n_legs, dtype=bool))
-        self._feedback: tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float | None] | None = None
+        self._feedback: tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float | None, float | None,
+                              float | None] | None = None
         self._liftoff = state.foot_pos.copy()
         self._was_stance = np.ones(self.spec.n_legs, dtype=bool)
         self._landed_at = np.full(self.spec.n_legs, state.time - 1.0)  # time of touch-down; NaN: not yet
@@ -408,7 +410,8 @@ class SteppingStack:
         if ok:
             self._forces = plan.forces
             if plan.gains is not None and plan.x_pred is not None:
-                self._feedback = (plan.gains, request.x0, plan.x_pred, state.time, request.dt, plan.mu, plan.fz_max)
+                self._feedback = (plan.gains, request.x0, plan.x_pred, state.time, request.dt, plan.mu, plan.fz_max,
+                                  plan.torsion_mu)
             else:
                 self._feedback = None
         else:  # counted, and answered by the weight shared over the feet on the ground
@@ -420,7 +423,7 @@ class SteppingStack:
         """The plan's forces, corrected by its feedback gains where it has them."""
         if self._feedback is None:
             return self._forces
-        gains, x0, x_pred, t_plan, dt, mu, fz_max = self._feedback
+        gains, x0, x_pred, t_plan, dt, mu, fz_max, torsion_mu = self._feedback
         frac = min(1.0, (state.time - t_plan) / dt)
         error = self.srb_now(state) - (x0 + frac * (x_pred - x0))
         error[2] = (error[2] + np.pi) % (2 * np.pi) - np.pi  # yaw: the short way round
@@ -431,7 +434,23 @@ class SteppingStack:
             tangential = np.linalg.norm(forces[:, :2], axis=1)
             scale = np.minimum(1.0, mu * forces[:, 2] / np.maximum(tangential, 1e-9))
             forces[:, :2] *= scale[:, None]
+        if forces.shape[1] == 6:
+            self._bound_sole_moments(state, forces, torsion_mu)
         return forces
+
+    def _bound_sole_moments(self, state: RobotState, wrenches: np.ndarray, torsion_mu: float | None) -> None:
+        """Corrected sole moments back inside the sole: the centre of pressure within its half length
+        and width (sole frame, at its yaw now), and the torsion within torsion_mu fz if given."""
+        half = self.spec.foot_size[:, :2]  # per foot: half length (x), half width (y)
+        yaw = np.arctan2(state.foot_rot[:, 1, 0], state.foot_rot[:, 0, 0])
+        c, s = np.cos(yaw), np.sin(yaw)
+        fz = wrenches[:, 2]
+        mx, my = wrenches[:, 3], wrenches[:, 4]
+        roll = np.clip(c * mx + s * my, -half[:, 1] * fz, half[:, 1] * fz)  # about the sole's x: the CoP's y
+        pitch = np.clip(-s * mx + c * my, -half[:, 0] * fz, half[:, 0] * fz)
+        wrenches[:, 3], wrenches[:, 4] = c * roll - s * pitch, s * roll + c * pitch
+        if torsion_mu is not None:
+            wrenches[:, 5] = np.clip(wrenches[:, 5], -torsion_mu * fz, torsion_mu * fz)
 
     def _leg_commands(self, state: RobotState, stance: np.ndarray, progress: np.ndarray,
                       footholds: np.ndarray) -> JointCommand:

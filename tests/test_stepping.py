@@ -39,7 +39,7 @@ class WeightSharing:
         forces = np.zeros((len(down), self.per_foot))
         forces[down, 2] = self.weight / max(int(down.sum()), 1)
         x_pred = None if self.gains is None else request.x0.copy()
-        return ForcePlan(forces, True, 1, gains=self.gains, x_pred=x_pred, mu=0.5, fz_max=400.0)
+        return ForcePlan(forces, True, 1, gains=self.gains, x_pred=x_pred, mu=0.5, fz_max=400.0, torsion_mu=0.02)
 
 
 def test_a_planner_written_here_stands_the_quadruped_on_the_stack():
@@ -99,6 +99,33 @@ def test_feedback_gains_correct_the_forces_between_plans():
     np.testing.assert_allclose(forces[:, 2], base[:, 2] + 5.0, rtol=1e-6)  # 500 N/m x 1 cm
     np.testing.assert_allclose(np.abs(forces[:, 0]), 0.5 * forces[:, 2], rtol=1e-9)
     assert np.all(forces[:, 0] < 0)
+
+
+def test_corrected_sole_moments_keep_the_centre_of_pressure_in_the_sole():
+    from locobench.envs import LocomotionEnv
+
+    spec = load_robot("biped")
+    gains = np.zeros((12, 13))
+    gains[3::6, 0] = gains[4::6, 1] = 1e4  # huge roll and pitch moments against an attitude error
+    gains[5::6, 2] = 1e4  # and torsion against yaw
+    stack = SteppingStack(spec, WeightSharing(gains=gains), SteppingConfig(gait="stand"))
+    env = LocomotionEnv(robot=spec, action_mode="motor", control_dt=stack.control_dt, command={"vx": 0.0})
+    env.reset(seed=0)
+    state = env.robot_state()
+    stack.reset(spec, state)
+    stack.act(state, env.command)
+    stack._feedback = (stack._feedback[0], stack._feedback[1] + np.r_[0.1, -0.1, 0.1, np.zeros(10)],
+                       *stack._feedback[2:])  # the plan started from another attitude: a large error now
+    wrench = stack._forces_now(state, np.ones(2, bool))
+    half = spec.foot_size[:, :2]
+    yaw = np.arctan2(state.foot_rot[:, 1, 0], state.foot_rot[:, 0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    fz = wrench[:, 2]
+    roll, pitch = c * wrench[:, 3] + s * wrench[:, 4], -s * wrench[:, 3] + c * wrench[:, 4]
+    assert np.all(np.abs(roll) <= half[:, 1] * fz + 1e-9) and np.all(np.abs(pitch) <= half[:, 0] * fz + 1e-9)
+    assert np.all(np.abs(wrench[:, 5]) <= 0.02 * fz + 1e-9)
+    # cut back to the edge, not zeroed
+    assert np.allclose(np.abs(roll), half[:, 1] * fz) and np.allclose(np.abs(wrench[:, 5]), 0.02 * fz)
 
 
 def test_a_second_quadruped_gets_its_own_profile_or_a_clear_error():
