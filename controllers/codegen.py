@@ -101,9 +101,14 @@ class BufferedFunction:
     def __call__(self, *args: np.ndarray | float) -> list[np.ndarray]:
         if len(args) != len(self._inputs):
             raise TypeError(f"{self.fn.name()} takes {len(self._inputs)} inputs, got {len(args)}")
-        for dst, value in zip(self._inputs, args, strict=True):
+        for i, (dst, value) in enumerate(zip(self._inputs, args, strict=True)):
             value = np.asarray(value, dtype=np.float64)
-            dst[...] = value.reshape(dst.shape) if value.size == dst.size else value  # (n,) fills an (n, 1) column
+            if value.shape == dst.shape or value.size == 1:
+                dst[...] = value
+            elif value.ndim == 1 and value.size == dst.size and 1 in dst.shape:  # a vector for a column or row
+                dst[...] = value.reshape(dst.shape)
+            else:
+                raise ValueError(f"{self.fn.name()}: input {i} has shape {value.shape}, expected {dst.shape}")
         self._eval()
         if self._buf.ret() != 0:
             raise RuntimeError(f"{self.fn.name()} failed (return code {self._buf.ret()})")

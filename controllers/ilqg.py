@@ -312,6 +312,8 @@ class ILQGPlanner:
         forces = u[0].reshape(self.box.n_feet, self.box.per_foot)
         plan = ForcePlan(forces, True, result.iterations)
         if cfg.feedback:
+            # K_0 comes from the last backward pass, about the trajectory before its accepted step
+            # (as in any iLQG policy); du/dv and x_pred are the new trajectory's
             gains = np.zeros((self.box.n_input, N_CENTROIDAL + 1))  # the SRB state's 13th entry (gravity) is fixed
             gains[:, :N_CENTROIDAL] = g[0] @ result.K[0]
             plan.gains, plan.x_pred = gains, np.append(result.xs[1], -GRAVITY)

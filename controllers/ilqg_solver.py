@@ -33,11 +33,14 @@ from scipy.linalg import lapack
 
 @dataclass(frozen=True)
 class ILQGSettings:
-    """Iterations, convergence and the regularisation schedule (Tassa's defaults where they apply)."""
+    """Iterations, convergence and the regularisation schedule. The schedule is Tassa's (iLQG.m:
+    factor 1.6, mu scaled by a growing factor on each failure, shrunk after each success, set to 0
+    below mu_min); the values are ours, for MPC warm starts (Tassa starts at mu = 1, mu_min 1e-6,
+    mu_max 1e10)."""
 
     max_iterations: int = 20
     tolerance: float = 1e-6  # converged: an accepted step reduced the cost by less than this fraction
-    gradient_tolerance: float = 1e-5  # converged: the step k is this small against the controls
+    gradient_tolerance: float = 1e-5  # converged: the step k is this small against the controls (and mu < 1e-5)
     mu_init: float = 1e-6  # Levenberg-Marquardt term on Q_uu (0: plain Newton steps)
     mu_min: float = 1e-8
     mu_max: float = 1e8
@@ -256,8 +259,9 @@ def _riccati_node(n: int, m: int) -> ca.Function:
     pivot = pivots[0]
     for d in pivots[1:]:
         pivot = ca.fmin(pivot, d)
+    grad = qu + (quu + mu * ca.SX.eye(m)) @ k  # the box QP's gradient at k: its sign tells a held control's side
     return ca.Function("riccati_node", [vx, vxx, a, b, lx, lxx, lu, luu, lux, mu, mask, held],
-                       [vx_new, vxx_new, k, K, d_v, pivot])
+                       [vx_new, vxx_new, k, K, d_v, pivot, grad])
 
 
 @functools.lru_cache(maxsize=8)
@@ -272,11 +276,10 @@ def _riccati_function(n: int, m: int, codegen: bool) -> ca.Function:
 class CompiledBackwardPass:
     """The backward pass in one compiled call over all nodes, with an active-set loop around it: a
     pass whose step k leaves its box at some controls runs again with those controls held at the
-    bound they crossed (no gains for them), up to `attempts` passes. The free-set choice is box_qp's
-    clamped set when each crossed bound is one the optimum rests on, which is the usual case; it
-    returns None (and ilqg() runs `backward_pass`, with its exact box QPs) when the passes run out
-    or Q_uu + mu I is not positive definite. With no bound active it equals `backward_pass` up to
-    rounding."""
+    bound they crossed (no gains for them), up to `attempts` passes. Its answer is box_qp's at every
+    node when each held control's gradient pushes out of the box (the KKT sign), which is checked:
+    it returns None (and ilqg() runs `backward_pass`, with its exact box QPs) when a sign is wrong,
+    when the passes run out, or when Q_uu + mu I is not positive definite."""
 
     def __init__(self, n: int, m: int, horizon: int, codegen: bool = True, attempts: int = 4):
         from locobench.controllers.codegen import BufferedFunction
@@ -297,17 +300,23 @@ class CompiledBackwardPass:
         fixed_args = (quad.lx[-1], quad.lxx[-1], cols(A), cols(B), quad.lx[:-1][rev].T, cols(quad.lxx[:-1]),
                       quad.lu[rev].T, cols(quad.luu), cols(quad.lux), np.full(h, mu))
         low, high = lower - us, upper - us  # the box of the step k
-        held = ~(lower < upper)
-        held_at = np.zeros_like(us)
+        fixed = ~(lower < upper)
+        held = fixed.copy()
+        held_at = np.where(fixed, low, 0.0)  # where the bounds meet, the step that lands on them
+        at_low = np.zeros_like(fixed)
         for _ in range(self.attempts):
-            _, _, k, K, d_v, pivot = self._fold(*fixed_args, (~held)[rev].T.astype(np.float64), held_at[rev].T)
+            _, _, k, K, d_v, pivot, grad = self._fold(*fixed_args, (~held)[rev].T.astype(np.float64), held_at[rev].T)
             if not np.all(pivot > 0.0):
                 return None
-            k = k.T[rev]
+            k, grad = k.T[rev], grad.T[rev]
             below, above = k < low - 1e-12, k > high + 1e-12
             if not (below.any() or above.any()):
+                pulled_in = held & ~fixed & np.where(at_low, grad < 0.0, grad > 0.0)
+                if pulled_in.any():  # a held control the optimum would move back inside: not box_qp's answer
+                    return None
                 return k, K.reshape(m, h, n).transpose(1, 0, 2)[rev], d_v.sum(axis=1)
             held = held | below | above
+            at_low = np.where(below, True, np.where(above, False, at_low))
             held_at = np.where(below, low, np.where(above, high, held_at))
         return None
 
@@ -327,12 +336,14 @@ def ilqg(problem: TrajectoryProblem, x0: np.ndarray, us: np.ndarray, settings: I
         return ILQGResult(xs, us, zeros_k, zeros_K, cost, [cost], 0, False, 0.0, True)
     result = ILQGResult(xs, us, zeros_k, zeros_K, cost, [cost])
     mu = s.mu_init if mu is None else mu
-    factor = s.mu_factor
+    factor = 1.0
     k = None
+    moved = True  # the trajectory changed since it was last linearised
     for iteration in range(1, s.max_iterations + 1):
         result.iterations = iteration
-        A, B = problem.linearize(xs, us)
-        quad = problem.quadratize(xs, us)
+        if moved:
+            A, B = problem.linearize(xs, us)
+            quad = problem.quadratize(xs, us)
         fast = getattr(problem, "fast_backward", None)  # an optional compiled pass (CompiledBackwardPass)
         while True:  # the backward pass, with more regularisation until Q_uu is positive definite
             backward = None if fast is None else fast(A, B, quad, us, problem.lower, problem.upper, mu)
@@ -347,7 +358,8 @@ def ilqg(problem: TrajectoryProblem, x0: np.ndarray, us: np.ndarray, settings: I
                 return result
         k, K, dV = backward
         result.k, result.K = k, K
-        if np.mean(np.max(np.abs(k) / (np.abs(us) + 1.0), axis=1)) < s.gradient_tolerance:
+        # a small step is convergence only when it is not the regularisation that made it small
+        if mu < 1e-5 and np.mean(np.max(np.abs(k) / (np.abs(us) + 1.0), axis=1)) < s.gradient_tolerance:
             result.converged = True
             break
         accepted = False
@@ -360,9 +372,10 @@ def ilqg(problem: TrajectoryProblem, x0: np.ndarray, us: np.ndarray, settings: I
             if np.isfinite(new_cost) and ratio > s.accept_ratio:
                 accepted = True
                 break
+        moved = accepted
         if accepted:
             factor = min(factor / s.mu_factor, 1.0 / s.mu_factor)
-            mu = mu * factor if mu * factor > s.mu_min else 0.0
+            mu = mu * factor if mu > s.mu_min else 0.0
             xs, us = new_xs, new_us
             improvement = cost - new_cost
             cost = new_cost

@@ -64,7 +64,8 @@ class ControllerProfile:
 # (measured mean speed at 1 m/s 0.83 -> 0.89 m/s; r weights the deviation from the shared weight).
 # NMPC: roll and pitch 0.25 -> 1. With 0.25 its (converged, SQP too) plan let the pitch grow to
 # 0.35 rad while accelerating to 1 m/s and it fell at 0.9 s; at 1: vel RMSE 0.060 at 1 m/s, 0.072
-# at 0.5 m/s (0.053 with 0.25), seed 0, 6 s.
+# at 0.5 m/s (0.053 with 0.25), seed 0, 6 s. ilqg plans the same problem in other coordinates and
+# shares NMPC's weights (not tuned apart: every Done-when case held with them).
 QUADRUPED = ControllerProfile(
     default_gait="trot",
     gaits={
@@ -75,8 +76,7 @@ QUADRUPED = ControllerProfile(
         "pronk": {"period": 0.3, "duty": 0.6, "feedback_gain": 0.03},  # 0.4 duty (flights of 0.24 s) fell
     },
     state_weights={"convex_mpc": (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
-                   "nmpc": (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
-                   "ilqg": (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1)},
+                   **dict.fromkeys(("nmpc", "ilqg"), (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1))},
     lip_scheme="lip_zmp",
 )
 

@@ -134,9 +134,10 @@ class ForcePlan:
     """A planner's answer. forces: (n_feet, per_foot) to apply now (ground on robot). With `gains`
     (n_feet * per_foot, 13) and `x_pred` (13,), the state the plan predicts one step (`dt`) ahead,
     the stack applies forces + K (x - x_pred(t)) between plans, x_pred(t) interpolated from the
-    request's x0; `mu` then bounds the corrected forces' tangential part and `fz_max` (N) their
-    normal one; a sole's corrected moments are put back inside the sole (centre of pressure), and
-    their torsion within `torsion_mu` (m) x fz if given."""
+    request's x0; `mu` then bounds the corrected forces' tangential components (the friction
+    pyramid of the planners' constraint rows) and `fz_max` (N) their normal one; a sole's corrected
+    moments are put back inside the sole (centre of pressure), and their torsion within
+    `torsion_mu` (m) x fz if given."""
 
     forces: np.ndarray
     ok: bool
@@ -430,10 +431,9 @@ class SteppingStack:
         forces = self._forces + (gains @ error).reshape(self._forces.shape)
         forces[~stance] = 0.0
         forces[:, 2] = np.clip(forces[:, 2], 0.0, np.inf if fz_max is None else fz_max)
-        if mu is not None:
-            tangential = np.linalg.norm(forces[:, :2], axis=1)
-            scale = np.minimum(1.0, mu * forces[:, 2] / np.maximum(tangential, 1e-9))
-            forces[:, :2] *= scale[:, None]
+        if mu is not None:  # per axis: the planners' friction pyramid, |f_x|, |f_y| <= mu fz
+            limit = mu * forces[:, 2:3]
+            forces[:, :2] = np.clip(forces[:, :2], -limit, limit)
         if forces.shape[1] == 6:
             self._bound_sole_moments(state, forces, torsion_mu)
         return forces

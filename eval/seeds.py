@@ -24,6 +24,8 @@ from locobench.controllers.base import ControllerStats
 from locobench.controllers.nmpc import NMPCPlanner
 from locobench.controllers.stepping import PlannerContext
 
+RTI_ROW = "NMPC RTI (its own QP, one step)"
+
 
 def _walk_and_keep_last_request(ctrl: Any, robot: str, scenario: str) -> tuple[dict[str, Any], Any]:
     """(record, the last PlanRequest) of a seed-0 episode of a stepping controller."""
@@ -107,7 +109,10 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
     """The bounding seed's comparison on our robot: one request of a bound at `speed` (planned over
     one gait cycle, `horizon` nodes of 30 ms), solved three ways on the same problem - iLQG to
     convergence from the heuristic, IPOPT on the same transcription from the same guess, NMPC's
-    one RTI step - each timed (median of `repeats`) and scored by ilqg's own cost."""
+    one RTI step - each timed (median of `repeats`) and scored by ilqg's own cost. NMPC's step
+    solves its own problem (the same model, constraints and state weights, but its forces pulled
+    toward the shared weight, no ratio term), so its cost gap is what one QP of another objective
+    leaves, not a solver's accuracy."""
     from locobench.controllers import make_controller
     from locobench.controllers.ilqg import CentroidalTrajectory, ILQGPlanner
     from locobench.controllers.nmpc import NMPCConfig, NMPCPlanner
@@ -164,8 +169,8 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
         step = rti.rti_step(request, rti.reference_point(request))
         times.append((time.perf_counter() - t0) * 1e3)
     cost, forces = scored(judge.box.of_forces(step.inputs, request.foot_yaw))
-    rows["NMPC RTI (one QP)"] = {"ms": float(np.median(times)), "iterations": 1, "converged": bool(step.qp.ok),
-                                 "cost": cost, "forces": forces}
+    rows[RTI_ROW] = {"ms": float(np.median(times)), "iterations": 1, "converged": bool(step.qp.ok), "cost": cost,
+                     "forces": forces}
     reference = rows["SQP (IPOPT)"]
     for row in rows.values():
         row["cost_gap"] = (row["cost"] - reference["cost"]) / abs(reference["cost"])

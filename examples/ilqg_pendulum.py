@@ -36,5 +36,7 @@ problem = StepProblem(step, jacobians,
 result = ilqg(problem, x0=np.zeros(2), us=np.full((N, 1), 0.1), settings=ILQGSettings(max_iterations=100))
 print(f"{result.iterations} iterations, converged: {result.converged}; cost {result.costs[0]:.1f} -> {result.cost:.2f}")
 print(f"final angle {result.xs[-1, 0]:.3f} rad (target {np.pi:.3f}), largest torque {np.abs(result.us).max():.2f} N m")
-free = int(np.flatnonzero(np.abs(result.us[:, 0]) < LIMIT - 1e-6)[0])  # at the limit a control has no gains
-print(f"first node with the torque off its limit: {free}, its feedback gains {result.K[free].ravel().round(2)}")
+off_limit = np.flatnonzero(np.abs(result.us[:, 0]) < LIMIT - 1e-6)  # at its limit a control has no gains
+if len(off_limit):
+    t = int(off_limit[0])
+    print(f"first node with the torque off its limit: {t}, its feedback gains {result.K[t].ravel().round(2)}")

@@ -92,10 +92,10 @@ def test_options_are_checked():
 def test_ilqg_to_convergence_reaches_ipopts_optimum_on_the_same_problem():
     """The seed's comparison in miniature: iLQG from the heuristic and IPOPT on the same
     transcription (controllers/centroidal_nlp.py) find the same plan of a bounding request."""
-    from locobench.eval.seeds import ilqg_vs_sqp
+    from locobench.eval.seeds import RTI_ROW, ilqg_vs_sqp
 
     out = ilqg_vs_sqp("quadruped", speed=1.0, horizon=10, walk_s=1.0, repeats=1, max_iterations=50)
-    ilqg_row, ipopt_row, rti_row = out["rows"]["iLQG"], out["rows"]["SQP (IPOPT)"], out["rows"]["NMPC RTI (one QP)"]
+    ilqg_row, ipopt_row, rti_row = out["rows"]["iLQG"], out["rows"]["SQP (IPOPT)"], out["rows"][RTI_ROW]
     assert ilqg_row["converged"] and ipopt_row["converged"]
     assert abs(ilqg_row["cost_gap"]) < 1e-5 and ilqg_row["force_gap"] < 0.05  # N, on a 125 N robot
     assert ilqg_row["costs"][-1] < 0.8 * ilqg_row["costs"][0]  # it had something to do from the heuristic
@@ -105,3 +105,35 @@ def test_ilqg_to_convergence_reaches_ipopts_optimum_on_the_same_problem():
 def test_the_ipopt_solver_walks_in_the_loop():
     r = run_episode("quadruped", "ilqg:solver=ipopt", "flat:vx=0.5,duration=2", seed=0)
     assert r["success"] and r["solver_failures"] == 0
+
+
+def test_the_box_is_the_region_of_the_qps_constraint_rows_at_any_sole_yaw():
+    """Every v inside BoxInputs' bounds maps to forces that satisfy convex MPC's and NMPC's rows
+    (foot_constraint_rows), soles turned to any yaw; a v past a bound breaks a row."""
+    from locobench.controllers.mpc_qp import ForceQPConfig, foot_constraint_rows
+
+    mu, fz_max, half_length, half_width, torsion = 0.6, 2.0, 0.1, 0.04, 0.02
+    box = BoxInputs(n_feet=2, per_foot=6, weight=300.0)
+    cfg = ForceQPConfig(horizon=1, n_feet=2, per_foot=6, mu=mu, fz_max=fz_max * 300.0, sole_half_length=half_length,
+                        sole_half_width=half_width, torsion_mu=torsion)
+    rows, cols, const, cos_c, sin_c, foot, _, upper_rows = foot_constraint_rows(cfg, 1)
+    lower, upper = box.bounds(np.ones((1, 2), bool), mu, fz_max, (half_length, half_width), torsion)
+    v, yaw = ca.SX.sym("v", box.n_input), ca.SX.sym("yaw", 2)
+    forces = ca.Function("g", [v, yaw], [box.forces(v, yaw)])
+    rng = np.random.default_rng(2)
+
+    def worst_row(u, feet_yaw):
+        c, s = np.cos(feet_yaw)[foot], np.sin(feet_yaw)[foot]
+        values = np.zeros(len(upper_rows))
+        np.add.at(values, rows, (const + cos_c * c + sin_c * s) * u[cols])
+        return float(np.max(values - upper_rows))
+
+    for _ in range(200):
+        feet_yaw = rng.uniform(-np.pi, np.pi, 2)
+        vs = rng.uniform(lower[0], upper[0])
+        assert worst_row(forces(vs, feet_yaw).full().ravel(), feet_yaw) <= 1e-9
+        past = vs.copy()
+        j = int(rng.choice([0, 1, 3, 4, 5]))  # a ratio past its bound (foot 0), with some normal force
+        past[2] = max(past[2], 0.5)
+        past[j] = 1.2 * upper[0, j]
+        assert worst_row(forces(past, feet_yaw).full().ravel(), feet_yaw) > 0.0

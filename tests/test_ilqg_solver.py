@@ -157,3 +157,20 @@ def test_the_compiled_backward_pass_equals_the_box_qp_one():
     assert held[0][7, 0] == pytest.approx(0.5 * k[7, 0]) and np.all(held[1][7, 0] == 0.0)
     one_try = CompiledBackwardPass(4, 2, n_nodes, codegen=False, attempts=1)
     assert one_try(A, B, quad, us, lower_tight, tight, 1e-3) is None  # out of passes: the caller's box QPs
+
+
+def test_the_compiled_pass_gives_up_where_holding_every_crossed_bound_is_wrong():
+    """Coupled controls: both unconstrained steps cross the box, but at the optimum only one rests
+    on its bound. Holding both (what the active-set loop would do) is not the box QP's answer, so
+    the compiled pass must hand over to the box QPs rather than return it."""
+    from locobench.controllers.ilqg_solver import CompiledBackwardPass, backward_pass
+
+    h = np.array([[1.0, 0.9], [0.9, 1.0]])
+    g = -h @ np.array([1.5, -3.0])  # unconstrained optimum (1.5, -3)
+    zeros2 = np.zeros((1, 2, 2))
+    quad = Quadratic(lx=np.zeros((2, 2)), lxx=np.zeros((2, 2, 2)), lu=g[None], luu=h[None], lux=zeros2)
+    A, B = np.eye(2)[None], zeros2
+    us, lower, upper = np.zeros((1, 2)), -np.ones((1, 2)), np.ones((1, 2))
+    exact = backward_pass(A, B, quad, us, lower, upper, 0.0)
+    np.testing.assert_allclose(exact[0][0], [-0.3, -1.0], atol=1e-9)  # box_qp: only the second control held
+    assert CompiledBackwardPass(2, 2, 1, codegen=False)(A, B, quad, us, lower, upper, 0.0) is None

@@ -112,6 +112,9 @@ def test_corrected_sole_moments_keep_the_centre_of_pressure_in_the_sole():
     env = LocomotionEnv(robot=spec, action_mode="motor", control_dt=stack.control_dt, command={"vx": 0.0})
     env.reset(seed=0)
     state = env.robot_state()
+    turn = 0.7  # the soles turned: the bounds hold in each sole's frame
+    rot = np.array([[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0.0, 0.0, 1.0]])
+    state.foot_rot = rot @ state.foot_rot
     stack.reset(spec, state)
     stack.act(state, env.command)
     stack._feedback = (stack._feedback[0], stack._feedback[1] + np.r_[0.1, -0.1, 0.1, np.zeros(10)],
