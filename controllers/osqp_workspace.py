@@ -47,6 +47,11 @@ class OSQPWorkspace:
     def solve(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray, a_values: np.ndarray,
               p_values: np.ndarray | None = None,
               warm: tuple[np.ndarray, np.ndarray] | None = None) -> OSQPSolution:
+        if not _valid(q, lower, upper, a_values, p_values):
+            # OSQP would reject the data, and its Python interface ignores that: osqp 1.1 prints "Problem
+            # data validation" and solves the previous q and bounds with the new matrices. A failure here.
+            self._failed = True
+            return OSQPSolution(np.zeros(len(q)), np.zeros(len(lower)), False, 0)
         if self._solver is None:
             p, a = self._build(a_values, p_values)
             self._solver = osqp.OSQP()
@@ -66,3 +71,12 @@ class OSQPWorkspace:
         ok = res.info.status_val in OSQP_OK and bool(np.all(np.isfinite(res.x)))
         self._failed = not ok
         return OSQPSolution(res.x, res.y, ok, int(res.info.iter))
+
+
+def _valid(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, a_values: np.ndarray,
+           p_values: np.ndarray | None) -> bool:
+    """What OSQP validates of an update: finite costs and matrix values, bounds that are numbers with
+    lower <= upper (infinite bounds are allowed)."""
+    return bool(np.isfinite(q).all() and np.isfinite(a_values).all()
+                and (p_values is None or np.isfinite(p_values).all())
+                and not (np.isnan(lower).any() or np.isnan(upper).any()) and (lower <= upper).all())

@@ -287,3 +287,22 @@ def test_block_hessians_land_in_the_upper_triangle_of_p_where_they_belong():
         expected[np.ix_(idx, idx)] += hess[k]
     np.testing.assert_allclose(p.toarray(), np.triu(expected), atol=1e-12)
     assert p.nnz == len(qp._p_rows)  # the pattern keeps every entry, zeros included
+
+
+def test_data_osqp_would_reject_is_a_failed_solve_not_a_stale_one():
+    """osqp's Python interface ignores a rejected update (it prints "Problem data validation") and
+    solves the previous bounds again; the workspace reports such data as a failure instead, and
+    solves again after it."""
+    import scipy.sparse as sp
+    from locobench.controllers.osqp_workspace import OSQPWorkspace
+
+    qp = OSQPWorkspace(lambda a_values, p_values: (sp.csc_matrix([[2.0]]), sp.csc_matrix(a_values.reshape(1, 1))),
+                       eps_abs=1e-9, eps_rel=1e-9)
+    one = np.array([1.0])
+    first = qp.solve(np.zeros(1), one, 2 * one, one)  # min x^2, 1 <= x <= 2
+    assert first.ok and first.x[0] == pytest.approx(1.0)
+    assert not qp.solve(np.zeros(1), 3 * one, 2.5 * one, one).ok  # lower above upper: no answer, not x = 1
+    assert not qp.solve(np.array([np.nan]), one, 2 * one, one).ok
+    assert not qp.solve(np.zeros(1), one, 2 * one, np.array([np.inf])).ok
+    again = qp.solve(np.zeros(1), -one, 2 * one, one)
+    assert again.ok and again.x[0] == pytest.approx(0.0, abs=1e-6)
