@@ -74,7 +74,8 @@ class ILQGConfig(PlannerSettings):
     horizon: int = 12
     friction_centring: float = 1e-3  # also keeps Q_uu positive definite for feet in the air: > 0
     torsion_mu: float = 0.02  # m: |m_z| <= torsion_mu fz (flat feet)
-    max_iterations: int = 3  # per plan; the previous plan's warm start does the rest
+    # per plan; the warm start does the rest (3 tracked the same at 1.6x the time, biped vx 0.3 and quadruped 1 m/s)
+    max_iterations: int = 2
     tolerance: float = 1e-4  # relative cost change at which a plan has converged
     feedback: bool = True  # hand the first node's gains to the stack (False: a zero-order hold of forces)
     stride_feet: bool = True  # as NMPC's

@@ -276,10 +276,11 @@ def _riccati_function(n: int, m: int, codegen: bool) -> ca.Function:
 class CompiledBackwardPass:
     """The backward pass in one compiled call over all nodes, with an active-set loop around it: a
     pass whose step k leaves its box at some controls runs again with those controls held at the
-    bound they crossed (no gains for them), up to `attempts` passes. Its answer is box_qp's at every
-    node when each held control's gradient pushes out of the box (the KKT sign), which is checked:
-    it returns None (and ilqg() runs `backward_pass`, with its exact box QPs) when a sign is wrong,
-    when the passes run out, or when Q_uu + mu I is not positive definite."""
+    bound they crossed (no gains for them); a pass inside the box whose held controls' gradients do
+    not all push outward (the KKT sign) runs again with those released. When every step is inside
+    its box and every held control pushes outward, the answer is box_qp's at every node. It returns
+    None (and ilqg() runs `backward_pass`, with its exact box QPs) when `attempts` passes do not get
+    there, or when Q_uu + mu I is not positive definite."""
 
     def __init__(self, n: int, m: int, horizon: int, codegen: bool = True, attempts: int = 4):
         from locobench.controllers.codegen import BufferedFunction
@@ -312,9 +313,10 @@ class CompiledBackwardPass:
             below, above = k < low - 1e-12, k > high + 1e-12
             if not (below.any() or above.any()):
                 pulled_in = held & ~fixed & np.where(at_low, grad < 0.0, grad > 0.0)
-                if pulled_in.any():  # a held control the optimum would move back inside: not box_qp's answer
-                    return None
-                return k, K.reshape(m, h, n).transpose(1, 0, 2)[rev], d_v.sum(axis=1)
+                if not pulled_in.any():  # every held control pushes out of the box: box_qp's answer
+                    return k, K.reshape(m, h, n).transpose(1, 0, 2)[rev], d_v.sum(axis=1)
+                held = held & ~pulled_in  # the optimum would move these back inside: free them again
+                continue
             held = held | below | above
             at_low = np.where(below, True, np.where(above, False, at_low))
             held_at = np.where(below, low, np.where(above, high, held_at))

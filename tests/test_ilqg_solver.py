@@ -159,10 +159,10 @@ def test_the_compiled_backward_pass_equals_the_box_qp_one():
     assert one_try(A, B, quad, us, lower_tight, tight, 1e-3) is None  # out of passes: the caller's box QPs
 
 
-def test_the_compiled_pass_gives_up_where_holding_every_crossed_bound_is_wrong():
+def test_the_compiled_pass_frees_a_held_control_the_optimum_pulls_back_inside():
     """Coupled controls: both unconstrained steps cross the box, but at the optimum only one rests
-    on its bound. Holding both (what the active-set loop would do) is not the box QP's answer, so
-    the compiled pass must hand over to the box QPs rather than return it."""
+    on its bound. Holding both is not the box QP's answer (the KKT sign of one is wrong): the pass
+    frees that one and runs again, or, out of passes, hands over to the box QPs."""
     from locobench.controllers.ilqg_solver import CompiledBackwardPass, backward_pass
 
     h = np.array([[1.0, 0.9], [0.9, 1.0]])
@@ -173,4 +173,9 @@ def test_the_compiled_pass_gives_up_where_holding_every_crossed_bound_is_wrong()
     us, lower, upper = np.zeros((1, 2)), -np.ones((1, 2)), np.ones((1, 2))
     exact = backward_pass(A, B, quad, us, lower, upper, 0.0)
     np.testing.assert_allclose(exact[0][0], [-0.3, -1.0], atol=1e-9)  # box_qp: only the second control held
-    assert CompiledBackwardPass(2, 2, 1, codegen=False)(A, B, quad, us, lower, upper, 0.0) is None
+    got = CompiledBackwardPass(2, 2, 1, codegen=False)(A, B, quad, us, lower, upper, 0.0)
+    assert got is not None
+    for a, b in zip(got, exact, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    # crossing (pass 1), both held (pass 2): a third pass is needed to free the first again
+    assert CompiledBackwardPass(2, 2, 1, codegen=False, attempts=2)(A, B, quad, us, lower, upper, 0.0) is None
