@@ -219,8 +219,9 @@ class CentroidalTrajectory:
     def cost(self, xs: np.ndarray, vs: np.ndarray) -> float:
         u, _ = self.inputs(vs)
         dx = xs[1:] - self.x_ref[1:]
-        return float(np.sum(self.weights * dx * dx) + self.p.config.r_weight * np.sum((u - self.u_ref) ** 2)
-                     + np.sum(self.ratio * vs * vs))
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverged line-search trial: inf, and rejected
+            return float(np.sum(self.weights * dx * dx) + self.p.config.r_weight * np.sum((u - self.u_ref) ** 2)
+                         + np.sum(self.ratio * vs * vs))
 
     def rollout(self, x0: np.ndarray, xs: np.ndarray, vs: np.ndarray, k: np.ndarray, K: np.ndarray,
                 alpha: float) -> tuple[np.ndarray, np.ndarray]:
@@ -321,7 +322,6 @@ class ILQGPlanner:
             plan.mu, plan.fz_max, plan.torsion_mu = cfg.mu, cfg.fz_max * self.box.weight, cfg.torsion_mu
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
         return plan
-
 
     def _plan_ipopt(self, request: PlanRequest, problem: CentroidalTrajectory, x0: np.ndarray, u_ref: np.ndarray,
                     t0: float) -> ForcePlan:
