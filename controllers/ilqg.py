@@ -47,7 +47,7 @@ import numpy as np
 from locobench.controllers.centroidal import N_CENTROIDAL, CentroidalModel
 from locobench.controllers.centroidal_nlp import CentroidalNLP
 from locobench.controllers.codegen import BufferedFunction, compiled
-from locobench.controllers.ilqg_solver import CompiledBackwardPass, ILQGSettings, Quadratic, ilqg
+from locobench.controllers.ilqg_solver import CompiledBackwardPass, ILQGSettings, Quadratic, ilqg, open_loop
 from locobench.controllers.mpc_qp import PlannerSettings
 from locobench.controllers.options import check
 from locobench.controllers.srb import GRAVITY, RigidBodyParams
@@ -292,17 +292,21 @@ class ILQGPlanner:
         return np.where(empty, v_ref, v)
 
     # ---- ForcePlanner -------------------------------------------------------------------------
+    def trajectory(self, request: PlanRequest) -> CentroidalTrajectory:
+        """The request's problem: its schedule (a foot still reaching for the ground carries nothing
+        yet), the heuristic forces, the boxes."""
+        contact = request.contact.copy()
+        contact[0] &= request.landed
+        return CentroidalTrajectory(self, request, contact, self.heuristic_forces(request, contact))
+
     def plan(self, request: PlanRequest) -> ForcePlan:
         t0 = time.perf_counter()
         cfg = self.config
-        contact = request.contact.copy()
-        contact[0] &= request.landed  # a foot still reaching for the ground carries nothing yet
-        u_ref = self.heuristic_forces(request, contact)
-        problem = CentroidalTrajectory(self, request, contact, u_ref)
+        problem = self.trajectory(request)
         x0 = request.x0[:N_CENTROIDAL]
         if cfg.solver == "ipopt":
-            return self._plan_ipopt(request, problem, x0, u_ref, t0)
-        result = ilqg(problem, x0, self._first_guess(request, u_ref), self.settings, mu=self._mu)
+            return self._plan_ipopt(request, problem, x0, t0)
+        result = ilqg(problem, x0, self._first_guess(request, problem.u_ref), self.settings, mu=self._mu)
         self.last = result
         self.stats.solver_iterations.append(result.iterations)
         if result.failed or not (np.isfinite(result.cost) and np.isfinite(result.us).all()):
@@ -323,19 +327,15 @@ class ILQGPlanner:
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
         return plan
 
-    def _plan_ipopt(self, request: PlanRequest, problem: CentroidalTrajectory, x0: np.ndarray, u_ref: np.ndarray,
-                    t0: float) -> ForcePlan:
+    def _plan_ipopt(self, request: PlanRequest, problem: CentroidalTrajectory, x0: np.ndarray, t0: float) -> ForcePlan:
         """The same problem to convergence by IPOPT, from the same first guess; a zero-order hold."""
         cfg = self.config
         if self._nlp is None:
             self._nlp = CentroidalNLP(self.model.step_fn, self.box.forces, self.box.n_feet, self.box.n_input,
                                       self.horizon, self.weights, cfg.r_weight)
-        vs = self._first_guess(request, u_ref)
-        n = self.horizon
-        xs, vs = problem.rollout(x0, np.zeros((n + 1, N_CENTROIDAL)), vs, np.zeros_like(vs),
-                                 np.zeros((n, vs.shape[1], N_CENTROIDAL)), 0.0)
-        sol = self._nlp.solve(x0, problem.x_ref[1:], u_ref, problem.feet, problem.yaw, problem.ratio, cfg.mpc_dt,
-                              problem.lower, problem.upper, (xs[1:], vs))
+        xs, vs = open_loop(problem, x0, self._first_guess(request, problem.u_ref))
+        sol = self._nlp.solve(x0, problem.x_ref[1:], problem.u_ref, problem.feet, problem.yaw, problem.ratio,
+                              cfg.mpc_dt, problem.lower, problem.upper, (xs[1:], vs))
         self.last = sol
         self.stats.solver_iterations.append(sol.iterations)
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)

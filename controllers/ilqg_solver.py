@@ -323,16 +323,23 @@ class CompiledBackwardPass:
         return None
 
 
+def open_loop(problem: TrajectoryProblem, x0: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(xs, us): the controls clipped into the box and rolled out from x0 with no feedback."""
+    us = np.clip(us, problem.lower, problem.upper)
+    n_nodes, m = us.shape
+    return problem.rollout(x0, np.zeros((n_nodes + 1, len(x0))), us, np.zeros((n_nodes, m)),
+                           np.zeros((n_nodes, m, len(x0))), 0.0)
+
+
 def ilqg(problem: TrajectoryProblem, x0: np.ndarray, us: np.ndarray, settings: ILQGSettings = ILQGSettings(),
          mu: float | None = None) -> ILQGResult:
     """Control-limited iLQG from the controls `us` (clipped into the box); `mu` overrides the
     settings' initial regularisation (a warm start)."""
     s = settings
     n_nodes, m = us.shape
-    us = np.clip(us, problem.lower, problem.upper)
     zeros_k = np.zeros((n_nodes, m))
     zeros_K = np.zeros((n_nodes, m, len(x0)))
-    xs, us = problem.rollout(x0, np.zeros((n_nodes + 1, len(x0))), us, zeros_k, zeros_K, 0.0)
+    xs, us = open_loop(problem, x0, us)
     cost = problem.cost(xs, us)
     if not np.isfinite(cost):
         return ILQGResult(xs, us, zeros_k, zeros_K, cost, [cost], 0, False, 0.0, True)

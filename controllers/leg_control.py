@@ -66,12 +66,12 @@ class LegKinematics:
         self.data = mujoco.MjData(self.model)
         self.rows = 6 if spec.foot_type == "flat" else 3
         self._jac = np.zeros((spec.n_legs, 6, self.model.nv))
-        self._dofs = [np.asarray(spec.dof_idx[s]) for s in spec.leg_joint_slices]
+        leg_dofs = [np.asarray(spec.dof_idx[s]) for s in spec.leg_joint_slices]
         self._mass = np.zeros((self.model.nv, self.model.nv))
-        if len({len(d) for d in self._dofs}) != 1:
-            raise ValueError(f"{spec.name}: legs with different joint counts {[len(d) for d in self._dofs]} "
+        if len({len(d) for d in leg_dofs}) != 1:
+            raise ValueError(f"{spec.name}: legs with different joint counts {[len(d) for d in leg_dofs]} "
                              "are not supported by LegKinematics")
-        dofs = np.array(self._dofs)  # (legs, joints per leg)
+        dofs = np.array(leg_dofs)  # (legs, joints per leg)
         legs = np.arange(spec.n_legs)[:, None, None]
         # fancy indices that gather every leg's Jacobian block and joint-space inertia in one step
         self._jac_index = (legs, np.arange(self.rows)[None, :, None], dofs[:, None, :])

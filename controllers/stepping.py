@@ -192,6 +192,7 @@ class SteppingStack:
         self.stats = ControllerStats()
         self.profile = profile_for(spec, profile)
         self.flat_feet = spec.foot_type == "flat"
+        # each foot site's height above the ground it stands on: the sphere's radius, or 0 for soles
         self._site_height = np.zeros(spec.n_legs) if self.flat_feet else spec.foot_size[:, 0].copy()
         self.srb = SingleRigidBody(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=self.flat_feet)
         self.per_foot = self.srb.per_foot
@@ -247,7 +248,7 @@ class SteppingStack:
         self._liftoff = state.foot_pos.copy()
         self._was_stance = np.ones(self.spec.n_legs, dtype=bool)
         self._landed_at = np.full(self.spec.n_legs, state.time - 1.0)  # time of touch-down; NaN: not yet
-        self._ground_z = float(np.mean(state.foot_pos[:, 2] - self._foot_site_height()))
+        self._ground_z = float(np.mean(state.foot_pos[:, 2] - self._site_height))
         self.stats.clear()
         self.planner.reset(PlannerContext(self.spec, self.srb, self.stats, self.profile))  # fresh solver state
 
@@ -295,10 +296,6 @@ class SteppingStack:
         self.scheduler.switch(Gait(self.gait.name, period, self.gait.offsets, self.gait.duty))
         self._queued_for = self.scheduler.cycle_start
 
-    def _foot_site_height(self) -> np.ndarray:
-        """Height of each foot site above the ground it stands on (sphere radius, or 0 for soles)."""
-        return self._site_height
-
     def _track_landing(self, state: RobotState, stance: np.ndarray) -> np.ndarray:
         """Note when each planned-stance foot first touches the ground (swing feet: not yet); the
         feet that touched down at this tick."""
@@ -314,7 +311,7 @@ class SteppingStack:
         lifted = self._was_stance & ~stance
         self._liftoff[lifted] = state.foot_pos[lifted]
         if stance.any():
-            z = state.foot_pos[stance, 2] - self._foot_site_height()[stance]
+            z = state.foot_pos[stance, 2] - self._site_height[stance]
             self._ground_z = float(np.mean(z))
         self._was_stance = stance
 

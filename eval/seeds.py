@@ -114,7 +114,8 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
     toward the shared weight, no ratio term), so its cost gap is what one QP of another objective
     leaves, not a solver's accuracy."""
     from locobench.controllers import make_controller
-    from locobench.controllers.ilqg import CentroidalTrajectory, ILQGPlanner
+    from locobench.controllers.ilqg import ILQGPlanner
+    from locobench.controllers.ilqg_solver import open_loop
     from locobench.controllers.nmpc import NMPCConfig, NMPCPlanner
 
     ctrl = make_controller(f"ilqg:gait=bound,horizon={horizon}", robot)
@@ -127,16 +128,12 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
 
     base = ctrl.planner.config
     judge = fresh(ILQGPlanner, base)
-    contact = request.contact.copy()
-    contact[0] &= request.landed
-    problem = CentroidalTrajectory(judge, request, contact, judge.heuristic_forces(request, contact))
+    problem = judge.trajectory(request)
     x0 = request.x0[:12]
 
     def scored(vs: np.ndarray) -> tuple[float, np.ndarray]:
         """ilqg's cost of the controls (rolled out through the model) and their forces (N, m)."""
-        vs = np.clip(vs, problem.lower, problem.upper)
-        xs, vs = problem.rollout(x0, np.zeros((len(vs) + 1, 12)), vs, np.zeros_like(vs),
-                                 np.zeros((len(vs), vs.shape[1], 12)), 0.0)
+        xs, vs = open_loop(problem, x0, vs)
         return problem.cost(xs, vs), problem.inputs(vs)[0]
 
     rows: dict[str, dict[str, Any]] = {}
