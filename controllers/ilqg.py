@@ -262,6 +262,7 @@ class ILQGPlanner:
         self._mu: float | None = None
         self._nlp: CentroidalNLP | None = None  # built at the first plan with solver=ipopt
         self.last = None  # the last ILQGResult (for benchmarks and tests)
+        self.backward.forget()
 
     # ---- the heuristic --------------------------------------------------------------------------
     def heuristic_forces(self, request: PlanRequest, contact: np.ndarray) -> np.ndarray:
@@ -281,11 +282,14 @@ class ILQGPlanner:
         for feet that carried nothing there."""
         v_ref = self.box.of_forces(u_ref, request.foot_yaw)
         if self._solution is None:
+            self.backward.forget()
             return v_ref
         v_prev, t_prev = self._solution
         shift = int(round((request.state.time - t_prev) / self.step_dt))
         if not 0 <= shift < self.horizon:
+            self.backward.forget()
             return v_ref
+        self.backward.shift(shift)  # the active set moves with the controls
         v = v_prev[np.minimum(np.arange(self.horizon) + shift, self.horizon - 1)].copy()
         per = self.box.per_foot
         empty = np.repeat(v.reshape(self.horizon, -1, per)[..., 2] <= 1e-9, per, axis=1)

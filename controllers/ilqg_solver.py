@@ -280,14 +280,36 @@ class CompiledBackwardPass:
     not all push outward (the KKT sign) runs again with those released. When every step is inside
     its box and every held control pushes outward, the answer is box_qp's at every node. It returns
     None (and ilqg() runs `backward_pass`, with its exact box QPs) when `attempts` passes do not get
-    there, or when Q_uu + mu I is not positive definite."""
+    there, or when Q_uu + mu I is not positive definite.
 
-    def __init__(self, n: int, m: int, horizon: int, codegen: bool = True, attempts: int = 4):
+    **The active set is warm-started**: a call starts from the controls the previous call ended
+    with held (at the same side of their box), since one iteration's active set is mostly the
+    next's. `shift(nodes)` moves it along with a planner's warm start; `forget()` drops it. The
+    answer does not depend on the start (the loop ends only at the box QP's KKT point), only the
+    number of passes does."""
+
+    def __init__(self, n: int, m: int, horizon: int, codegen: bool = True, attempts: int = 8):
         from locobench.controllers.codegen import BufferedFunction
 
         self.n, self.m, self.horizon, self.attempts = n, m, horizon, attempts
         node = _riccati_function(n, m, codegen)
         self._fold = BufferedFunction(node.mapaccum("riccati", horizon, 2))  # (V_x, V_xx) carried node to node
+        self._active: tuple[np.ndarray, np.ndarray] | None = None  # (held, at_low) the last call ended with
+
+    def forget(self) -> None:
+        """Start the next call with no control held."""
+        self._active = None
+
+    def shift(self, nodes: int) -> None:
+        """Move the remembered active set `nodes` earlier (the last node's repeated), as a planner's
+        shifted warm start moves its controls."""
+        if self._active is None or nodes == 0:
+            return
+        if not 0 < nodes < self.horizon:
+            self._active = None
+            return
+        index = np.minimum(np.arange(self.horizon) + nodes, self.horizon - 1)
+        self._active = (self._active[0][index], self._active[1][index])
 
     def __call__(self, A: np.ndarray, B: np.ndarray, quad: Quadratic, us: np.ndarray, lower: np.ndarray,
                  upper: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -302,24 +324,28 @@ class CompiledBackwardPass:
                       quad.lu[rev].T, cols(quad.luu), cols(quad.lux), np.full(h, mu))
         low, high = lower - us, upper - us  # the box of the step k
         fixed = ~(lower < upper)
-        held = fixed.copy()
-        held_at = np.where(fixed, low, 0.0)  # where the bounds meet, the step that lands on them
-        at_low = np.zeros_like(fixed)
+        if self._active is None:
+            held, at_low = fixed.copy(), np.zeros_like(fixed)
+        else:
+            held, at_low = self._active[0] | fixed, self._active[1] | fixed
+        # the step that lands a held control on its bound (where the bounds meet, on both)
+        held_at = np.where(held, np.where(at_low, low, high), 0.0)
         for _ in range(self.attempts):
             _, _, k, K, d_v, pivot, grad = self._fold(*fixed_args, (~held)[rev].T.astype(np.float64), held_at[rev].T)
             if not np.all(pivot > 0.0):
                 return None
             k, grad = k.T[rev], grad.T[rev]
             below, above = k < low - 1e-12, k > high + 1e-12
-            if not (below.any() or above.any()):
-                pulled_in = held & ~fixed & np.where(at_low, grad < 0.0, grad > 0.0)
-                if not pulled_in.any():  # every held control pushes out of the box: box_qp's answer
-                    return k, K.reshape(m, h, n).transpose(1, 0, 2)[rev], d_v.sum(axis=1)
-                held = held & ~pulled_in  # the optimum would move these back inside: free them again
-                continue
-            held = held | below | above
+            # held controls whose gradient says the optimum would move them back inside
+            pulled_in = held & ~fixed & np.where(at_low, grad < 0.0, grad > 0.0)
+            if not (below.any() or above.any() or pulled_in.any()):  # box_qp's answer: the KKT point
+                self._active = (held & ~fixed, at_low & ~fixed)
+                return k, K.reshape(m, h, n).transpose(1, 0, 2)[rev], d_v.sum(axis=1)
+            # free those and hold the crossed ones, in one pass
+            held = (held & ~pulled_in) | below | above
             at_low = np.where(below, True, np.where(above, False, at_low))
             held_at = np.where(below, low, np.where(above, high, held_at))
+        self._active = None
         return None
 
 

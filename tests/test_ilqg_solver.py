@@ -179,3 +179,32 @@ def test_the_compiled_pass_frees_a_held_control_the_optimum_pulls_back_inside():
         np.testing.assert_allclose(a, b, atol=1e-9)
     # crossing (pass 1), both held (pass 2): a third pass is needed to free the first again
     assert CompiledBackwardPass(2, 2, 1, codegen=False, attempts=2)(A, B, quad, us, lower, upper, 0.0) is None
+
+
+def test_the_compiled_pass_starts_from_the_last_active_set_and_any_start_gives_the_box_qp_answer():
+    """The active set the last call ended with is the next call's start: the same problem again needs
+    one pass. A wrong start (every control held at its upper bound) still ends at the box QPs'
+    answer, and a shift beyond the horizon forgets it."""
+    from locobench.controllers.ilqg_solver import CompiledBackwardPass, backward_pass
+
+    h = np.array([[1.0, 0.9], [0.9, 1.0]])
+    g = -h @ np.array([1.5, -3.0])
+    zeros2 = np.zeros((1, 2, 2))
+    quad = Quadratic(lx=np.zeros((2, 2)), lxx=np.zeros((2, 2, 2)), lu=g[None], luu=h[None], lux=zeros2)
+    A, B = np.eye(2)[None], zeros2
+    us, lower, upper = np.zeros((1, 2)), -np.ones((1, 2)), np.ones((1, 2))
+    exact = backward_pass(A, B, quad, us, lower, upper, 0.0)
+    fast = CompiledBackwardPass(2, 2, 1, codegen=False)
+    assert fast(A, B, quad, us, lower, upper, 0.0) is not None  # three passes, from nothing held
+    fast.attempts = 1
+    again = fast(A, B, quad, us, lower, upper, 0.0)
+    assert again is not None
+    np.testing.assert_allclose(again[0], exact[0], atol=1e-9)
+    fast.shift(5)  # past the horizon: nothing remembered, and one pass is not enough from nothing held
+    assert fast(A, B, quad, us, lower, upper, 0.0) is None
+    fast.attempts = 4
+    fast._active = (np.ones((1, 2), bool), np.zeros((1, 2), bool))  # both held at their upper bounds: wrong
+    wrong = fast(A, B, quad, us, lower, upper, 0.0)
+    assert wrong is not None
+    for a, b in zip(wrong, exact, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
