@@ -15,12 +15,11 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from locobench.controllers.centroidal import N_CENTROIDAL
 
 
 @dataclass
 class NLPSolution:
-    xs: np.ndarray  # (N + 1, 12)
+    xs: np.ndarray  # (N + 1, n)
     vs: np.ndarray  # (N, m)
     cost: float
     iterations: int
@@ -30,41 +29,45 @@ class NLPSolution:
 
 
 class CentroidalNLP:
-    """min sum_{k>=1} |x_k - x_ref_k|^2_W + r |g(v_k) - u_ref_k|^2 + |v_k|^2_ratio over x_1..x_N, v_0..v_{N-1},
-    s.t. x_{k+1} = f(x_k, g(v_k)), lower <= v <= upper."""
+    """min sum_{k>=1} |x_k - x_ref_k|^2_W + r |g(w_k) - u_ref_k|^2 + |w_k|^2_ratio over x_1..x_N, w_0..w_{N-1},
+    s.t. x_{k+1} = step(x_k, w_k, feet_k, yaw_k, land_k, dt), lower <= w <= upper. `step` is ilqg's
+    node step (PlanFunctions.step: with footholds, x carries the feet's offsets and w their deltas)
+    and `forces(w, yaw)` the foot forces g(w)."""
 
-    def __init__(self, step: ca.Function, forces, n_feet: int, n_input: int, horizon: int, weights: np.ndarray,
+    def __init__(self, step: ca.Function, forces, n_feet: int, n_control: int, horizon: int, weights: np.ndarray,
                  r_weight: float, tol: float = 1e-8, max_iter: int = 500):
-        n, m, h = N_CENTROIDAL, n_input, horizon
+        n, m, h = len(weights), n_control, horizon
         self.n, self.m, self.horizon = n, m, h
-        xs, vs = ca.SX.sym("x", n, h), ca.SX.sym("v", m, h)  # x_1..x_N and v_0..v_{N-1}
-        x0, x_ref, u_ref = ca.SX.sym("x0", n), ca.SX.sym("x_ref", n, h), ca.SX.sym("u_ref", m, h)
+        xs, vs = ca.SX.sym("x", n, h), ca.SX.sym("v", m, h)  # x_1..x_N and w_0..w_{N-1}
         feet, yaw = ca.SX.sym("feet", 3 * n_feet, h), ca.SX.sym("yaw", n_feet, h)
-        ratio, dt = ca.SX.sym("ratio", m, h), ca.SX.sym("dt")
+        n_u = forces(vs[:, 0], yaw[:, 0]).shape[0]
+        x0, x_ref, u_ref = ca.SX.sym("x0", n), ca.SX.sym("x_ref", n, h), ca.SX.sym("u_ref", n_u, h)
+        land, ratio, dt = ca.SX.sym("land", n_feet, h), ca.SX.sym("ratio", m, h), ca.SX.sym("dt")
         w = ca.DM(np.asarray(weights, dtype=np.float64))
         cost, gaps = 0, []
         prev = x0
         for k in range(h):
             u = forces(vs[:, k], yaw[:, k])
-            gaps.append(xs[:, k] - step(prev, u, feet[:, k], dt))
+            gaps.append(xs[:, k] - step(prev, vs[:, k], feet[:, k], yaw[:, k], land[:, k], dt))
             dx = xs[:, k] - x_ref[:, k]
             du = u - u_ref[:, k]
             cost += ca.dot(w * dx, dx) + r_weight * ca.dot(du, du) + ca.dot(ratio[:, k] * vs[:, k], vs[:, k])
             prev = xs[:, k]
         z = ca.vertcat(ca.vec(xs), ca.vec(vs))
-        p = ca.vertcat(x0, ca.vec(x_ref), ca.vec(u_ref), ca.vec(feet), ca.vec(yaw), ca.vec(ratio), dt)
+        p = ca.vertcat(x0, ca.vec(x_ref), ca.vec(u_ref), ca.vec(feet), ca.vec(yaw), ca.vec(land), ca.vec(ratio), dt)
         opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0, "ipopt.tol": tol,
                 "ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "exact"}
         self._solver = ca.nlpsol("centroidal_nlp", "ipopt", {"x": z, "f": cost, "g": ca.vertcat(*gaps), "p": p}, opts)
         self._cost = ca.Function("cost", [z, p], [cost])
 
     def solve(self, x0: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray, feet: np.ndarray, yaw: np.ndarray,
-              ratio: np.ndarray, dt: float, lower: np.ndarray, upper: np.ndarray,
+              land: np.ndarray, ratio: np.ndarray, dt: float, lower: np.ndarray, upper: np.ndarray,
               guess: tuple[np.ndarray, np.ndarray]) -> NLPSolution:
-        """x_ref (N, 12) for x_1..x_N; u_ref, ratio, lower, upper (N, m); feet (3 n_feet, N); yaw
-        (n_feet, N); guess (x_1..x_N (N, 12), v (N, m))."""
+        """x_ref (N, n) for x_1..x_N; u_ref (N, n_u); ratio, lower, upper (N, m); feet (3 n_feet, N);
+        yaw and land (n_feet, N); guess (x_1..x_N (N, n), w (N, m))."""
         n, h = self.n, self.horizon
-        p = np.concatenate([x0, x_ref.ravel(), u_ref.ravel(), feet.T.ravel(), yaw.T.ravel(), ratio.ravel(), [dt]])
+        p = np.concatenate([x0, x_ref.ravel(), u_ref.ravel(), feet.T.ravel(), yaw.T.ravel(), land.T.ravel(),
+                            ratio.ravel(), [dt]])
         z0 = np.concatenate([guess[0].ravel(), np.clip(guess[1], lower, upper).ravel()])
         free = np.full(n * h, np.inf)
         t0 = time.perf_counter()

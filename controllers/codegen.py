@@ -101,19 +101,30 @@ class BufferedFunction:
     def __call__(self, *args: np.ndarray | float) -> list[np.ndarray]:
         if len(args) != len(self._inputs):
             raise TypeError(f"{self.fn.name()} takes {len(self._inputs)} inputs, got {len(args)}")
-        for i, (dst, value) in enumerate(zip(self._inputs, args, strict=True)):
-            value = np.asarray(value, dtype=np.float64)
-            if value.shape == dst.shape or value.size == 1:
-                dst[...] = value
-            elif value.ndim == 1 and value.size == dst.size and 1 in dst.shape:  # a vector for a column or row
-                dst[...] = value.reshape(dst.shape)
-            else:
-                raise ValueError(f"{self.fn.name()}: input {i} has shape {value.shape}, expected {dst.shape}")
+        for i, value in enumerate(args):
+            self.set(i, value)
+        return self.run()
+
+    def set(self, i: int, value: np.ndarray | float) -> None:
+        """Input i, kept for every later run() until set again (a loop that changes a few inputs
+        of many sets the others once)."""
+        dst = self._inputs[i]
+        value = np.asarray(value, dtype=np.float64)
+        if value.shape == dst.shape or value.size == 1:
+            dst[...] = value
+        elif value.ndim == 1 and value.size == dst.size and 1 in dst.shape:  # a vector for a column or row
+            dst[...] = value.reshape(dst.shape)
+        else:
+            raise ValueError(f"{self.fn.name()}: input {i} has shape {value.shape}, expected {dst.shape}")
+
+    def run(self, outputs: tuple[int, ...] | None = None) -> list[np.ndarray]:
+        """Evaluate on the inputs set; the outputs (those listed, or all) as dense numpy arrays."""
         self._eval()
         if self._buf.ret() != 0:
             raise RuntimeError(f"{self.fn.name()} failed (return code {self._buf.ret()})")
         out = []
-        for values, where, shape in zip(self._outputs, self._scatter, self._shapes, strict=True):
+        for i in range(len(self._outputs)) if outputs is None else outputs:
+            values, where, shape = self._outputs[i], self._scatter[i], self._shapes[i]
             if where is None:
                 flat = values.copy()
             else:

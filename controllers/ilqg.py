@@ -31,6 +31,14 @@ first guess for a foot that has no previous solution to start from.
 state: between plans the stack applies u + K_u (x - x_pred(t)) (MuJoCo MPC's iLQG policy does
 the same with its time-varying gains), clipped to the friction pyramid and normal-force bound.
 
+**Footholds** (`footholds=true`, the seed's u = [r, f]): each landing within the horizon may move by
+delta from the stack's foothold (a box of +-foothold_box per axis: the seed's leg-reach bound as a
+box, about a foothold that already sits under the hip), at foothold_weight |delta|^2. The feet's
+offsets join the state (2 per foot): a foot landing at node k stands at its foothold plus delta_k,
+and keeps that offset until it lands again; delta is a control bounded to 0 at nodes where the foot
+does not land. The plan hands each swinging foot's first-landing delta to the stack
+(ForcePlan.foothold_offsets), which swings the foot there.
+
 A plan whose regularisation ran away, or that is not finite, raises PlanFailed: the stack counts
 it and falls back to the shared weight; the next plan starts from the heuristic.
 """
@@ -83,6 +91,11 @@ class ILQGConfig(PlannerSettings):
     # "ipopt": the same problem solved to convergence by IPOPT each plan (controllers/centroidal_nlp.py),
     # no feedback gains: the seed's SQP comparison, in the loop
     solver: str = "ilqg"
+    # footholds as decision variables (the seed's u = [r, f]): each landing within the horizon moves by
+    # delta from the stack's foothold, |delta_x|, |delta_y| <= foothold_box, at foothold_weight |delta|^2
+    footholds: bool = False
+    foothold_box: float = 0.08  # m per axis about the stack's foothold: the seed's leg-reach bound (its eq. 13)
+    foothold_weight: float = 3.5  # per m^2: the seed's R_r / Q_z (35000 / 500000) times our z weight (50)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -94,6 +107,8 @@ class ILQGConfig(PlannerSettings):
         check(o, "torsion_mu", self.torsion_mu, 0.0, 1.0)
         check(o, "max_iterations", self.max_iterations, 1, 1000, whole=True)
         check(o, "tolerance", self.tolerance, 0.0)
+        check(o, "foothold_box", self.foothold_box, 0.0, 0.5)
+        check(o, "foothold_weight", self.foothold_weight, 0.0)
 
 
 class BoxInputs:
@@ -146,75 +161,127 @@ class BoxInputs:
         return v.reshape(len(u), -1)
 
 
+@dataclass(frozen=True)
+class PlanFunctions:
+    """A robot's model, its box inputs and the plan's node functions (compiled where possible), with
+    w the controls and x the state iLQG sees:
+    - node(x, w, feet, yaw[, land], dt) -> (x+, A, B);
+    - inputs(w, yaw) -> (u, du/dw), the foot forces;
+    - closed(x^, x, w, k, K, lower, upper, feet, yaw[, land], alpha, dt) -> (x^+, w^): one node of the
+      clamped closed-loop forward pass;
+    - step(x, w, feet, yaw, land, dt) -> x+, symbolic (for the NLP).
+    Without footholds, x is the 12 centroidal states and w the box coordinates v. With them, x also
+    holds each foot's offset from the stack's foothold (2 per foot), w each foot's new offset delta
+    (2 per foot), and `land` (1 where a foot lands at the node) selects which: a landing foot stands
+    at its foothold plus delta, which the state keeps until its next landing."""
+
+    model: CentroidalModel
+    box: BoxInputs
+    node: ca.Function
+    inputs: ca.Function
+    closed: ca.Function
+    step: ca.Function
+    n_state: int
+    n_control: int
+    footholds: bool
+
+
 @functools.lru_cache(maxsize=16)
-def _functions(mass: float, inertia: tuple[float, ...], n_feet: int, flat: bool, codegen: bool
-               ) -> tuple[CentroidalModel, BoxInputs, ca.Function, ca.Function, ca.Function]:
-    """Per robot and process: the model, its box inputs and three node functions (compiled where
-    possible): node(x, v, feet, yaw, dt) -> (x+, A, B_v), inputs(v, yaw) -> (u, du/dv), and
-    closed(x^, x, v, k, K, lower, upper, feet, yaw, alpha, dt) -> (x^+, v^): one node of the
-    clamped closed-loop forward pass."""
+def _functions(mass: float, inertia: tuple[float, ...], n_feet: int, flat: bool, codegen: bool,
+               footholds: bool = False) -> PlanFunctions:
+    """PlanFunctions per robot and process."""
     model = CentroidalModel(RigidBodyParams(mass, np.array(inertia).reshape(3, 3)), n_feet, wrench_feet=flat)
     box = BoxInputs(n_feet, model.per_foot, mass * GRAVITY)
-    m = box.n_input
-    x, xh = ca.SX.sym("x", N_CENTROIDAL), ca.SX.sym("xh", N_CENTROIDAL)
+    n = N_CENTROIDAL + (2 * n_feet if footholds else 0)
+    m = box.n_input + (2 * n_feet if footholds else 0)
+    x, xh = ca.SX.sym("x", n), ca.SX.sym("xh", n)
     v, k = ca.SX.sym("v", m), ca.SX.sym("k", m)
-    gains = ca.SX.sym("K", m * N_CENTROIDAL)
+    gains = ca.SX.sym("K", m * n)
     lower, upper = ca.SX.sym("lower", m), ca.SX.sym("upper", m)
     feet, yaw = ca.SX.sym("feet", 3 * n_feet), ca.SX.sym("yaw", n_feet)
+    land = ca.SX.sym("land", n_feet)
     dt, alpha = ca.SX.sym("dt"), ca.SX.sym("alpha")
-    u = box.forces(v, yaw)
-    x_next = model.step_fn(x, u, feet, dt)
-    node = ca.Function("ilqg_node", [x, v, feet, yaw, dt], [x_next, ca.jacobian(x_next, x), ca.jacobian(x_next, v)])
-    inputs = ca.Function("ilqg_inputs", [v, yaw], [u, ca.jacobian(u, v)])
-    vh = ca.fmin(ca.fmax(v + alpha * k + ca.reshape(gains, m, N_CENTROIDAL) @ (xh - x), lower), upper)
-    closed = ca.Function("ilqg_closed", [xh, x, v, k, gains, lower, upper, feet, yaw, alpha, dt],
-                         [model.step_fn(xh, box.forces(vh, yaw), feet, dt), vh])
+
+    def step(x: ca.SX, w: ca.SX) -> ca.SX:
+        u = box.forces(w[: box.n_input], yaw)
+        if not footholds:
+            return model.step_fn(x, u, feet, dt)
+        delta, kept = w[box.n_input :], x[N_CENTROIDAL:]
+        offsets = [land[i] * delta[2 * i : 2 * i + 2] + (1 - land[i]) * kept[2 * i : 2 * i + 2] for i in range(n_feet)]
+        moved = ca.vertcat(*[feet[3 * i : 3 * i + 3] + ca.vertcat(offsets[i], 0) for i in range(n_feet)])
+        return ca.vertcat(model.step_fn(x[:N_CENTROIDAL], u, moved, dt), *offsets)
+
+    params = [feet, yaw, land, dt] if footholds else [feet, yaw, dt]
+    x_next = step(x, v)
+    node = ca.Function("ilqg_node" + ("_footholds" if footholds else ""), [x, v, *params],
+                       [x_next, ca.jacobian(x_next, x), ca.jacobian(x_next, v)])
+    u = box.forces(v[: box.n_input], yaw)
+    inputs = ca.Function("ilqg_inputs" + ("_footholds" if footholds else ""), [v, yaw], [u, ca.jacobian(u, v)])
+    vh = ca.fmin(ca.fmax(v + alpha * k + ca.reshape(gains, m, n) @ (xh - x), lower), upper)
+    closed = ca.Function("ilqg_closed" + ("_footholds" if footholds else ""),
+                         [xh, x, v, k, gains, lower, upper, *params[:-1], alpha, dt],
+                         [step(xh, vh), vh])
+    symbolic = ca.Function("ilqg_step", [x, v, feet, yaw, land, dt], [x_next])
     if codegen:
         node, inputs, closed = compiled(node), compiled(inputs), compiled(closed)
-    return model, box, node, inputs, closed
+    return PlanFunctions(model, box, node, inputs, closed, symbolic, n, m, footholds)
 
 
 class CentroidalTrajectory:
     """One plan's problem for ilqg(): the request's nodes, reference, heuristic and boxes, its
-    functions evaluated over all nodes per call (TrajectoryProblem)."""
+    functions evaluated over all nodes per call (TrajectoryProblem). With footholds, `land` (n_feet,
+    N) marks each landing within the horizon (its offset delta free within the foothold box there,
+    0 elsewhere), and the offsets' state has no reference and no weight (delta's cost is on w)."""
 
     def __init__(self, planner: ILQGPlanner, request: PlanRequest, contact: np.ndarray, u_ref: np.ndarray):
         cfg, n = planner.config, planner.horizon
+        f = planner.functions
         self.p = planner
         self.feet = request.node_feet(n, cfg.stride_feet).reshape(n, -1).T  # (3 n_feet, N)
         self.yaw = np.tile(request.foot_yaw[:, None], (1, n))  # (n_feet, N)
-        self.x_ref = np.vstack([request.x0[:N_CENTROIDAL], request.x_ref[:, :N_CENTROIDAL]])  # nodes 0..N
+        x_ref = np.vstack([request.x0[:N_CENTROIDAL], request.x_ref[:, :N_CENTROIDAL]])  # nodes 0..N
         self.u_ref = u_ref
-        self.lower, self.upper = planner.box.bounds(contact, cfg.mu, cfg.fz_max, planner.sole, cfg.torsion_mu)
-        self.weights = planner.weights
-        self.ratio = np.tile(planner.ratio_mask, n).reshape(n, -1) * cfg.friction_centring
+        lower, upper = planner.box.bounds(contact, cfg.mu, cfg.fz_max, planner.sole, cfg.torsion_mu)
+        ratio = np.tile(planner.ratio_mask, n).reshape(n, -1) * cfg.friction_centring
         self.dt = np.full(n, cfg.mpc_dt)
+        self.params: tuple[np.ndarray, ...] = (self.feet, self.yaw)  # the node functions' parameters before dt
+        if f.footholds:
+            schedule = request.contact[:n]
+            self.land = np.zeros((n, planner.box.n_feet), dtype=bool)
+            self.land[1:] = schedule[1:] & ~schedule[:-1]  # a landing at node k: its foot stands at feet + delta from k
+            reach = np.repeat(np.where(self.land, cfg.foothold_box, 0.0), 2, axis=1)
+            lower, upper = np.hstack([lower, -reach]), np.hstack([upper, reach])
+            ratio = np.hstack([ratio, np.full((n, 2 * planner.box.n_feet), cfg.foothold_weight)])
+            x_ref = np.hstack([x_ref, np.zeros((n + 1, f.n_state - N_CENTROIDAL))])
+            self.params = (self.feet, self.yaw, self.land.T.astype(np.float64))
+        self.x_ref, self.lower, self.upper, self.ratio = x_ref, lower, upper, ratio
+        self.weights = planner.state_weights
+        self.swinging = ~request.contact[0]
         self.fast_backward = planner.backward  # ilqg() tries it first; box QPs where a bound binds
 
     def inputs(self, vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(u (N, m), du/dv (N, m, m)) along vs."""
+        """(u (N, n_u), du/dw (N, n_u, m)) along vs (N, m): the foot forces and their Jacobian."""
         u, g = self.p.inputs(vs.T, self.yaw)
-        m = vs.shape[1]
-        return u.T, g.reshape(m, len(vs), m).transpose(1, 0, 2)
+        n_u, m = len(u), vs.shape[1]
+        return u.T, g.reshape(n_u, len(vs), m).transpose(1, 0, 2)
 
     def linearize(self, xs: np.ndarray, vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n, m = vs.shape
-        _, a, b = self.p.node(xs[:-1].T, vs.T, self.feet, self.yaw, self.dt)
-        return (a.reshape(N_CENTROIDAL, n, N_CENTROIDAL).transpose(1, 0, 2),
-                b.reshape(N_CENTROIDAL, n, m).transpose(1, 0, 2))
+        (n, m), nx = vs.shape, xs.shape[1]
+        _, a, b = self.p.node(xs[:-1].T, vs.T, *self.params, self.dt)
+        return a.reshape(nx, n, nx).transpose(1, 0, 2), b.reshape(nx, n, m).transpose(1, 0, 2)
 
     def quadratize(self, xs: np.ndarray, vs: np.ndarray) -> Quadratic:
-        n, m = vs.shape
+        (n, m), nx = vs.shape, xs.shape[1]
         r = self.p.config.r_weight
         u, g = self.inputs(vs)
         lx = 2.0 * self.weights * (xs - self.x_ref)
         lx[0] = 0.0  # x_0 is measured: its cost is a constant
-        lxx = np.zeros((n + 1, N_CENTROIDAL, N_CENTROIDAL))
+        lxx = np.zeros((n + 1, nx, nx))
         lxx[1:] = np.diag(2.0 * self.weights)
         lu = 2.0 * r * np.einsum("kij,ki->kj", g, u - self.u_ref) + 2.0 * self.ratio * vs
         luu = 2.0 * r * np.einsum("kij,kil->kjl", g, g)
         luu[:, np.arange(m), np.arange(m)] += 2.0 * self.ratio
-        return Quadratic(lx, lxx, lu, luu, np.zeros((n, m, N_CENTROIDAL)))
+        return Quadratic(lx, lxx, lu, luu, np.zeros((n, m, nx)))
 
     def cost(self, xs: np.ndarray, vs: np.ndarray) -> float:
         u, _ = self.inputs(vs)
@@ -227,9 +294,27 @@ class CentroidalTrajectory:
                 alpha: float) -> tuple[np.ndarray, np.ndarray]:
         n, m = vs.shape
         gains = K.transpose(0, 2, 1).reshape(n, -1).T  # column-major K_t per node, as CasADi reshapes
-        x_next, v = self.p.closed(x0, xs[:-1].T, vs.T, k.T, gains, self.lower.T, self.upper.T, self.feet, self.yaw,
+        x_next, v = self.p.closed(x0, xs[:-1].T, vs.T, k.T, gains, self.lower.T, self.upper.T, *self.params,
                                   np.full(n, alpha), self.dt)
         return np.vstack([x0, x_next.T]), v.T
+
+    def start(self, x0: np.ndarray) -> np.ndarray:
+        """iLQG's x_0: the centroidal state, and (footholds) no offset yet."""
+        return np.concatenate([x0[:N_CENTROIDAL], np.zeros(self.x_ref.shape[1] - N_CENTROIDAL)])
+
+    def offsets(self, vs: np.ndarray) -> np.ndarray:
+        """(n_feet, 2) each swinging foot's delta at its first landing within the horizon (0 for the
+        others, and without footholds)."""
+        n_feet = self.p.box.n_feet
+        out = np.zeros((n_feet, 2))
+        if not self.p.functions.footholds:
+            return out
+        delta = vs[:, self.p.box.n_input :].reshape(len(vs), n_feet, 2)
+        for i in range(n_feet):
+            nodes = np.flatnonzero(self.land[:, i])
+            if len(nodes) and self.swinging[i]:
+                out[i] = delta[nodes[0], i]
+        return out
 
 
 class ILQGPlanner:
@@ -243,12 +328,13 @@ class ILQGPlanner:
         self.horizon = config.horizon
         params = RigidBodyParams.from_spec(spec)
         flat = spec.foot_type == "flat"
-        self.model, self.box, node, inputs, closed = _functions(params.mass, tuple(params.inertia.ravel()),
-                                                                spec.n_legs, flat, config.codegen)
-        self.node = BufferedFunction(node.map(config.horizon))
-        self.inputs = BufferedFunction(inputs.map(config.horizon))
-        self.closed = BufferedFunction(closed.mapaccum(config.horizon))
-        self.backward = CompiledBackwardPass(N_CENTROIDAL, self.box.n_input, config.horizon, config.codegen)
+        f = self.functions = _functions(params.mass, tuple(params.inertia.ravel()), spec.n_legs, flat,
+                                        config.codegen, config.footholds)
+        self.model, self.box = f.model, f.box
+        self.node = BufferedFunction(f.node.map(config.horizon))
+        self.inputs = BufferedFunction(f.inputs.map(config.horizon))
+        self.closed = BufferedFunction(f.closed.mapaccum(config.horizon))
+        self.backward = CompiledBackwardPass(f.n_state, f.n_control, config.horizon, config.codegen)
         half = spec.foot_size[0] if flat else np.zeros(3)
         self.sole = (float(half[0]), float(half[1]))  # half length, half width
         per = self.box.per_foot
@@ -258,6 +344,8 @@ class ILQGPlanner:
     def reset(self, context: PlannerContext) -> None:
         self.stats, self.spec = context.stats, context.spec
         self.weights = np.asarray(self.config.q_weights or context.profile.weights_for(self.name), dtype=np.float64)
+        # iLQG's state: the centroidal one, and (footholds) the feet's offsets, which carry no weight
+        self.state_weights = np.concatenate([self.weights, np.zeros(self.functions.n_state - N_CENTROIDAL)])
         self._solution: tuple[np.ndarray, float] | None = None  # v_0..v_{N-1} and its time
         self._mu: float | None = None
         self._nlp: CentroidalNLP | None = None  # built at the first plan with solver=ipopt
@@ -279,8 +367,10 @@ class ILQGPlanner:
 
     def _first_guess(self, request: PlanRequest, u_ref: np.ndarray) -> np.ndarray:
         """The previous solution shifted by the nodes elapsed (its last node repeated); the heuristic
-        for feet that carried nothing there."""
+        for feet that carried nothing there. Footholds start at the stack's (delta 0), or shifted."""
         v_ref = self.box.of_forces(u_ref, request.foot_yaw)
+        if self.functions.footholds:
+            v_ref = np.hstack([v_ref, np.zeros((self.horizon, self.functions.n_control - self.box.n_input))])
         if self._solution is None:
             self.backward.forget()
             return v_ref
@@ -291,9 +381,10 @@ class ILQGPlanner:
             return v_ref
         self.backward.shift(shift)  # the active set moves with the controls
         v = v_prev[np.minimum(np.arange(self.horizon) + shift, self.horizon - 1)].copy()
-        per = self.box.per_foot
-        empty = np.repeat(v.reshape(self.horizon, -1, per)[..., 2] <= 1e-9, per, axis=1)
-        return np.where(empty, v_ref, v)
+        per, n_input = self.box.per_foot, self.box.n_input
+        empty = np.repeat(v[:, :n_input].reshape(self.horizon, -1, per)[..., 2] <= 1e-9, per, axis=1)
+        v[:, :n_input] = np.where(empty, v_ref[:, :n_input], v[:, :n_input])
+        return v
 
     # ---- ForcePlanner -------------------------------------------------------------------------
     def trajectory(self, request: PlanRequest) -> CentroidalTrajectory:
@@ -307,7 +398,7 @@ class ILQGPlanner:
         t0 = time.perf_counter()
         cfg = self.config
         problem = self.trajectory(request)
-        x0 = request.x0[:N_CENTROIDAL]
+        x0 = problem.start(request.x0)
         if cfg.solver == "ipopt":
             return self._plan_ipopt(request, problem, x0, t0)
         result = ilqg(problem, x0, self._first_guess(request, problem.u_ref), self.settings, mu=self._mu)
@@ -321,12 +412,15 @@ class ILQGPlanner:
         u, g = problem.inputs(result.us)
         forces = u[0].reshape(self.box.n_feet, self.box.per_foot)
         plan = ForcePlan(forces, True, result.iterations)
+        if self.functions.footholds:
+            plan.foothold_offsets = problem.offsets(result.us)
         if cfg.feedback:
             # K_0 comes from the last backward pass, about the trajectory before its accepted step
-            # (as in any iLQG policy); du/dv and x_pred are the new trajectory's
+            # (as in any iLQG policy); du/dv and x_pred are the new trajectory's. The feet's offsets
+            # are 0 at x_0 and between plans: their columns act on nothing
             gains = np.zeros((self.box.n_input, N_CENTROIDAL + 1))  # the SRB state's 13th entry (gravity) is fixed
-            gains[:, :N_CENTROIDAL] = g[0] @ result.K[0]
-            plan.gains, plan.x_pred = gains, np.append(result.xs[1], -GRAVITY)
+            gains[:, :N_CENTROIDAL] = (g[0] @ result.K[0])[:, :N_CENTROIDAL]
+            plan.gains, plan.x_pred = gains, np.append(result.xs[1, :N_CENTROIDAL], -GRAVITY)
             plan.mu, plan.fz_max, plan.torsion_mu = cfg.mu, cfg.fz_max * self.box.weight, cfg.torsion_mu
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)
         return plan
@@ -334,11 +428,13 @@ class ILQGPlanner:
     def _plan_ipopt(self, request: PlanRequest, problem: CentroidalTrajectory, x0: np.ndarray, t0: float) -> ForcePlan:
         """The same problem to convergence by IPOPT, from the same first guess; a zero-order hold."""
         cfg = self.config
+        f = self.functions
         if self._nlp is None:
-            self._nlp = CentroidalNLP(self.model.step_fn, self.box.forces, self.box.n_feet, self.box.n_input,
-                                      self.horizon, self.weights, cfg.r_weight)
+            self._nlp = CentroidalNLP(f.step, self.box.forces, self.box.n_feet, f.n_control, self.horizon,
+                                      self.state_weights, cfg.r_weight)
         xs, vs = open_loop(problem, x0, self._first_guess(request, problem.u_ref))
-        sol = self._nlp.solve(x0, problem.x_ref[1:], problem.u_ref, problem.feet, problem.yaw, problem.ratio,
+        land = problem.land.T if f.footholds else np.zeros_like(problem.yaw)
+        sol = self._nlp.solve(x0, problem.x_ref[1:], problem.u_ref, problem.feet, problem.yaw, land, problem.ratio,
                               cfg.mpc_dt, problem.lower, problem.upper, (xs[1:], vs))
         self.last = sol
         self.stats.solver_iterations.append(sol.iterations)
@@ -348,7 +444,10 @@ class ILQGPlanner:
             raise PlanFailed(f"ilqg (ipopt): {sol.status}")
         self._solution = (sol.vs, request.state.time)
         u, _ = problem.inputs(sol.vs)
-        return ForcePlan(u[0].reshape(self.box.n_feet, self.box.per_foot), True, sol.iterations)
+        plan = ForcePlan(u[0].reshape(self.box.n_feet, self.box.per_foot), True, sol.iterations)
+        if f.footholds:
+            plan.foothold_offsets = problem.offsets(sol.vs)
+        return plan
 
 
 def ilqg_controller(spec: RobotSpec, config: ILQGConfig | None = None, stepping: SteppingConfig | None = None,

@@ -320,8 +320,10 @@ class CompiledBackwardPass:
             x = x[rev]
             return x.transpose(1, 0, 2).reshape(x.shape[1], -1)
 
-        fixed_args = (quad.lx[-1], quad.lxx[-1], cols(A), cols(B), quad.lx[:-1][rev].T, cols(quad.lxx[:-1]),
-                      quad.lu[rev].T, cols(quad.luu), cols(quad.lux), np.full(h, mu))
+        fold = self._fold
+        for i, value in enumerate((quad.lx[-1], quad.lxx[-1], cols(A), cols(B), quad.lx[:-1][rev].T,
+                                   cols(quad.lxx[:-1]), quad.lu[rev].T, cols(quad.luu), cols(quad.lux), mu)):
+            fold.set(i, value)  # what every pass shares; each sets the free mask and the held steps
         low, high = lower - us, upper - us  # the box of the step k
         fixed = ~(lower < upper)
         if self._active is None:
@@ -331,7 +333,9 @@ class CompiledBackwardPass:
         # the step that lands a held control on its bound (where the bounds meet, on both)
         held_at = np.where(held, np.where(at_low, low, high), 0.0)
         for _ in range(self.attempts):
-            _, _, k, K, d_v, pivot, grad = self._fold(*fixed_args, (~held)[rev].T.astype(np.float64), held_at[rev].T)
+            fold.set(10, (~held)[rev].T)
+            fold.set(11, held_at[rev].T)
+            k, K, d_v, pivot, grad = fold.run((2, 3, 4, 5, 6))
             if not np.all(pivot > 0.0):
                 return None
             k, grad = k.T[rev], grad.T[rev]

@@ -33,7 +33,7 @@ from locobench.controllers.leg_control import LegKinematics, SwingGains
 from locobench.controllers.mpc_qp import shared_weight
 from locobench.controllers.options import check, configure
 from locobench.controllers.profiles import ControllerProfile, profile_for
-from locobench.controllers.srb import GRAVITY, N_STATE, RigidBodyParams, SingleRigidBody, rot_z, srb_state
+from locobench.controllers.srb import GRAVITY, N_STATE, RigidBodyParams, SingleRigidBody, cross3, rot_z, srb_state
 from locobench.controllers.swing import swing_point
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import Command, JointCommand, RobotState
@@ -137,7 +137,8 @@ class ForcePlan:
     request's x0; `mu` then bounds the corrected forces' tangential components (the friction
     pyramid of the planners' constraint rows) and `fz_max` (N) their normal one; a sole's corrected
     moments are put back inside the sole (centre of pressure), and their torsion within
-    `torsion_mu` (m) x fz if given."""
+    `torsion_mu` (m) x fz if given. `foothold_offsets` (n_feet, 2), world xy: a planner that chose
+    footholds moves the stack's foothold of each foot in swing by this much, until the next plan."""
 
     forces: np.ndarray
     ok: bool
@@ -147,6 +148,7 @@ class ForcePlan:
     mu: float | None = None
     fz_max: float | None = None
     torsion_mu: float | None = None
+    foothold_offsets: np.ndarray | None = None
 
 
 class PlanFailed(RuntimeError):
@@ -245,6 +247,7 @@ class SteppingStack:
         self._forces = self._static_forces(np.ones(self.spec.n_legs, dtype=bool))
         self._feedback: tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float | None, float | None,
                               float | None] | None = None
+        self._foothold_offsets: np.ndarray | None = None  # the last plan's, for the feet in swing
         self._liftoff = state.foot_pos.copy()
         self._was_stance = np.ones(self.spec.n_legs, dtype=bool)
         self._landed_at = np.full(self.spec.n_legs, state.time - 1.0)  # time of touch-down; NaN: not yet
@@ -268,6 +271,8 @@ class SteppingStack:
         if planning:
             self._plan(state, command, footholds, stance)
         self._tick += 1
+        if self._foothold_offsets is not None:  # the planner's choice, about the stack's own footholds
+            footholds = self._moved_footholds(state, footholds, stance)
         out = self._leg_commands(state, stance, progress, footholds)
         ms = (time.perf_counter() - t0) * 1e3
         self.stats.act_ms.append(ms)
@@ -353,6 +358,16 @@ class SteppingStack:
             out[i, 2] = ground + self._site_height[i]
         return out
 
+    def _moved_footholds(self, state: RobotState, footholds: np.ndarray, stance: np.ndarray) -> np.ndarray:
+        """The feet in swing at their footholds plus the plan's offsets, at the ground's height there
+        (the terrain map's, where allowed)."""
+        out = footholds.copy()
+        for i in np.flatnonzero(~stance):
+            out[i, :2] += self._foothold_offsets[i]
+            if self.config.see_terrain and state.terrain_height:
+                out[i, 2] = float(state.terrain_height(out[i, 0], out[i, 1])) + self._site_height[i]
+        return out
+
     def _stance_offset(self, leg: int) -> np.ndarray:
         """Foot position under the hip at home, relative to the hip (base frame, xy): e.g. the
         quadruped's thigh offset that puts the feet outside the hips."""
@@ -368,7 +383,7 @@ class SteppingStack:
         rot = state.base_rot
         com = self.kin.com()
         omega_w = rot @ state.base_ang_vel_body
-        v_com = state.base_lin_vel_world + np.cross(omega_w, com - state.base_pos)
+        v_com = state.base_lin_vel_world + cross3(omega_w, com - state.base_pos)
         return srb_state(rot, com, omega_w, v_com)
 
     def _request(self, state: RobotState, command: Command, feet: np.ndarray, stance: np.ndarray) -> PlanRequest:
@@ -407,6 +422,7 @@ class SteppingStack:
             plan, ok = None, False
         if ok:
             self._forces = plan.forces
+            self._foothold_offsets = plan.foothold_offsets
             if plan.gains is not None and plan.x_pred is not None:
                 self._feedback = (plan.gains, request.x0, plan.x_pred, state.time, request.dt, plan.mu, plan.fz_max,
                                   plan.torsion_mu)
@@ -416,6 +432,7 @@ class SteppingStack:
             self.stats.solver_failures += 1
             self._forces = self._static_forces(request.contact[0] & request.landed)
             self._feedback = None
+            self._foothold_offsets = None
 
     def _forces_now(self, state: RobotState, stance: np.ndarray) -> np.ndarray:
         """The plan's forces, corrected by its feedback gains where it has them."""

@@ -172,7 +172,9 @@ def _bench(args: argparse.Namespace) -> int:
         from locobench.eval.seeds import ilqg_seed_markdown, ilqg_vs_sqp, ltv_vs_sqp, seeds_markdown
 
         parts.append(seeds_markdown(ltv_vs_sqp("quadruped", repeats=min(args.repeats, 3))))
-        parts.append(ilqg_seed_markdown(ilqg_vs_sqp("quadruped", repeats=min(args.repeats, 3))))
+        for footholds in (False, True):
+            parts.append(ilqg_seed_markdown(ilqg_vs_sqp("quadruped", repeats=min(args.repeats, 3),
+                                                        footholds=footholds)))
     text = "\n\n".join(parts)
     print(text)
     if args.out:

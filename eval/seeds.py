@@ -105,20 +105,22 @@ def seeds_markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10, walk_s: float = 2.0,
-                repeats: int = 3, max_iterations: int = 100) -> dict[str, Any]:
+                repeats: int = 3, max_iterations: int = 100, footholds: bool = False) -> dict[str, Any]:
     """The bounding seed's comparison on our robot: one request of a bound at `speed` (planned over
     one gait cycle, `horizon` nodes of 30 ms), solved three ways on the same problem - iLQG to
     convergence from the heuristic, IPOPT on the same transcription from the same guess, NMPC's
     one RTI step - each timed (median of `repeats`) and scored by ilqg's own cost. NMPC's step
     solves its own problem (the same model, constraints and state weights, but its forces pulled
     toward the shared weight, no ratio term), so its cost gap is what one QP of another objective
-    leaves, not a solver's accuracy."""
+    leaves, not a solver's accuracy. With `footholds`, iLQG and IPOPT also choose every landing's
+    foothold (the seed's u = [r, f]); NMPC keeps the stack's, and each row's `foothold_gap` is its
+    largest foothold distance from IPOPT's."""
     from locobench.controllers import make_controller
     from locobench.controllers.ilqg import ILQGPlanner
     from locobench.controllers.ilqg_solver import open_loop
     from locobench.controllers.nmpc import NMPCConfig, NMPCPlanner
 
-    ctrl = make_controller(f"ilqg:gait=bound,horizon={horizon}", robot)
+    ctrl = make_controller(f"ilqg:gait=bound,horizon={horizon},footholds={str(footholds).lower()}", robot)
     record, request = _walk_and_keep_last_request(ctrl, robot, f"flat:vx={speed},duration={walk_s}")
 
     def fresh(planner_class, config):
@@ -129,12 +131,20 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
     base = ctrl.planner.config
     judge = fresh(ILQGPlanner, base)
     problem = judge.trajectory(request)
-    x0 = request.x0[:12]
+    x0 = problem.start(request.x0)
+    n_input = judge.box.n_input
 
     def scored(vs: np.ndarray) -> tuple[float, np.ndarray]:
         """ilqg's cost of the controls (rolled out through the model) and their forces (N, m)."""
         xs, vs = open_loop(problem, x0, vs)
         return problem.cost(xs, vs), problem.inputs(vs)[0]
+
+    def landings(vs: np.ndarray) -> np.ndarray:
+        """(landings, 2): each landing's foothold offset (none without footholds)."""
+        if not footholds:
+            return np.zeros((0, 2))
+        delta = vs[:, n_input:].reshape(len(vs), -1, 2)
+        return delta[problem.land]
 
     rows: dict[str, dict[str, Any]] = {}
     times, result = [], None
@@ -146,7 +156,7 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
         result = planner.last
     cost, forces = scored(result.us)
     rows["iLQG"] = {"ms": float(np.median(times)), "iterations": result.iterations, "converged": result.converged,
-                    "cost": cost, "forces": forces, "costs": list(result.costs)}
+                    "cost": cost, "forces": forces, "costs": list(result.costs), "footholds": landings(result.us)}
     times, sol = [], None
     ipopt = fresh(ILQGPlanner, replace(base, solver="ipopt"))
     for _ in range(repeats + 1):  # the first builds the NLP (not timed)
@@ -157,7 +167,7 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
         sol = ipopt.last
     cost, forces = scored(sol.vs)
     rows["SQP (IPOPT)"] = {"ms": float(np.median(times[1:])), "iterations": sol.iterations, "converged": sol.ok,
-                           "cost": cost, "forces": forces}
+                           "cost": cost, "forces": forces, "footholds": landings(sol.vs)}
     times = []
     nmpc_config = NMPCConfig(horizon=horizon, mpc_dt=base.mpc_dt, q_weights=tuple(judge.weights))
     for _ in range(repeats):
@@ -165,29 +175,43 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
         t0 = time.perf_counter()
         step = rti.rti_step(request, rti.reference_point(request))
         times.append((time.perf_counter() - t0) * 1e3)
-    cost, forces = scored(judge.box.of_forces(step.inputs, request.foot_yaw))
+    v_rti = judge.box.of_forces(step.inputs, request.foot_yaw)
+    v_rti = np.hstack([v_rti, np.zeros((len(v_rti), judge.functions.n_control - n_input))])  # the stack's footholds
+    cost, forces = scored(v_rti)
     rows[RTI_ROW] = {"ms": float(np.median(times)), "iterations": 1, "converged": bool(step.qp.ok), "cost": cost,
-                     "forces": forces}
+                     "forces": forces, "footholds": landings(v_rti)}
     reference = rows["SQP (IPOPT)"]
     for row in rows.values():
         row["cost_gap"] = (row["cost"] - reference["cost"]) / abs(reference["cost"])
         row["force_gap"] = float(np.abs(row["forces"] - reference["forces"]).max())
+        gaps = np.linalg.norm(row["footholds"] - reference["footholds"], axis=1)
+        row["foothold_gap"] = float(gaps.max()) if len(gaps) else float("nan")
+        row["foothold_move"] = (float(np.linalg.norm(row["footholds"], axis=1).max()) if len(row["footholds"])
+                                else float("nan"))
     return {"robot": robot, "speed": speed, "horizon": horizon, "node_dt": base.mpc_dt, "walked": record["success"],
-            "walk_vel_rmse": record["vel_rmse"], "weight": judge.box.weight, "rows": rows}
+            "walk_vel_rmse": record["vel_rmse"], "weight": judge.box.weight, "rows": rows, "footholds": footholds,
+            "landings": int(problem.land.sum()) if footholds else 0}
 
 
 def ilqg_seed_markdown(out: dict[str, Any]) -> str:
+    feet = out.get("footholds", False)
+    what = (f"footholds and forces chosen ({out['landings']} landings in the horizon)" if feet
+            else "forces chosen, the stack's footholds")
     lines = [
         f"One request of a bound at {out['speed']} m/s ({out['robot']}, {out['horizon']} nodes of "
-        f"{out['node_dt'] * 1e3:.0f} ms, one gait cycle), each solver from the seed's heuristic:",
+        f"{out['node_dt'] * 1e3:.0f} ms, one gait cycle; {what}), each solver from the seed's heuristic:",
         "",
         "| solver | ms | iterations | converged | cost (ilqg's) | cost above IPOPT's (relative) | largest force "
-        "difference from IPOPT's over the horizon, N |",
-        "|---|---|---|---|---|---|---|",
+        "difference from IPOPT's over the horizon, N |" + (" largest foothold distance from IPOPT's, m | largest "
+                                                            "foothold move from the stack's, m |" if feet else ""),
+        "|---|---|---|---|---|---|---|" + ("---|---|" if feet else ""),
     ]
     for name, r in out["rows"].items():
-        lines.append(f"| {name} | {r['ms']:.1f} | {r['iterations']} | {'yes' if r['converged'] else 'no'} | "
-                     f"{r['cost']:.6g} | {r['cost_gap']:+.1e} | {r['force_gap']:.2g} |")
+        row = (f"| {name} | {r['ms']:.1f} | {r['iterations']} | {'yes' if r['converged'] else 'no'} | "
+               f"{r['cost']:.6g} | {r['cost_gap']:+.1e} | {r['force_gap']:.2g} |")
+        if feet:
+            row += f" {r['foothold_gap']:.2g} | {r['foothold_move']:.3f} |"
+        lines.append(row)
     costs = out["rows"]["iLQG"]["costs"]
     shown = ", ".join(f"{c:.5g}" for c in costs[:8]) + (" ..." if len(costs) > 8 else "")
     lines += ["", f"iLQG's cost after each accepted iteration (the convergence plot's points): {shown}",

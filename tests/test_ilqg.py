@@ -137,3 +137,58 @@ def test_the_box_is_the_region_of_the_qps_constraint_rows_at_any_sole_yaw():
         past[2] = max(past[2], 0.5)
         past[j] = 1.2 * upper[0, j]
         assert worst_row(forces(past, feet_yaw).full().ravel(), feet_yaw) > 0.0
+
+
+def test_with_footholds_the_model_stands_a_landing_foot_at_its_foothold_plus_delta_until_it_lands_again():
+    from locobench.controllers.ilqg import _functions
+    from locobench.controllers.srb import RigidBodyParams
+    from locobench.envs.robots import load_robot
+
+    spec = load_robot("quadruped")
+    params = RigidBodyParams.from_spec(spec)
+    f = _functions(params.mass, tuple(params.inertia.ravel()), 4, False, False, True)
+    assert (f.n_state, f.n_control) == (12 + 8, 12 + 8)
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.normal(scale=0.1, size=12), rng.normal(scale=0.05, size=8)])
+    x[5] = 0.3
+    v = np.tile([0.1, -0.05, 0.25], 4)
+    delta = rng.normal(scale=0.05, size=8)
+    feet = np.array([[0.2, 0.15, 0.0], [0.2, -0.15, 0.0], [-0.2, 0.15, 0.0], [-0.2, -0.15, 0.0]])
+    land = np.array([1.0, 0.0, 0.0, 1.0])  # feet 0 and 3 land at this node, 1 and 2 stand where they landed before
+    out = f.step(x, np.concatenate([v, delta]), feet.ravel(), np.zeros(4), land, 0.03).full().ravel()
+    offsets = np.where(land[:, None] > 0, delta.reshape(4, 2), x[12:].reshape(4, 2))
+    moved = feet + np.hstack([offsets, np.zeros((4, 1))])
+    u = f.inputs(np.concatenate([v, delta]), np.zeros(4))[0].full().ravel()
+    expected = f.model.step(x[:12], u, moved, 0.03)
+    np.testing.assert_allclose(out[:12], expected, atol=1e-12)
+    np.testing.assert_allclose(out[12:], offsets.ravel(), atol=1e-15)  # kept until the next landing
+    assert not np.allclose(expected, f.model.step(x[:12], u, feet, 0.03))  # the offsets do move the moments
+
+
+def test_footholds_are_planned_inside_their_box_at_landings_only_and_the_robot_walks():
+    ctrl, record, seen = _plans("quadruped", "flat:vx=0.8,duration=3", footholds=True)
+    cfg = ctrl.planner.config
+    assert record["success"] and record["solver_failures"] == 0
+    moved = 0
+    for request, plan in seen:
+        offsets = plan.foothold_offsets
+        assert offsets.shape == (4, 2) and np.all(np.abs(offsets) <= cfg.foothold_box + 1e-12)
+        assert np.all(offsets[request.contact[0]] == 0.0)  # only the feet in swing now are moved
+        moved += int(np.any(offsets != 0.0))
+    assert moved > 0.5 * len(seen)
+    last = ctrl.planner.last.us[:, ctrl.planner.box.n_input:].reshape(ctrl.planner.horizon, 4, 2)
+    schedule = seen[-1][0].contact[: ctrl.planner.horizon]
+    landing = np.zeros_like(schedule)
+    landing[1:] = schedule[1:] & ~schedule[:-1]
+    assert np.all(last[~landing] == 0.0)  # no delta where no foot lands
+
+
+def test_with_footholds_ilqg_and_ipopt_choose_the_same_footholds():
+    """The seed's claim (footholds within 0.1 m of SQP's) on one bounding request."""
+    from locobench.eval.seeds import ilqg_vs_sqp
+
+    out = ilqg_vs_sqp("quadruped", speed=1.0, horizon=10, walk_s=1.0, repeats=1, max_iterations=50, footholds=True)
+    ilqg_row, ipopt_row = out["rows"]["iLQG"], out["rows"]["SQP (IPOPT)"]
+    assert out["landings"] >= 2 and ilqg_row["converged"] and ipopt_row["converged"]
+    assert ipopt_row["foothold_move"] > 0.005  # the optimum does move them from the stack's
+    assert ilqg_row["foothold_gap"] < 0.01 and abs(ilqg_row["cost_gap"]) < 1e-5

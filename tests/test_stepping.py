@@ -164,3 +164,40 @@ def test_options_go_to_the_stack_or_the_planner_and_meaningless_ones_are_refused
         make_controller("lip_dcm", "quadruped", horizon=20)  # convex MPC's, meaningless to the LIP/ZMP planner
     with pytest.raises(ValueError, match="convex_mpc: stepping: gait_period must be"):
         make_controller("convex_mpc", "quadruped", gait_period=-1.0)
+
+
+def test_a_plans_foothold_offsets_move_where_the_swing_feet_land():
+    """A planner that moves the footholds (ForcePlan.foothold_offsets) moves the landings by as much:
+    the same walk with every swing foot's target 3 cm forward and 1.5 cm left lands there."""
+    def landings(offset):
+        ctrl = make_controller("convex_mpc", "quadruped")
+        plan, act, raw_of = ctrl.planner.plan, ctrl.act, ctrl._footholds
+        swing_target, out = np.zeros((4, 2)), []  # each foot's own (stack) foothold at its last swing tick
+
+        def moved(request):
+            p = plan(request)
+            if offset is not None:
+                p.foothold_offsets = np.tile(offset, (4, 1))
+            return p
+
+        def footholds(state, command, stance, progress):
+            raw = raw_of(state, command, stance, progress)
+            swing_target[~stance] = raw[~stance, :2]
+            return raw
+
+        def acting(state, command):
+            before = ctrl._landed().copy()
+            result = act(state, command)
+            for i in np.flatnonzero(ctrl._landed() & ~before):  # touched down at this tick
+                out.append(state.foot_pos[i, :2] - swing_target[i])
+            return result
+
+        ctrl.planner.plan, ctrl._footholds, ctrl.act = moved, footholds, acting
+        record = run_episode("quadruped", ctrl, "flat:vx=0.5,duration=3", seed=0)
+        assert not record["fell"]
+        return np.median(np.array(out), axis=0), len(out)
+
+    base, n_base = landings(None)
+    shifted, n_shifted = landings(np.array([0.03, 0.015]))
+    assert n_base > 10 and n_shifted > 10
+    np.testing.assert_allclose(shifted - base, [0.03, 0.015], atol=0.008)
