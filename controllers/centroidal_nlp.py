@@ -30,7 +30,7 @@ class NLPSolution:
 
 class CentroidalNLP:
     """min sum_{k>=1} |x_k - x_ref_k|^2_W + r |g(w_k) - u_ref_k|^2 + |w_k|^2_ratio over x_1..x_N, w_0..w_{N-1},
-    s.t. x_{k+1} = step(x_k, w_k, feet_k, yaw_k, land_k, dt), lower <= w <= upper. `step` is ilqg's
+    s.t. x_{k+1} = step(x_k, w_k, g(w_k), feet_k, land_k, dt), lower <= w <= upper. `step` is ilqg's
     node step (PlanFunctions.step: with footholds, x carries the feet's offsets and w their deltas)
     and `forces(w, yaw)` the foot forces g(w)."""
 
@@ -48,7 +48,7 @@ class CentroidalNLP:
         prev = x0
         for k in range(h):
             u = forces(vs[:, k], yaw[:, k])
-            gaps.append(xs[:, k] - step(prev, vs[:, k], feet[:, k], yaw[:, k], land[:, k], dt))
+            gaps.append(xs[:, k] - step(prev, vs[:, k], u, feet[:, k], land[:, k], dt))
             dx = xs[:, k] - x_ref[:, k]
             du = u - u_ref[:, k]
             cost += ca.dot(w * dx, dx) + r_weight * ca.dot(du, du) + ca.dot(ratio[:, k] * vs[:, k], vs[:, k])

@@ -169,7 +169,8 @@ class PlanFunctions:
     - inputs(w, yaw) -> (u, du/dw), the foot forces;
     - closed(x^, x, w, k, K, lower, upper, feet, yaw[, land], alpha, dt) -> (x^+, w^): one node of the
       clamped closed-loop forward pass;
-    - step(x, w, feet, yaw, land, dt) -> x+, symbolic (for the NLP).
+    - step(x, w, u, feet, land, dt) -> x+ with the forces u of w given, symbolic (for the NLP, whose
+      cost has them already: one expression for both keeps IPOPT's derivatives as they were).
     Without footholds, x is the 12 centroidal states and w the box coordinates v. With them, x also
     holds each foot's offset from the stack's foothold (2 per foot), w each foot's new offset delta
     (2 per foot), and `land` (1 where a foot lands at the node) selects which: a landing foot stands
@@ -202,8 +203,9 @@ def _functions(mass: float, inertia: tuple[float, ...], n_feet: int, flat: bool,
     land = ca.SX.sym("land", n_feet)
     dt, alpha = ca.SX.sym("dt"), ca.SX.sym("alpha")
 
-    def step(x: ca.SX, w: ca.SX) -> ca.SX:
-        u = box.forces(w[: box.n_input], yaw)
+    def step(x: ca.SX, w: ca.SX, u: ca.SX | None = None) -> ca.SX:
+        """The node's step; u the forces of w, given where the caller has them already."""
+        u = box.forces(w[: box.n_input], yaw) if u is None else u
         if not footholds:
             return model.step_fn(x, u, feet, dt)
         delta, kept = w[box.n_input :], x[N_CENTROIDAL:]
@@ -221,7 +223,8 @@ def _functions(mass: float, inertia: tuple[float, ...], n_feet: int, flat: bool,
     closed = ca.Function("ilqg_closed" + ("_footholds" if footholds else ""),
                          [xh, x, v, k, gains, lower, upper, *params[:-1], alpha, dt],
                          [step(xh, vh), vh])
-    symbolic = ca.Function("ilqg_step", [x, v, feet, yaw, land, dt], [x_next])
+    forces = ca.SX.sym("u", box.n_input)
+    symbolic = ca.Function("ilqg_step", [x, v, forces, feet, land, dt], [step(x, v, forces)])
     if codegen:
         node, inputs, closed = compiled(node), compiled(inputs), compiled(closed)
     return PlanFunctions(model, box, node, inputs, closed, symbolic, n, m, footholds)

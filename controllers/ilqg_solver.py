@@ -275,18 +275,20 @@ def _riccati_function(n: int, m: int, codegen: bool) -> ca.Function:
 
 class CompiledBackwardPass:
     """The backward pass in one compiled call over all nodes, with an active-set loop around it: a
-    pass whose step k leaves its box at some controls runs again with those controls held at the
-    bound they crossed (no gains for them); a pass inside the box whose held controls' gradients do
-    not all push outward (the KKT sign) runs again with those released. When every step is inside
-    its box and every held control pushes outward, the answer is box_qp's at every node. It returns
-    None (and ilqg() runs `backward_pass`, with its exact box QPs) when `attempts` passes do not get
-    there, or when Q_uu + mu I is not positive definite.
+    pass runs again with the controls whose step k left its box held at the bound they crossed (no
+    gains for them), and with the held controls whose gradients do not push outward (the KKT sign)
+    released, both at once. When every step is inside its box and every held control pushes
+    outward, the answer is box_qp's at every node. It returns None (and ilqg() runs
+    `backward_pass`, with its exact box QPs) when `attempts` passes do not get there, or when
+    Q_uu + mu I is not positive definite on the free controls.
 
     **The active set is warm-started**: a call starts from the controls the previous call ended
     with held (at the same side of their box), since one iteration's active set is mostly the
-    next's. `shift(nodes)` moves it along with a planner's warm start; `forget()` drops it. The
-    answer does not depend on the start (the loop ends only at the box QP's KKT point), only the
-    number of passes does."""
+    next's. `shift(nodes)` moves it along with a planner's warm start; `forget()` drops it. Where
+    Q_uu + mu I is positive definite (ilqg's centroidal problem: Gauss-Newton, and the ratio term on
+    every control) the box QP's KKT point is unique, so the answer does not depend on the start,
+    only the number of passes does; where it is indefinite on controls a warm start holds, a pass
+    from it can succeed where one from nothing held would have handed over to the box QPs."""
 
     def __init__(self, n: int, m: int, horizon: int, codegen: bool = True, attempts: int = 8):
         from locobench.controllers.codegen import BufferedFunction

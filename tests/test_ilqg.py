@@ -155,10 +155,10 @@ def test_with_footholds_the_model_stands_a_landing_foot_at_its_foothold_plus_del
     delta = rng.normal(scale=0.05, size=8)
     feet = np.array([[0.2, 0.15, 0.0], [0.2, -0.15, 0.0], [-0.2, 0.15, 0.0], [-0.2, -0.15, 0.0]])
     land = np.array([1.0, 0.0, 0.0, 1.0])  # feet 0 and 3 land at this node, 1 and 2 stand where they landed before
-    out = f.step(x, np.concatenate([v, delta]), feet.ravel(), np.zeros(4), land, 0.03).full().ravel()
+    u = f.inputs(np.concatenate([v, delta]), np.zeros(4))[0].full().ravel()
+    out = f.step(x, np.concatenate([v, delta]), u, feet.ravel(), land, 0.03).full().ravel()
     offsets = np.where(land[:, None] > 0, delta.reshape(4, 2), x[12:].reshape(4, 2))
     moved = feet + np.hstack([offsets, np.zeros((4, 1))])
-    u = f.inputs(np.concatenate([v, delta]), np.zeros(4))[0].full().ravel()
     expected = f.model.step(x[:12], u, moved, 0.03)
     np.testing.assert_allclose(out[:12], expected, atol=1e-12)
     np.testing.assert_allclose(out[12:], offsets.ravel(), atol=1e-15)  # kept until the next landing

@@ -208,3 +208,21 @@ def test_the_compiled_pass_starts_from_the_last_active_set_and_any_start_gives_t
     assert wrong is not None
     for a, b in zip(wrong, exact, strict=True):
         np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+def test_shifting_the_active_set_moves_it_to_earlier_nodes_as_the_controls_move():
+    from locobench.controllers.ilqg_solver import CompiledBackwardPass
+
+    fast = CompiledBackwardPass(2, 2, 4, codegen=False)
+    held = np.zeros((4, 2), bool)
+    held[2, 1] = held[3, 0] = True
+    fast._active = (held, held.copy())
+    fast.shift(1)  # a plan one node later: what node 2 held, node 1 holds; the last node repeats
+    expected = np.zeros((4, 2), bool)
+    expected[1, 1] = expected[2, 0] = expected[3, 0] = True
+    np.testing.assert_array_equal(fast._active[0], expected)
+    np.testing.assert_array_equal(fast._active[1], expected)
+    fast.shift(0)
+    np.testing.assert_array_equal(fast._active[0], expected)
+    fast.forget()
+    assert fast._active is None
