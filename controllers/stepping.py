@@ -418,6 +418,11 @@ class SteppingStack:
         try:
             plan = self.planner.plan(request)
             ok = plan.ok and bool(np.all(np.isfinite(plan.forces)))
+            if plan.foothold_offsets is not None:
+                if np.shape(plan.foothold_offsets) != (self.spec.n_legs, 2):
+                    raise ValueError(f"{self.name}: foothold_offsets must have shape ({self.spec.n_legs}, 2), "
+                                     f"got {np.shape(plan.foothold_offsets)}")
+                ok = ok and bool(np.all(np.isfinite(plan.foothold_offsets)))  # a NaN target is a failed plan
         except PlanFailed:  # a planner's own word that it diverged; any other exception is a bug and propagates
             plan, ok = None, False
         if ok:

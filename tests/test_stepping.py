@@ -201,3 +201,28 @@ def test_a_plans_foothold_offsets_move_where_the_swing_feet_land():
     shifted, n_shifted = landings(np.array([0.03, 0.015]))
     assert n_base > 10 and n_shifted > 10
     np.testing.assert_allclose(shifted - base, [0.03, 0.015], atol=0.008)
+
+
+def test_a_plan_with_bad_foothold_offsets_is_refused():
+    """A NaN offset is a failed plan (counted, the fallback answers); a wrong shape is a bug, named
+    in the episode's error."""
+    ctrl = make_controller("convex_mpc", "quadruped")
+    plan = ctrl.planner.plan
+
+    def nan_offsets(request):
+        p = plan(request)
+        p.foothold_offsets = np.full((4, 2), np.nan)
+        return p
+
+    ctrl.planner.plan = nan_offsets
+    record = run_episode("quadruped", ctrl, "flat:vx=0.3,duration=0.5", seed=0)
+    assert record["solver_failures"] > 0 and record["error"] is None
+
+    def wrong_shape(request):
+        p = plan(request)
+        p.foothold_offsets = np.zeros(3)
+        return p
+
+    ctrl.planner.plan = wrong_shape
+    record = run_episode("quadruped", ctrl, "flat:vx=0.3,duration=0.5", seed=0)  # the runner records a bug
+    assert "foothold_offsets must have shape (4, 2), got (3,)" in record["error"]
