@@ -248,9 +248,9 @@ class CentroidalTrajectory:
         ratio = np.tile(planner.ratio_mask, n).reshape(n, -1) * cfg.friction_centring
         self.dt = np.full(n, cfg.mpc_dt)
         self.params: tuple[np.ndarray, ...] = (self.feet, self.yaw)  # the node functions' parameters before dt
+        self.land = np.zeros((n, planner.box.n_feet), dtype=bool)  # without footholds no landing moves
         if f.footholds:
             schedule = request.contact[:n]
-            self.land = np.zeros((n, planner.box.n_feet), dtype=bool)
             self.land[1:] = schedule[1:] & ~schedule[:-1]  # a landing at node k: its foot stands at feet + delta from k
             reach = np.repeat(np.where(self.land, cfg.foothold_box, 0.0), 2, axis=1)
             lower, upper = np.hstack([lower, -reach]), np.hstack([upper, reach])
@@ -305,6 +305,10 @@ class CentroidalTrajectory:
         """iLQG's x_0: the centroidal state, and (footholds) no offset yet."""
         return np.concatenate([x0[:N_CENTROIDAL], np.zeros(self.x_ref.shape[1] - N_CENTROIDAL)])
 
+    def deltas(self, vs: np.ndarray) -> np.ndarray:
+        """(N, n_feet, 2) the footholds' deltas of controls vs (footholds only)."""
+        return vs[:, self.p.box.n_input :].reshape(len(vs), self.p.box.n_feet, 2)
+
     def offsets(self, vs: np.ndarray) -> np.ndarray:
         """(n_feet, 2) each swinging foot's delta at its first landing within the horizon (0 for the
         others, and without footholds)."""
@@ -312,7 +316,7 @@ class CentroidalTrajectory:
         out = np.zeros((n_feet, 2))
         if not self.p.functions.footholds:
             return out
-        delta = vs[:, self.p.box.n_input :].reshape(len(vs), n_feet, 2)
+        delta = self.deltas(vs)
         for i in range(n_feet):
             nodes = np.flatnonzero(self.land[:, i])
             if len(nodes) and self.swinging[i]:
@@ -368,12 +372,16 @@ class ILQGPlanner:
         u[..., :3] = contact[..., None] * (share * centripetal)
         return u.reshape(len(contact), -1)
 
+    def controls(self, v: np.ndarray) -> np.ndarray:
+        """iLQG's controls (N, n_control) for box coordinates v (N, n_input): with footholds, each at
+        the stack's (delta 0)."""
+        extra = self.functions.n_control - self.box.n_input
+        return np.hstack([v, np.zeros((len(v), extra))]) if extra else v
+
     def _first_guess(self, request: PlanRequest, u_ref: np.ndarray) -> np.ndarray:
         """The previous solution shifted by the nodes elapsed (its last node repeated); the heuristic
         for feet that carried nothing there. Footholds start at the stack's (delta 0), or shifted."""
-        v_ref = self.box.of_forces(u_ref, request.foot_yaw)
-        if self.functions.footholds:
-            v_ref = np.hstack([v_ref, np.zeros((self.horizon, self.functions.n_control - self.box.n_input))])
+        v_ref = self.controls(self.box.of_forces(u_ref, request.foot_yaw))
         if self._solution is None:
             self.backward.forget()
             return v_ref
@@ -436,8 +444,8 @@ class ILQGPlanner:
             self._nlp = CentroidalNLP(f.step, self.box.forces, self.box.n_feet, f.n_control, self.horizon,
                                       self.state_weights, cfg.r_weight)
         xs, vs = open_loop(problem, x0, self._first_guess(request, problem.u_ref))
-        land = problem.land.T if f.footholds else np.zeros_like(problem.yaw)
-        sol = self._nlp.solve(x0, problem.x_ref[1:], problem.u_ref, problem.feet, problem.yaw, land, problem.ratio,
+        sol = self._nlp.solve(x0, problem.x_ref[1:], problem.u_ref, problem.feet, problem.yaw, problem.land.T,
+                              problem.ratio,
                               cfg.mpc_dt, problem.lower, problem.upper, (xs[1:], vs))
         self.last = sol
         self.stats.solver_iterations.append(sol.iterations)

@@ -343,7 +343,7 @@ class SteppingStack:
     def _footholds(self, state: RobotState, command: Command, stance: np.ndarray,
                    progress: np.ndarray) -> np.ndarray:
         """Planned touch-down point (world) of every leg; stance legs keep their current one."""
-        cfg, g = self.config, self.scheduler.gait
+        g = self.scheduler.gait
         yaw, v_des = self.desired(state, command)
         left = self.scheduler.time_left(state.time, (stance, progress))
         height = state.base_pos[2] - self._ground_z
@@ -353,10 +353,15 @@ class SteppingStack:
                                 yaw, v_des, command.yaw_rate, left[i], g.stance_s)
             out[i, :2] = plan_foothold(hip, state.base_lin_vel_world, v_des, command.yaw_rate, height, g.stance_s,
                                        self._footstep)
-            ground = (float(state.terrain_height(out[i, 0], out[i, 1])) if cfg.see_terrain and state.terrain_height
-                      else self._ground_z)
-            out[i, 2] = ground + self._site_height[i]
+            out[i, 2] = self._site_z(state, out[i], i)
         return out
+
+    def _site_z(self, state: RobotState, foothold: np.ndarray, leg: int) -> float:
+        """The foot site's height standing at the foothold's xy: on the terrain map where allowed,
+        else on the ground the stance feet stand on."""
+        ground = (float(state.terrain_height(foothold[0], foothold[1])) if self.config.see_terrain
+                  and state.terrain_height else self._ground_z)
+        return ground + self._site_height[leg]
 
     def _moved_footholds(self, state: RobotState, footholds: np.ndarray, stance: np.ndarray) -> np.ndarray:
         """The feet in swing at their footholds plus the plan's offsets, at the ground's height there
@@ -364,8 +369,7 @@ class SteppingStack:
         out = footholds.copy()
         for i in np.flatnonzero(~stance):
             out[i, :2] += self._foothold_offsets[i]
-            if self.config.see_terrain and state.terrain_height:
-                out[i, 2] = float(state.terrain_height(out[i, 0], out[i, 1])) + self._site_height[i]
+            out[i, 2] = self._site_z(state, out[i], i)
         return out
 
     def _stance_offset(self, leg: int) -> np.ndarray:

@@ -132,7 +132,6 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
     judge = fresh(ILQGPlanner, base)
     problem = judge.trajectory(request)
     x0 = problem.start(request.x0)
-    n_input = judge.box.n_input
 
     def scored(vs: np.ndarray) -> tuple[float, np.ndarray]:
         """ilqg's cost of the controls (rolled out through the model) and their forces (N, m)."""
@@ -141,10 +140,7 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
 
     def landings(vs: np.ndarray) -> np.ndarray:
         """(landings, 2): each landing's foothold offset (none without footholds)."""
-        if not footholds:
-            return np.zeros((0, 2))
-        delta = vs[:, n_input:].reshape(len(vs), -1, 2)
-        return delta[problem.land]
+        return problem.deltas(vs)[problem.land] if footholds else np.zeros((0, 2))
 
     rows: dict[str, dict[str, Any]] = {}
     times, result = [], None
@@ -175,8 +171,7 @@ def ilqg_vs_sqp(robot: str = "quadruped", speed: float = 1.0, horizon: int = 10,
         t0 = time.perf_counter()
         step = rti.rti_step(request, rti.reference_point(request))
         times.append((time.perf_counter() - t0) * 1e3)
-    v_rti = judge.box.of_forces(step.inputs, request.foot_yaw)
-    v_rti = np.hstack([v_rti, np.zeros((len(v_rti), judge.functions.n_control - n_input))])  # the stack's footholds
+    v_rti = judge.controls(judge.box.of_forces(step.inputs, request.foot_yaw))  # the stack's footholds
     cost, forces = scored(v_rti)
     rows[RTI_ROW] = {"ms": float(np.median(times)), "iterations": 1, "converged": bool(step.qp.ok), "cost": cost,
                      "forces": forces, "footholds": landings(v_rti)}
