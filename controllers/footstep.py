@@ -42,9 +42,10 @@ def plan_foothold(hip_at_touchdown: np.ndarray, v_world: np.ndarray, v_des_world
                   cfg: FootstepConfig = FootstepConfig()) -> np.ndarray:
     """(x, y) foothold: hip + Raibert + velocity feedback + centrifugal, clamped around the hip."""
     k = math.sqrt(height / GRAVITY) if cfg.feedback_gain is None else cfg.feedback_gain
-    v, vd = np.asarray(v_world[:2], float), np.asarray(v_des_world[:2], float)
-    raibert = 0.5 * t_stance * v
-    feedback = k * (v - vd)
-    centrifugal = 0.5 * height / GRAVITY * np.array([v[1] * yaw_rate_des, -v[0] * yaw_rate_des])
-    offset = np.minimum(np.maximum(raibert + feedback + centrifugal, -cfg.max_offset), cfg.max_offset)
-    return np.asarray(hip_at_touchdown[:2], float) + offset
+    # per axis in floats (the same operations as on 2-vectors, at a fraction of numpy's per-call cost)
+    (vx, vy), (dx, dy) = np.asarray(v_world[:2], float).tolist(), np.asarray(v_des_world[:2], float).tolist()
+    half_stance, lever, limit = 0.5 * t_stance, 0.5 * height / GRAVITY, cfg.max_offset
+    ox = half_stance * vx + k * (vx - dx) + lever * (vy * yaw_rate_des)
+    oy = half_stance * vy + k * (vy - dy) + lever * (-vx * yaw_rate_des)
+    hx, hy = np.asarray(hip_at_touchdown[:2], float).tolist()
+    return np.array([hx + min(max(ox, -limit), limit), hy + min(max(oy, -limit), limit)])

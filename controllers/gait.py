@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -28,6 +29,11 @@ class Gait:
             raise ValueError(f"gait {self.name!r}: period must be positive, got {self.period!r}")
         if not 0 < self.duty <= 1:
             raise ValueError(f"gait {self.name!r}: duty must be in (0, 1], got {self.duty!r}")
+
+    @cached_property
+    def offset_array(self) -> np.ndarray:
+        """offsets as an array, built once (the scheduler reads them every tick)."""
+        return np.asarray(self.offsets)
 
     @property
     def stance_s(self) -> float:
@@ -100,7 +106,7 @@ class GaitScheduler:
 
     def _leg_phase(self, gait: Gait, cycle_start: float, t: float) -> np.ndarray:
         """Phase since each leg's stance start, in [0, 1)."""
-        return ((t - cycle_start) / gait.period - np.asarray(gait.offsets)) % 1.0
+        return ((t - cycle_start) / gait.period - gait.offset_array) % 1.0
 
     def contact(self, t: float) -> np.ndarray:
         """(n_legs,) bool: planned stance at time t."""
@@ -121,7 +127,7 @@ class GaitScheduler:
         caller has it already."""
         stance, progress = self.phases(t) if phases is None else phases
         g = self.gait
-        return np.where(stance, (1.0 - progress) * g.stance_s, (1.0 - progress) * g.swing_s)
+        return (1.0 - progress) * np.where(stance, g.stance_s, g.swing_s)
 
     def contact_table(self, t: float, dt: float, horizon: int) -> np.ndarray:
         """(horizon, n_legs) bool: planned stance at t, t + dt, ... (a pending switch is honoured)."""

@@ -12,6 +12,7 @@ MuJoCo for foot Jacobians (`mj_jacSite`) and bias forces, so nothing here knows 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -19,6 +20,18 @@ from locobench.controllers.options import check, check_each
 from locobench.controllers.srb import rotation_error
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import RobotState
+
+try:  # the LAPACK gufuncs behind np.linalg.solve / inv: the same results without ~5 us of checks a call
+    from numpy.linalg._umath_linalg import inv as _inv
+    from numpy.linalg._umath_linalg import solve as _solve
+
+    def _batched_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _solve(a, b, signature="dd->d")
+
+    def _batched_inv(a: np.ndarray) -> np.ndarray:
+        return _inv(a, signature="d->d")
+except ImportError:  # a numpy without them: the public functions
+    _batched_solve, _batched_inv = np.linalg.solve, np.linalg.inv
 
 
 @dataclass(frozen=True)
@@ -38,6 +51,15 @@ class SwingGains:
         check_each("swing gains", "kd", self.kd, 3, 0.0)
         check("swing gains", "kp_rot", self.kp_rot, 0.0)
         check("swing gains", "kd_rot", self.kd_rot, 0.0)
+
+    @cached_property
+    def kp_array(self) -> np.ndarray:
+        """kp as an array, built once (the swing PD runs every tick)."""
+        return np.asarray(self.kp)
+
+    @cached_property
+    def kd_array(self) -> np.ndarray:
+        return np.asarray(self.kd)
 
 
 def scale_into_limits(tau: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -73,12 +95,17 @@ class LegKinematics:
                              "are not supported by LegKinematics")
         dofs = np.array(leg_dofs)  # (legs, joints per leg)
         legs = np.arange(spec.n_legs)[:, None, None]
-        # fancy indices that gather every leg's Jacobian block and joint-space inertia in one step
-        self._jac_index = (legs, np.arange(self.rows)[None, :, None], dofs[:, None, :])
+        # fancy indices that gather every leg's Jacobian block and joint-space inertia in one step; the
+        # Jacobian's as flat indices in (leg, joint, row) order: one take() gives each leg's block in
+        # Fortran order, the layout a[:, idx] gives (J^T @ w then runs as it always has, to the bit)
+        jac_index = np.broadcast_arrays(legs, np.arange(self.rows)[None, :, None], dofs[:, None, :])
+        self._jac_take = np.ravel_multi_index(jac_index, self._jac.shape).transpose(0, 2, 1).copy()
         self._mass_index = (dofs[:, :, None], dofs[:, None, :])
         self._leg_jac = np.zeros((spec.n_legs, self.rows, dofs.shape[1]))
         self._bias = np.zeros((spec.n_legs, dofs.shape[1]))
         self._inertia: np.ndarray | None = None
+        self._inertia_reg = 1e-6 * np.eye(self.rows)
+        self._no_angular = np.zeros(self.rows - 3)
 
     def update(self, state: RobotState) -> None:
         """Kinematics, Jacobians and bias forces at the state (no contacts: the model has no ground)."""
@@ -93,8 +120,7 @@ class LegKinematics:
         for k, site in enumerate(spec.foot_site_ids):
             mujoco.mj_jacSite(self.model, d, self._jac[k, :3], self._jac[k, 3:], site)
         mujoco.mj_fullM(self.model, d, self._mass)
-        # each leg's block in Fortran order, the layout a[:, idx] gives: J^T @ w then runs as before, to the bit
-        self._leg_jac = np.ascontiguousarray(self._jac[self._jac_index].transpose(0, 2, 1)).transpose(0, 2, 1)
+        self._leg_jac = self._jac.take(self._jac_take).transpose(0, 2, 1)
         self._bias = d.qfrc_bias[self._mass_index[1][:, 0, :]]
         self._inertia = None  # computed for every leg at the first foot_inertia() of this state
 
@@ -102,8 +128,8 @@ class LegKinematics:
         """(rows, rows) inertia of the leg seen at its foot, the base held still: (J M^-1 J^T)^-1."""
         if self._inertia is None:  # all legs in one batched solve (per-leg calls cost more in numpy overhead)
             jac = self._leg_jac
-            mobility = jac @ np.linalg.solve(self._mass[self._mass_index], jac.transpose(0, 2, 1))
-            self._inertia = np.linalg.inv(mobility + 1e-6 * np.eye(self.rows))
+            mobility = jac @ _batched_solve(self._mass[self._mass_index], jac.transpose(0, 2, 1))
+            self._inertia = _batched_inv(mobility + self._inertia_reg)
         return self._inertia[leg]
 
     def com(self) -> np.ndarray:
@@ -146,8 +172,8 @@ class LegKinematics:
         """Cartesian PD toward (p_des, v_des) (world) plus the leg's bias torques, with the
         trajectory's acceleration a_des fed forward through the leg's inertia; flat feet also hold
         `rot_des` (default: level, at the base's heading)."""
-        force = (np.asarray(gains.kp) * (p_des - state.foot_pos[leg])
-                 + np.asarray(gains.kd) * (v_des - state.foot_vel[leg]))
+        force = (gains.kp_array * (p_des - state.foot_pos[leg])
+                 + gains.kd_array * (v_des - state.foot_vel[leg]))
         wrench = force
         if self.rows == 6:
             if rot_des is None:
@@ -159,5 +185,6 @@ class LegKinematics:
             omega = self._jac[leg, 3:] @ self.data.qvel
             wrench = np.concatenate([force, gains.kp_rot * err - gains.kd_rot * omega])
         if a_des is not None:  # the whole wrench that gives the foot a_des and no angular acceleration
-            wrench = wrench + self.foot_inertia(leg) @ np.concatenate([a_des, np.zeros(self.rows - 3)])
+            accel = a_des if self.rows == 3 else np.concatenate([a_des, self._no_angular])
+            wrench = wrench + self.foot_inertia(leg) @ accel
         return self.leg_jacobian(leg).T @ wrench + self.leg_bias(leg)

@@ -245,6 +245,7 @@ class SteppingStack:
         self._v_integral = np.zeros(2)
         self._queued_for: float | None = None
         self._forces = self._static_forces(np.ones(self.spec.n_legs, dtype=bool))
+        # (gains, x0, x_pred - x0, plan time, node dt, mu, fz_max, torsion_mu) of the last plan with gains
         self._feedback: tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float | None, float | None,
                               float | None] | None = None
         self._foothold_offsets: np.ndarray | None = None  # the last plan's, for the feet in swing
@@ -317,15 +318,15 @@ class SteppingStack:
         self._liftoff[lifted] = state.foot_pos[lifted]
         if stance.any():
             z = state.foot_pos[stance, 2] - self._site_height[stance]
-            self._ground_z = float(np.mean(z))
+            self._ground_z = float(z.sum() / z.shape[0])  # np.mean's sum and division, without its overhead
         self._was_stance = stance
 
     def desired(self, state: RobotState, command: Command) -> tuple[float, np.ndarray]:
         """Heading and the velocity the plan aims for (world): the command plus integral action on
         the heading-frame velocity error (unmodelled drag makes a pure MPC trail the command)."""
         yaw = state.yaw
-        v_cmd = np.array([command.vx, command.vy])
-        return yaw, rot_z(yaw) @ np.array([*(v_cmd + self._v_integral), 0.0])
+        integral_x, integral_y = self._v_integral.tolist()
+        return yaw, rot_z(yaw) @ np.array([command.vx + integral_x, command.vy + integral_y, 0.0])
 
     def _update_velocity_integral(self, state: RobotState, command: Command) -> None:
         cfg = self.config
@@ -433,8 +434,8 @@ class SteppingStack:
             self._forces = plan.forces
             self._foothold_offsets = plan.foothold_offsets
             if plan.gains is not None and plan.x_pred is not None:
-                self._feedback = (plan.gains, request.x0, plan.x_pred, state.time, request.dt, plan.mu, plan.fz_max,
-                                  plan.torsion_mu)
+                self._feedback = (plan.gains, request.x0, plan.x_pred - request.x0, state.time, request.dt, plan.mu,
+                                  plan.fz_max, plan.torsion_mu)
             else:
                 self._feedback = None
         else:  # counted, and answered by the weight shared over the feet on the ground
@@ -447,16 +448,18 @@ class SteppingStack:
         """The plan's forces, corrected by its feedback gains where it has them."""
         if self._feedback is None:
             return self._forces
-        gains, x0, x_pred, t_plan, dt, mu, fz_max, torsion_mu = self._feedback
+        gains, x0, x_step, t_plan, dt, mu, fz_max, torsion_mu = self._feedback
         frac = min(1.0, (state.time - t_plan) / dt)
-        error = self.srb_now(state) - (x0 + frac * (x_pred - x0))
+        error = self.srb_now(state) - (x0 + frac * x_step)
         error[2] = (error[2] + np.pi) % (2 * np.pi) - np.pi  # yaw: the short way round
         forces = self._forces + (gains @ error).reshape(self._forces.shape)
         forces[~stance] = 0.0
-        forces[:, 2] = np.clip(forces[:, 2], 0.0, np.inf if fz_max is None else fz_max)
+        # np.minimum / np.maximum: np.clip's values at a fifth of its cost
+        forces[:, 2] = np.maximum(forces[:, 2], 0.0) if fz_max is None else np.minimum(np.maximum(forces[:, 2], 0.0),
+                                                                                        fz_max)
         if mu is not None:  # per axis: the planners' friction pyramid, |f_x|, |f_y| <= mu fz
             limit = mu * forces[:, 2:3]
-            forces[:, :2] = np.clip(forces[:, :2], -limit, limit)
+            forces[:, :2] = np.minimum(np.maximum(forces[:, :2], -limit), limit)
         if forces.shape[1] == 6:
             self._bound_sole_moments(state, forces, torsion_mu)
         return forces
@@ -491,7 +494,8 @@ class SteppingStack:
                 tau[joints] = self.kin.swing_torque(i, state, p, np.array([0.0, 0.0, -cfg.reach_speed]), self._swing)
             else:
                 t = progress[i] * g.swing_s
-                target = footholds[i] - np.array([0.0, 0.0, cfg.touchdown_depth])
+                target = footholds[i].copy()
+                target[2] -= cfg.touchdown_depth
                 p, v, a = swing_point(self._liftoff[i], target, self._swing_height, g.swing_s, t)
                 tau[joints] = self.kin.swing_torque(i, state, p, v, self._swing, a_des=a)
         zeros = np.zeros(spec.n_joints)

@@ -22,16 +22,16 @@ def swing_point(start: np.ndarray, end: np.ndarray, apex: float, duration: float
     (world, 3-D) whose highest point is `apex` above the higher of the two."""
     u = t / duration
     s, ds, dds = _smooth(u)
-    pos = start + s * (end - start)
-    vel = ds / duration * (end - start)
-    acc = dds / duration**2 * (end - start)
-    top = max(start[2], end[2]) + apex
+    (x0, y0, z_start), (x1, y1, z_end) = start.tolist(), end.tolist()  # floats: numpy costs ~1 us an op on 3-vectors
+    dx, dy = x1 - x0, y1 - y0
+    top = max(z_start, z_end) + apex
     if u < 0.5:
-        z0, z1, w = start[2], top, 2 * u
+        z0, z1, w = z_start, top, 2 * u
     else:
-        z0, z1, w = top, end[2], 2 * u - 1
+        z0, z1, w = top, z_end, 2 * u - 1
     sz, dsz, ddsz = _smooth(w)
-    pos[2] = z0 + sz * (z1 - z0)
-    vel[2] = dsz * 2 / duration * (z1 - z0)
-    acc[2] = ddsz * 4 / duration**2 * (z1 - z0)
+    vel_scale, acc_scale = ds / duration, dds / duration**2
+    pos = np.array([x0 + s * dx, y0 + s * dy, z0 + sz * (z1 - z0)])
+    vel = np.array([vel_scale * dx, vel_scale * dy, dsz * 2 / duration * (z1 - z0)])
+    acc = np.array([acc_scale * dx, acc_scale * dy, ddsz * 4 / duration**2 * (z1 - z0)])
     return pos, vel, acc

@@ -42,6 +42,7 @@ MAX_COMMAND_LATENCY_S = 1.0
 STUMBLE_NORMAL_Z = 0.5  # a foot contact whose normal is within 60 deg of horizontal: the foot hit a riser
 FALL_HEIGHT_FRACTION = 0.5  # a fall: base height above the terrain under 50 % of nominal
 FALL_TILT_RAD = math.radians(60.0)  # ... or roll or pitch beyond 60 degrees
+_SITE = mujoco.mjtObj.mjOBJ_SITE  # looked up once: robot_state() passes it for every foot
 _SIN_TILT, _TAN_TILT = math.sin(FALL_TILT_RAD), math.tan(FALL_TILT_RAD)
 
 
@@ -693,7 +694,7 @@ class LocomotionCore:
         foot_vel = np.zeros((spec.n_legs, 3))
         vel6 = np.zeros(6)
         for k, s in enumerate(sites):
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, s, vel6, 0)
+            mujoco.mj_objectVelocity(m, d, _SITE, s, vel6, 0)
             foot_vel[k] = vel6[3:]
         force, contact = self._foot_forces(slot)
         foot_pos = d.site_xpos[sites].copy()

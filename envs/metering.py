@@ -26,6 +26,7 @@ import numpy as np
 from locobench.envs.motors import MotorEnvelope, heating_coefficient
 
 ON_BOUND_NM = 1e-6  # a torque this close to an envelope bound is on it
+_GEOM = mujoco.mjtObj.mjOBJ_GEOM  # looked up once: the meter passes it per foot in contact, every physics step
 SPAWN_SETTLE_S = 0.25
 
 
@@ -102,7 +103,7 @@ class ContactMeter:
         tau = d.actuator_force[self.actuators]
         if self._prev_dq is not None:
             low, high = self._envelope.bounds(self._prev_dq)
-            if np.any((tau <= low + ON_BOUND_NM) | (tau >= high - ON_BOUND_NM)):
+            if ((tau <= low + ON_BOUND_NM) | (tau >= high - ON_BOUND_NM)).any():
                 self.on_envelope += 1
             self.steps += 1
         self._prev_dq = d.qvel[self.dofs].copy()
@@ -110,7 +111,7 @@ class ContactMeter:
 
     def _contact_point_speed(self, d: mujoco.MjData, geom: int, point: np.ndarray) -> float:
         """Horizontal speed of the geom's material point at `point` (world): v + w x r (its x and y)."""
-        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_GEOM, geom, self._vel6, 0)
+        mujoco.mj_objectVelocity(self.model, d, _GEOM, geom, self._vel6, 0)
         w0, w1, w2, v0, v1, _ = self._vel6.tolist()
         c = d.geom_xpos[geom].tolist()
         r0, r1, r2 = point[0] - c[0], point[1] - c[1], point[2] - c[2]

@@ -153,10 +153,11 @@ class RobotSpec:
     def n_legs(self) -> int:
         return len(self.leg_names)
 
-    @property
-    def leg_joint_slices(self) -> list[slice]:
+    @cached_property
+    def leg_joint_slices(self) -> tuple[slice, ...]:
+        """Each leg's joints (in joint order); built once: controllers read it every tick."""
         k = self.n_joints // self.n_legs
-        return [slice(i * k, (i + 1) * k) for i in range(self.n_legs)]
+        return tuple(slice(i * k, (i + 1) * k) for i in range(self.n_legs))
 
     @cached_property
     def home_qpos(self) -> np.ndarray:
