@@ -146,43 +146,65 @@ def controller_cases(robots: list[str]) -> list[tuple[str, str, str]]:
             if c[0] in robots and (c[1] != "ppo" or shipped_policy(load_robot(c[0])).exists())]
 
 
-def bench_controller(robot: str, controller: str, scenario: str, repeats: int = 3) -> dict[str, float]:
-    """Solve and act() timings and the real-time factor of the whole loop (physics + control),
-    median over `repeats` episodes of `scenario`."""
+def _controller_run(robot: str, controller: str, scenario: str, seed: int) -> dict[str, float]:
+    """One episode's solve and act() timings and its real-time factor (physics + control)."""
     from locobench.controllers.registry import make_controller
     from locobench.eval.runner import run_episode
 
-    runs = []
+    ctrl = make_controller(controller, robot)  # built (and its C compiled) before the episode's clock starts
+    record = run_episode(robot, ctrl, scenario, seed=seed)
+    s = ctrl.stats
+    return {
+        "solve_ms_median": float(np.median(s.solve_ms)) if s.solve_ms else float("nan"),
+        "solve_ms_p95": float(np.percentile(s.solve_ms, 95)) if s.solve_ms else float("nan"),
+        "tick_act_ms_median": float(np.median(s.solve_tick_act_ms)) if s.solve_tick_act_ms else float("nan"),
+        "tick_act_ms_p95": (float(np.percentile(s.solve_tick_act_ms, 95)) if s.solve_tick_act_ms
+                            else float("nan")),
+        "act_ms_median": float(np.median(s.act_ms)),
+        "act_ms_p95": float(np.percentile(s.act_ms, 95)),
+        "real_time_factor": record["duration_s"] / record["wall_s"],
+        "success": float(record["success"]),
+    }
+
+
+def bench_controllers(cases: list[tuple[str, str, str]], repeats: int = 3) -> list[dict[str, float]]:
+    """Per (robot, controller, scenario) case: the medians over `repeats` episodes (seeds 0, 1, ...)
+    of its solve and act() timings and real-time factor, and the real-time factor's lowest and
+    highest episode.
+
+    The episodes run in rounds, round r being seed r of every case in turn: this machine's speed
+    drifts by up to 2x within minutes, and back-to-back repeats of one case put a slow spell on
+    that row alone, where rounds spread it over every row."""
+    runs: list[list[dict[str, float]]] = [[] for _ in cases]
     for seed in range(repeats):
-        ctrl = make_controller(controller, robot)
-        record = run_episode(robot, ctrl, scenario, seed=seed)
-        s = ctrl.stats
-        runs.append({
-            "solve_ms_median": float(np.median(s.solve_ms)) if s.solve_ms else float("nan"),
-            "solve_ms_p95": float(np.percentile(s.solve_ms, 95)) if s.solve_ms else float("nan"),
-            "tick_act_ms_median": float(np.median(s.solve_tick_act_ms)) if s.solve_tick_act_ms else float("nan"),
-            "tick_act_ms_p95": (float(np.percentile(s.solve_tick_act_ms, 95)) if s.solve_tick_act_ms
-                                else float("nan")),
-            "act_ms_median": float(np.median(s.act_ms)),
-            "act_ms_p95": float(np.percentile(s.act_ms, 95)),
-            "real_time_factor": record["duration_s"] / record["wall_s"],
-            "success": float(record["success"]),
-        })
-    return {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
+        for i, (robot, controller, scenario) in enumerate(cases):
+            runs[i].append(_controller_run(robot, controller, scenario, seed))
+    out = []
+    for case_runs in runs:
+        row = {k: float(np.median([r[k] for r in case_runs])) for k in case_runs[0]}
+        rtf = [r["real_time_factor"] for r in case_runs]
+        row["real_time_factor_low"], row["real_time_factor_high"] = min(rtf), max(rtf)
+        out.append(row)
+    return out
+
+
+def bench_controller(robot: str, controller: str, scenario: str, repeats: int = 3) -> dict[str, float]:
+    """bench_controllers for one case."""
+    return bench_controllers([(robot, controller, scenario)], repeats)[0]
 
 
 def controller_markdown(results: list[tuple[str, str, str, dict[str, float]]]) -> str:
     lines = [
         "| robot | controller | scenario | QP solve median ms | QP solve p95 ms | "
         "act() median / p95 at solve ticks, ms | act() median / p95 all ticks, ms | "
-        "real-time factor (physics + control) |",
+        "real-time factor (physics + control): median (lowest–highest episode) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for robot, controller, scenario, r in results:
+        rtf = f"{r['real_time_factor']:.1f} ({r['real_time_factor_low']:.1f}–{r['real_time_factor_high']:.1f})"
         lines.append(f"| {robot} | {controller} | `{scenario}` | {_ms(r['solve_ms_median'])} | "
                      f"{_ms(r['solve_ms_p95'])} | {_ms(r['tick_act_ms_median'])} / {_ms(r['tick_act_ms_p95'])} | "
-                     f"{r['act_ms_median']:.2f} / {r['act_ms_p95']:.2f} | "
-                     f"{r['real_time_factor']:.1f} |")
+                     f"{r['act_ms_median']:.2f} / {r['act_ms_p95']:.2f} | {rtf} |")
     return "\n".join(lines)
 
 

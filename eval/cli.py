@@ -141,7 +141,7 @@ def _at_least_one(flag: str, value: int) -> None:
 def _bench(args: argparse.Namespace) -> int:
     from locobench.envs.robots import load_robot
     from locobench.eval.bench import (
-        bench_controller,
+        bench_controllers,
         bench_markdown,
         bench_robot,
         bench_training,
@@ -163,8 +163,8 @@ def _bench(args: argparse.Namespace) -> int:
         parts.append(bench_markdown(results, args.num_envs))
     if "controllers" in args.what:
         cases = controller_cases(args.robot)
-        parts.append(controller_markdown([(r, c, s, bench_controller(r, c, s, repeats=min(args.repeats, 3)))
-                                          for r, c, s in cases]))
+        rows = bench_controllers(cases, repeats=min(args.repeats, 3))  # in rounds over the cases
+        parts.append(controller_markdown([(*case, row) for case, row in zip(cases, rows, strict=True)]))
     if "training" in args.what:
         runs = [(r, f, bench_training(r, f, num_envs=args.num_envs)) for r in args.robot for f in ("rsl_rl", "sb3")]
         parts.append(training_markdown(runs, args.num_envs))
