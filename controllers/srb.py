@@ -160,11 +160,13 @@ class SingleRigidBody:
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of two 3-vectors, as np.cross computes it (the same products and differences), at a
-    tenth of its cost: np.cross on 3-vectors took 25 us a call here, every control tick."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    """a x b of two 3-vectors, as np.cross computes it (the same products and differences), in
+    floats at a fraction of its cost: np.cross on 3-vectors took 25 us a call here, every control tick."""
+    (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def srb_state(rot: np.ndarray, com: np.ndarray, omega_world: np.ndarray, vel: np.ndarray) -> np.ndarray:
-    """The 13-vector from a pose, angular velocity (world) and CoM velocity."""
-    return np.concatenate([rpy_from_rot(rot), com, omega_world, vel, [-GRAVITY]])
+    """The 13-vector from a pose, angular velocity (world) and CoM velocity (one array built from
+    floats: the stack builds it every tick)."""
+    return np.array([*rpy_from_rot(rot).tolist(), *com.tolist(), *omega_world.tolist(), *vel.tolist(), -GRAVITY])

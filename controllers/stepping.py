@@ -472,11 +472,14 @@ class SteppingStack:
         c, s = np.cos(yaw), np.sin(yaw)
         fz = wrenches[:, 2]
         mx, my = wrenches[:, 3], wrenches[:, 4]
-        roll = np.clip(c * mx + s * my, -half[:, 1] * fz, half[:, 1] * fz)  # about the sole's x: the CoP's y
-        pitch = np.clip(-s * mx + c * my, -half[:, 0] * fz, half[:, 0] * fz)
+        # np.minimum(np.maximum(x, -b), b): np.clip's values at a fifth of its cost
+        width, length = half[:, 1] * fz, half[:, 0] * fz
+        roll = np.minimum(np.maximum(c * mx + s * my, -width), width)  # about the sole's x: the CoP's y
+        pitch = np.minimum(np.maximum(-s * mx + c * my, -length), length)
         wrenches[:, 3], wrenches[:, 4] = c * roll - s * pitch, s * roll + c * pitch
         if torsion_mu is not None:
-            wrenches[:, 5] = np.clip(wrenches[:, 5], -torsion_mu * fz, torsion_mu * fz)
+            torsion = torsion_mu * fz
+            wrenches[:, 5] = np.minimum(np.maximum(wrenches[:, 5], -torsion), torsion)
 
     def _leg_commands(self, state: RobotState, stance: np.ndarray, progress: np.ndarray,
                       footholds: np.ndarray) -> JointCommand:
