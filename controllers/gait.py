@@ -32,8 +32,11 @@ class Gait:
 
     @cached_property
     def offset_array(self) -> np.ndarray:
-        """offsets as an array, built once (the scheduler reads them every tick)."""
-        return np.asarray(self.offsets)
+        """offsets as a read-only array, built once (the scheduler reads them every tick; the
+        module's gaits are shared)."""
+        out = np.array(self.offsets, dtype=np.float64)
+        out.flags.writeable = False
+        return out
 
     @property
     def stance_s(self) -> float:

@@ -21,7 +21,10 @@ from locobench.controllers.srb import rotation_error
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import RobotState
 
-try:  # the LAPACK gufuncs behind np.linalg.solve / inv: the same results without ~5 us of checks a call
+# The LAPACK gufuncs behind np.linalg.solve / inv: the same results without ~5 us of checks a call.
+# Those checks include the LinAlgError on a singular matrix (here NaN and a warning instead); the
+# matrices below are positive definite (a mass-matrix block, and J M^-1 J^T + 1e-6 I).
+try:
     from numpy.linalg._umath_linalg import inv as _inv
     from numpy.linalg._umath_linalg import solve as _solve
 
@@ -54,12 +57,18 @@ class SwingGains:
 
     @cached_property
     def kp_array(self) -> np.ndarray:
-        """kp as an array, built once (the swing PD runs every tick)."""
-        return np.asarray(self.kp)
+        """kp as a read-only array, built once (the swing PD runs every tick)."""
+        return _read_only(self.kp)
 
     @cached_property
     def kd_array(self) -> np.ndarray:
-        return np.asarray(self.kd)
+        return _read_only(self.kd)
+
+
+def _read_only(values: tuple[float, ...]) -> np.ndarray:
+    out = np.array(values, dtype=np.float64)
+    out.flags.writeable = False  # shared by every controller with these gains
+    return out
 
 
 def scale_into_limits(tau: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:

@@ -76,7 +76,10 @@ class MotorEnvelope:
 
     @cached_property
     def _negated(self) -> tuple[np.ndarray, np.ndarray]:
-        return -self.limit, -self.vmax
+        negated = -self.limit, -self.vmax
+        for array in negated:
+            array.flags.writeable = False
+        return negated
 
 
 def heating_coefficient(model: mujoco.MjModel, actuators: np.ndarray) -> np.ndarray:

@@ -117,8 +117,9 @@ def test_corrected_sole_moments_keep_the_centre_of_pressure_in_the_sole():
     state.foot_rot = rot @ state.foot_rot
     stack.reset(spec, state)
     stack.act(state, env.command)
-    stack._feedback = (stack._feedback[0], stack._feedback[1] + np.r_[0.1, -0.1, 0.1, np.zeros(10)],
-                       *stack._feedback[2:])  # the plan started from another attitude: a large error now
+    gains, x0, x_step, *rest = stack._feedback  # x_step: the plan's x_pred - x0
+    moved = np.r_[0.1, -0.1, 0.1, np.zeros(10)]  # the plan started from another attitude: a large error now
+    stack._feedback = (gains, x0 + moved, x_step - moved, *rest)
     wrench = stack._forces_now(state, np.ones(2, bool))
     half = spec.foot_size[:, :2]
     yaw = np.arctan2(state.foot_rot[:, 1, 0], state.foot_rot[:, 0, 0])
