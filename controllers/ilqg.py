@@ -214,14 +214,14 @@ def _functions(mass: float, inertia: tuple[float, ...], n_feet: int, flat: bool,
         return ca.vertcat(model.step_fn(x[:N_CENTROIDAL], u, moved, dt), *offsets)
 
     params = [feet, yaw, land, dt] if footholds else [feet, yaw, dt]
+    suffix = "_footholds" if footholds else ""  # one compiled library per variant
     x_next = step(x, v)
-    node = ca.Function("ilqg_node" + ("_footholds" if footholds else ""), [x, v, *params],
+    node = ca.Function("ilqg_node" + suffix, [x, v, *params],
                        [x_next, ca.jacobian(x_next, x), ca.jacobian(x_next, v)])
     u = box.forces(v[: box.n_input], yaw)
-    inputs = ca.Function("ilqg_inputs" + ("_footholds" if footholds else ""), [v, yaw], [u, ca.jacobian(u, v)])
+    inputs = ca.Function("ilqg_inputs" + suffix, [v, yaw], [u, ca.jacobian(u, v)])
     vh = ca.fmin(ca.fmax(v + alpha * k + ca.reshape(gains, m, n) @ (xh - x), lower), upper)
-    closed = ca.Function("ilqg_closed" + ("_footholds" if footholds else ""),
-                         [xh, x, v, k, gains, lower, upper, *params[:-1], alpha, dt],
+    closed = ca.Function("ilqg_closed" + suffix, [xh, x, v, k, gains, lower, upper, *params[:-1], alpha, dt],
                          [step(xh, vh), vh])
     forces = ca.SX.sym("u", box.n_input)
     symbolic = ca.Function("ilqg_step", [x, v, forces, feet, land, dt], [step(x, v, forces)])
@@ -445,8 +445,7 @@ class ILQGPlanner:
                                       self.state_weights, cfg.r_weight)
         xs, vs = open_loop(problem, x0, self._first_guess(request, problem.u_ref))
         sol = self._nlp.solve(x0, problem.x_ref[1:], problem.u_ref, problem.feet, problem.yaw, problem.land.T,
-                              problem.ratio,
-                              cfg.mpc_dt, problem.lower, problem.upper, (xs[1:], vs))
+                              problem.ratio, cfg.mpc_dt, problem.lower, problem.upper, (xs[1:], vs))
         self.last = sol
         self.stats.solver_iterations.append(sol.iterations)
         self.stats.solve_ms.append((time.perf_counter() - t0) * 1e3)

@@ -454,9 +454,8 @@ class SteppingStack:
         error[2] = (error[2] + np.pi) % (2 * np.pi) - np.pi  # yaw: the short way round
         forces = self._forces + (gains @ error).reshape(self._forces.shape)
         forces[~stance] = 0.0
-        # np.minimum / np.maximum: np.clip's values at a fifth of its cost
-        forces[:, 2] = np.maximum(forces[:, 2], 0.0) if fz_max is None else np.minimum(np.maximum(forces[:, 2], 0.0),
-                                                                                        fz_max)
+        fz = np.maximum(forces[:, 2], 0.0)  # np.minimum / np.maximum: np.clip's values at a fifth of its cost
+        forces[:, 2] = fz if fz_max is None else np.minimum(fz, fz_max)
         if mu is not None:  # per axis: the planners' friction pyramid, |f_x|, |f_y| <= mu fz
             limit = mu * forces[:, 2:3]
             forces[:, :2] = np.minimum(np.maximum(forces[:, :2], -limit), limit)
