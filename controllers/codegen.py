@@ -78,17 +78,22 @@ def compiled(fn: ca.Function) -> ca.Function:
 
 class BufferedFunction:
     """`fn` called on numpy arrays through its buffer: dense inputs (scalars broadcast), dense
-    outputs (column-major, as CasADi stores them; sparse outputs scattered into zeros)."""
+    outputs (column-major, as CasADi stores them; sparse outputs scattered into zeros). A sparse
+    input is set by its nonzeros, in CasADi's (column-major) order."""
 
     def __init__(self, fn: ca.Function):
         self.fn = fn
         self._buf, self._eval = fn.buffer()
-        self._inputs = []
+        self._inputs, self._flat = [], []
         for i in range(fn.n_in()):
-            if not fn.sparsity_in(i).is_dense():
-                raise ValueError(f"BufferedFunction: input {i} of {fn.name()} is sparse")
-            self._inputs.append(np.zeros(fn.sparsity_in(i).shape, order="F"))
-            self._buf.set_arg(i, memoryview(self._inputs[-1].T))  # the transpose: C-contiguous, same bytes
+            sp = fn.sparsity_in(i)
+            if sp.is_dense():
+                self._inputs.append(np.zeros(sp.shape, order="F"))
+                self._flat.append(self._inputs[-1].T.reshape(-1))  # the transpose: C-contiguous, same bytes
+            else:
+                self._inputs.append(np.zeros(sp.nnz()))
+                self._flat.append(self._inputs[-1])
+            self._buf.set_arg(i, memoryview(self._flat[-1]))
         self._outputs, self._scatter = [], []
         self._shapes = [fn.sparsity_out(i).shape for i in range(fn.n_out())]
         for i in range(fn.n_out()):
@@ -115,7 +120,13 @@ class BufferedFunction:
         elif value.ndim == 1 and value.size == dst.size and 1 in dst.shape:  # a vector for a column or row
             dst[...] = value.reshape(dst.shape)
         else:
-            raise ValueError(f"{self.fn.name()}: input {i} has shape {value.shape}, expected {dst.shape}")
+            what = "" if self.fn.sparsity_in(i).is_dense() else " (its nonzeros)"
+            raise ValueError(f"{self.fn.name()}: input {i} has shape {value.shape}, expected {dst.shape}{what}")
+
+    def buffer(self, i: int) -> np.ndarray:
+        """Input i's storage as CasADi reads it (its nonzeros, column-major), to be written in place:
+        `np.take(x, index, out=f.buffer(i))` gathers an input without a temporary."""
+        return self._flat[i]
 
     def run(self, outputs: tuple[int, ...] | None = None) -> list[np.ndarray]:
         """Evaluate on the inputs set; the outputs (those listed, or all) as dense numpy arrays."""

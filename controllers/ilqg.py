@@ -55,7 +55,14 @@ import numpy as np
 from locobench.controllers.centroidal import N_CENTROIDAL, CentroidalModel
 from locobench.controllers.centroidal_nlp import CentroidalNLP
 from locobench.controllers.codegen import BufferedFunction, compiled
-from locobench.controllers.ilqg_solver import CompiledBackwardPass, ILQGSettings, Quadratic, ilqg, open_loop
+from locobench.controllers.ilqg_solver import (
+    CompiledBackwardPass,
+    ILQGSettings,
+    Quadratic,
+    Structure,
+    ilqg,
+    open_loop,
+)
 from locobench.controllers.mpc_qp import PlannerSettings
 from locobench.controllers.options import check
 from locobench.controllers.srb import GRAVITY, RigidBodyParams
@@ -185,6 +192,7 @@ class PlanFunctions:
     n_state: int
     n_control: int
     footholds: bool
+    structure: Structure  # what the backward pass can skip: A and B as the node's Jacobians, the cost's as quadratize's
 
 
 @functools.lru_cache(maxsize=16)
@@ -225,9 +233,23 @@ def _functions(mass: float, inertia: tuple[float, ...], n_feet: int, flat: bool,
                          [step(xh, vh), vh])
     forces = ca.SX.sym("u", box.n_input)
     symbolic = ca.Function("ilqg_step", [x, v, forces, feet, land, dt], [step(x, v, forces)])
+    structure = _cost_structure(node, inputs, n, m)
     if codegen:
         node, inputs, closed = compiled(node), compiled(inputs), compiled(closed)
-    return PlanFunctions(model, box, node, inputs, closed, symbolic, n, m, footholds)
+    return PlanFunctions(model, box, node, inputs, closed, symbolic, n, m, footholds, structure)
+
+
+def _cost_structure(node: ca.Function, inputs: ca.Function, n: int, m: int) -> Structure:
+    """Where the plan's derivatives can be nonzero: A and B where the node's Jacobians are
+    (structurally), l_xx diagonal (the state weights), l_uu = 2 r g'g + diagonal (g = du/dw, one
+    block per foot) and no l_ux (CentroidalTrajectory.quadratize)."""
+
+    def pattern(sp: ca.Sparsity) -> np.ndarray:
+        return np.array(ca.DM(sp, 1)) != 0
+
+    g = pattern(inputs.sparsity_out(1)).astype(np.float64)
+    return Structure.of(pattern(node.sparsity_out(1)), pattern(node.sparsity_out(2)), np.eye(n, dtype=bool),
+                        ((g.T @ g) != 0) | np.eye(m, dtype=bool), np.zeros((m, n), dtype=bool))
 
 
 class CentroidalTrajectory:
@@ -341,7 +363,8 @@ class ILQGPlanner:
         self.node = BufferedFunction(f.node.map(config.horizon))
         self.inputs = BufferedFunction(f.inputs.map(config.horizon))
         self.closed = BufferedFunction(f.closed.mapaccum(config.horizon))
-        self.backward = CompiledBackwardPass(f.n_state, f.n_control, config.horizon, config.codegen)
+        self.backward = CompiledBackwardPass(f.n_state, f.n_control, config.horizon, config.codegen,
+                                             structure=f.structure)
         half = spec.foot_size[0] if flat else np.zeros(3)
         self.sole = (float(half[0]), float(half[1]))  # half length, half width
         per = self.box.per_foot

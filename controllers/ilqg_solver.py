@@ -23,12 +23,15 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import casadi as ca
 import numpy as np
 from locobench.controllers.options import check
 from scipy.linalg import lapack
+
+if TYPE_CHECKING:
+    from locobench.controllers.codegen import BufferedFunction
 
 
 @dataclass(frozen=True)
@@ -224,24 +227,74 @@ def backward_pass(A: np.ndarray, B: np.ndarray, quad: Quadratic, us: np.ndarray,
     return k, K, dV
 
 
-def _riccati_node(n: int, m: int) -> ca.Function:
-    """One node of the backward pass for a given active set, symbolic: (V_x, V_xx) at t+1, A, B, the
-    cost terms, mu, the free-control mask and the steps of the held controls -> (V_x, V_xx) at t,
-    k, K, dV, and the smallest Cholesky pivot of Q_uu + mu I over the free controls (<= 0: not
-    positive definite). A held control (at a bound, or with bounds that meet) takes its given step
-    and no gains, as box_qp's clamped ones; the free ones minimise Q given it."""
-    vx, vxx = ca.SX.sym("vx", n), ca.SX.sym("vxx", n, n)
-    a, b = ca.SX.sym("a", n, n), ca.SX.sym("b", n, m)
-    lx, lxx, lu, luu, lux = (ca.SX.sym("lx", n), ca.SX.sym("lxx", n, n), ca.SX.sym("lu", m), ca.SX.sym("luu", m, m),
-                             ca.SX.sym("lux", m, n))
-    mu, mask, held = ca.SX.sym("mu"), ca.SX.sym("mask", m), ca.SX.sym("held", m)
-    qx, qu = lx + a.T @ vx, lu + b.T @ vx
-    qxx, qux, quu = lxx + a.T @ vxx @ a, lux + b.T @ vxx @ a, luu + b.T @ vxx @ b
-    quu = 0.5 * (quu + quu.T)
-    k_held = (1 - mask) * held
-    # Q_uu + mu I on the free controls, the identity on the held ones; their right-hand sides zeroed
+Mask = tuple[tuple[bool, ...], ...]
+
+
+def _mask(x: np.ndarray) -> Mask:
+    return tuple(tuple(row) for row in np.asarray(x, dtype=bool).tolist())
+
+
+@dataclass(frozen=True)
+class Structure:
+    """Where a problem's A, B, l_xx, l_uu and l_ux can be nonzero, the same at every node: the
+    compiled backward pass leaves out the products with the other entries, which it never reads
+    (they must be exactly 0). Leaving out a product with an exact zero changes no bit of the
+    result, only the work: a centroidal model's RK4 Jacobians A and B are 56 % and 64-78 % filled, its cost's
+    l_xx is diagonal, l_uu block-diagonal per foot and l_ux zero. Masks as tuples, so that one
+    compiled pass serves every planner with the same structure."""
+
+    a: Mask  # (n, n)
+    b: Mask  # (n, m)
+    lxx: Mask  # (n, n)
+    luu: Mask  # (m, m)
+    lux: Mask  # (m, n)
+
+    @classmethod
+    def of(cls, a: np.ndarray, b: np.ndarray, lxx: np.ndarray, luu: np.ndarray, lux: np.ndarray) -> Structure:
+        """From boolean arrays (True: may be nonzero)."""
+        n, m = np.shape(b)
+        for name, x, shape in (("a", a, (n, n)), ("lxx", lxx, (n, n)), ("luu", luu, (m, m)), ("lux", lux, (m, n))):
+            if np.shape(x) != shape:
+                raise ValueError(f"Structure: {name} must have shape {shape} (b is {(n, m)}), got {np.shape(x)}")
+        return cls(_mask(a), _mask(b), _mask(lxx), _mask(luu), _mask(lux))
+
+    @classmethod
+    def dense(cls, n: int, m: int) -> Structure:
+        """Every entry may be nonzero."""
+        return cls.of(np.ones((n, n)), np.ones((n, m)), np.ones((n, n)), np.ones((m, m)), np.ones((m, n)))
+
+    @property
+    def n(self) -> int:
+        return len(self.b)
+
+    @property
+    def m(self) -> int:
+        return len(self.b[0])
+
+
+def _sparsity(mask: Mask) -> ca.Sparsity:
+    rows, cols = np.nonzero(np.array(mask, dtype=bool).reshape(len(mask), -1))
+    return ca.Sparsity.triplet(len(mask), len(mask[0]), rows.tolist(), cols.tolist())
+
+
+def _gather_index(mask: Mask, n_nodes: int) -> np.ndarray:
+    """Flat indices into an (N, r, c) C-ordered array of per-node matrices that give the nonzeros of
+    the fold's input: the nodes last to first, each node's mask entries in column-major order."""
+    m = np.array(mask, dtype=bool).reshape(len(mask), -1)
+    r, c = m.shape
+    cols, rows = np.nonzero(m.T)  # column-major: by column, then row
+    node = np.arange(n_nodes - 1, -1, -1)[:, None]
+    return (node * (r * c) + rows * c + cols).ravel()
+
+
+def _masked_solve(quu: ca.SX, mu: ca.SX, mask: ca.SX, qu: ca.SX, k_held: ca.SX,
+                  qux: ca.SX | None) -> tuple[ca.SX, ca.SX | None, list[ca.SX]]:
+    """(k, K, Cholesky pivots) of Q given the held controls' steps k_held (mask 0): Q_uu + mu I on
+    the free controls, the identity on the held ones, their right-hand sides zeroed, by Cholesky
+    and substitution; K only where qux is given."""
+    m = quu.shape[0]
     h = ca.diag(mask) @ (quu + mu * ca.SX.eye(m)) @ ca.diag(mask) + ca.diag(1 - mask)
-    rhs = ca.diag(mask) @ ca.horzcat(-(qu + quu @ k_held), -qux)
+    rhs = ca.diag(mask) @ (-(qu + quu @ k_held) if qux is None else ca.horzcat(-(qu + quu @ k_held), -qux))
     low = ca.SX(m, m)  # Cholesky h = L L' (structurally lower triangular: the solves below substitute)
     pivots = []
     for j in range(m):
@@ -251,7 +304,50 @@ def _riccati_node(n: int, m: int) -> ca.Function:
         for i in range(j + 1, m):
             low[i, j] = (h[i, j] - (ca.dot(low[i, :j].T, low[j, :j].T) if j else 0)) / low[j, j]
     sol = ca.solve(low.T, ca.solve(low, rhs))
-    k, K = sol[:, 0] + k_held, sol[:, 1:]
+    return sol[:, 0] + k_held, (None if qux is None else sol[:, 1:]), pivots
+
+
+def _riccati_node(structure: Structure, local_iterations: int = 0) -> ca.Function:
+    """One node of the backward pass, symbolic: (V_x, V_xx) at t+1, A, B, the cost terms (A, B,
+    l_xx, l_uu, l_ux sparse as `structure` says), mu, the box of the step k (low, high) and a first
+    active set (held: 1 for a control held at a bound, at_low: 1 where that bound is low) ->
+    (V_x, V_xx) at t, k, K, dV, the smallest Cholesky pivot of Q_uu + mu I over the free controls
+    (<= 0: not positive definite), the box QP's gradient at k and the active set used.
+
+    A held control takes the step to its bound and no gains, as box_qp's clamped ones; the free
+    ones minimise Q given it. Before the final solve, `local_iterations` times, the node updates its
+    own active set as CompiledBackwardPass's loop does the whole horizon's (hold a control whose step
+    left the box, free a held one whose gradient points inside), from k alone (without K and V:
+    each about a tenth of a pass): where the bounds bind, one pass then finds what took the loop
+    several. The final
+    solve is the same arithmetic whatever the iterations did, so a given active set gives the same
+    bits."""
+    st = structure
+    n, m = st.n, st.m
+    vx, vxx = ca.SX.sym("vx", n), ca.SX.sym("vxx", n, n)
+    a, b = ca.SX.sym("a", _sparsity(st.a)), ca.SX.sym("b", _sparsity(st.b))
+    lx, lxx, lu, luu, lux = (ca.SX.sym("lx", n), ca.SX.sym("lxx", _sparsity(st.lxx)), ca.SX.sym("lu", m),
+                             ca.SX.sym("luu", _sparsity(st.luu)), ca.SX.sym("lux", _sparsity(st.lux)))
+    mu, low, high = ca.SX.sym("mu"), ca.SX.sym("low", m), ca.SX.sym("high", m)
+    held_in, at_low_in = ca.SX.sym("held", m), ca.SX.sym("at_low", m)
+    qx, qu = lx + a.T @ vx, lu + b.T @ vx
+    qxx, qux, quu = lxx + a.T @ vxx @ a, lux + b.T @ vxx @ a, luu + b.T @ vxx @ b
+    quu = 0.5 * (quu + quu.T)
+    regularised = quu + mu * ca.SX.eye(m)
+    fixed = high - low <= 0  # bounds that meet: always held (the caller holds them at low)
+    held, at_low = held_in, at_low_in
+
+    def step_of_held(held: ca.SX, at_low: ca.SX) -> ca.SX:  # selections, not products: a bound may be infinite
+        return ca.if_else(held, ca.if_else(at_low, low, high), 0.0)
+
+    for _ in range(local_iterations):
+        k, _, _ = _masked_solve(quu, mu, 1 - held, qu, step_of_held(held, at_low), None)
+        grad = qu + regularised @ k
+        below, above = k < low - 1e-12, k > high + 1e-12
+        pulled_in = held * (1 - fixed) * (at_low * (grad < 0) + (1 - at_low) * (grad > 0))
+        held = ca.fmax(ca.fmax(held * (1 - pulled_in), below), above)
+        at_low = below + (1 - below) * (1 - above) * at_low
+    k, K, pivots = _masked_solve(quu, mu, 1 - held, qu, step_of_held(held, at_low), qux)
     vx_new = qx + K.T @ quu @ k + K.T @ qu + qux.T @ k
     vxx_new = qxx + K.T @ quu @ K + K.T @ qux + qux.T @ K
     vxx_new = 0.5 * (vxx_new + vxx_new.T)
@@ -259,17 +355,17 @@ def _riccati_node(n: int, m: int) -> ca.Function:
     pivot = pivots[0]
     for d in pivots[1:]:
         pivot = ca.fmin(pivot, d)
-    grad = qu + (quu + mu * ca.SX.eye(m)) @ k  # the box QP's gradient at k: its sign tells a held control's side
-    return ca.Function("riccati_node", [vx, vxx, a, b, lx, lxx, lu, luu, lux, mu, mask, held],
-                       [vx_new, vxx_new, k, K, d_v, pivot, grad])
+    grad = qu + regularised @ k  # the box QP's gradient at k: its sign tells a held control's side
+    return ca.Function("riccati_node", [vx, vxx, a, b, lx, lxx, lu, luu, lux, mu, low, high, held_in, at_low_in],
+                       [vx_new, vxx_new, k, K, d_v, pivot, grad, held, at_low])
 
 
 @functools.lru_cache(maxsize=8)
-def _riccati_function(n: int, m: int, codegen: bool) -> ca.Function:
-    """_riccati_node, compiled (controllers/codegen.py) where asked: once per size and process."""
+def _riccati_function(structure: Structure, local_iterations: int, codegen: bool) -> ca.Function:
+    """_riccati_node, compiled (controllers/codegen.py) where asked: once per structure and process."""
     from locobench.controllers.codegen import compiled
 
-    node = _riccati_node(n, m)
+    node = _riccati_node(structure, local_iterations)
     return compiled(node) if codegen else node
 
 
@@ -288,15 +384,45 @@ class CompiledBackwardPass:
     Q_uu + mu I is positive definite (ilqg's centroidal problem: Gauss-Newton, and the ratio term on
     every control) the box QP's KKT point is unique, so the answer does not depend on the start,
     only the number of passes does; where it is indefinite on controls a warm start holds, a pass
-    from it can succeed where one from nothing held would have handed over to the box QPs."""
+    from it can succeed where one from nothing held would have handed over to the box QPs.
 
-    def __init__(self, n: int, m: int, horizon: int, codegen: bool = True, attempts: int = 8):
+    **Where bounds keep changing, the nodes settle their own** (`local_iterations`, see
+    _riccati_node): a biped's centre-of-pressure and friction bounds took 3.0 passes a call, and
+    take 1.0 with two local iterations, at a fifth more work per pass. A call uses that fold when
+    the previous one needed it (more than one pass, or a node that changed its active set), else
+    the plain one (a trot's quadruped: 1.0 passes). Either gives the same bits for a given final
+    active set.
+
+    `structure` (default dense) says which entries of A, B and the cost's second derivatives can
+    be nonzero: the fold reads only those."""
+
+    def __init__(self, n: int, m: int, horizon: int, codegen: bool = True, attempts: int = 8,
+                 structure: Structure | None = None, local_iterations: int = 2):
+        structure = Structure.dense(n, m) if structure is None else structure
+        if (structure.n, structure.m) != (n, m):
+            raise ValueError(f"CompiledBackwardPass: structure is for n={structure.n}, m={structure.m}, "
+                             f"not n={n}, m={m}")
+        if local_iterations < 0:
+            raise ValueError(f"CompiledBackwardPass: local_iterations must be >= 0, got {local_iterations}")
+        self.n, self.m, self.horizon, self.attempts = n, m, horizon, attempts
+
+        self._structure, self._codegen = structure, codegen
+        # both built now, so that no compile falls inside a timed run
+        self._plain = self._fold(0)
+        self._settling = self._fold(local_iterations) if local_iterations else self._plain
+        self._use_settling = False  # the last call needed the nodes to settle their active sets
+        # per input 2..8 (A, B, l_x, l_xx, l_u, l_uu, l_ux): where the fold's nonzeros sit in the problem's arrays
+        self._gather = [_gather_index(mask, horizon) for mask in
+                        (structure.a, structure.b, ((True,),) * n, structure.lxx, ((True,),) * m, structure.luu,
+                         structure.lux)]
+        self._active: tuple[np.ndarray, np.ndarray] | None = None  # (held, at_low) the last call ended with
+        self.passes = 0  # the last call's (for benchmarks and tests)
+
+    def _fold(self, local_iterations: int) -> BufferedFunction:
         from locobench.controllers.codegen import BufferedFunction
 
-        self.n, self.m, self.horizon, self.attempts = n, m, horizon, attempts
-        node = _riccati_function(n, m, codegen)
-        self._fold = BufferedFunction(node.mapaccum("riccati", horizon, 2))  # (V_x, V_xx) carried node to node
-        self._active: tuple[np.ndarray, np.ndarray] | None = None  # (held, at_low) the last call ended with
+        node = _riccati_function(self._structure, local_iterations, self._codegen)
+        return BufferedFunction(node.mapaccum("riccati", self.horizon, 2))  # (V_x, V_xx) carried node to node
 
     def forget(self) -> None:
         """Start the next call with no control held."""
@@ -313,45 +439,57 @@ class CompiledBackwardPass:
         index = np.minimum(np.arange(self.horizon) + nodes, self.horizon - 1)
         self._active = (self._active[0][index], self._active[1][index])
 
+    def _load(self, fold: BufferedFunction, A: np.ndarray, B: np.ndarray, quad: Quadratic, mu: float, low: np.ndarray,
+              high: np.ndarray) -> None:
+        """What every pass shares. The per-node inputs go straight into the fold's buffers: nodes last
+        to first, nonzeros only (l_x, l_xx: nodes 0..N-1)."""
+        rev = slice(None, None, -1)
+        fold.set(0, quad.lx[-1])
+        fold.set(1, quad.lxx[-1])
+        for i, (value, index) in enumerate(zip((A, B, quad.lx, quad.lxx, quad.lu, quad.luu, quad.lux), self._gather,
+                                               strict=True), start=2):
+            np.take(value, index, out=fold.buffer(i), mode="clip")  # "clip": no buffering (the indices are valid)
+        fold.set(9, mu)
+        fold.set(10, low[rev].T)
+        fold.set(11, high[rev].T)
+
     def __call__(self, A: np.ndarray, B: np.ndarray, quad: Quadratic, us: np.ndarray, lower: np.ndarray,
                  upper: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         n, m, h = self.n, self.m, self.horizon
         rev = slice(None, None, -1)  # the fold runs from the last node to the first
-
-        def cols(x: np.ndarray) -> np.ndarray:  # (N, r, c) per node -> (r, N * c), column blocks as CasADi maps
-            x = x[rev]
-            return x.transpose(1, 0, 2).reshape(x.shape[1], -1)
-
-        fold = self._fold
-        for i, value in enumerate((quad.lx[-1], quad.lxx[-1], cols(A), cols(B), quad.lx[:-1][rev].T,
-                                   cols(quad.lxx[:-1]), quad.lu[rev].T, cols(quad.luu), cols(quad.lux), mu)):
-            fold.set(i, value)  # what every pass shares; each sets the free mask and the held steps
         low, high = lower - us, upper - us  # the box of the step k
+        fold = self._settling if self._use_settling else self._plain
+        self._load(fold, A, B, quad, mu, low, high)
         fixed = ~(lower < upper)
         if self._active is None:
             held, at_low = fixed.copy(), np.zeros_like(fixed)
         else:
             held, at_low = self._active[0] | fixed, self._active[1] | fixed
-        # the step that lands a held control on its bound (where the bounds meet, on both)
-        held_at = np.where(held, np.where(at_low, low, high), 0.0)
-        for _ in range(self.attempts):
-            fold.set(10, (~held)[rev].T)
-            fold.set(11, held_at[rev].T)
-            k, K, d_v, pivot, grad = fold.run((2, 3, 4, 5, 6))
+        for attempt in range(self.attempts):
+            self.passes = attempt + 1
+            fold.set(12, held[rev].T)
+            fold.set(13, at_low[rev].T)
+            k, K, d_v, pivot, grad, held_used, at_low_used = fold.run((2, 3, 4, 5, 6, 7, 8))
             if not np.all(pivot > 0.0):
                 return None
             k, grad = k.T[rev], grad.T[rev]
+            settled = not np.array_equal(held_used.T[rev] > 0.5, held)  # a node changed its own active set
+            held, at_low = held_used.T[rev] > 0.5, at_low_used.T[rev] > 0.5
             below, above = k < low - 1e-12, k > high + 1e-12
             # held controls whose gradient says the optimum would move them back inside
             pulled_in = held & ~fixed & np.where(at_low, grad < 0.0, grad > 0.0)
             if not (below.any() or above.any() or pulled_in.any()):  # box_qp's answer: the KKT point
                 self._active = (held & ~fixed, at_low & ~fixed)
+                self._use_settling = attempt > 0 or settled
                 return k, K.reshape(m, h, n).transpose(1, 0, 2)[rev], d_v.sum(axis=1)
             # free those and hold the crossed ones, in one pass
             held = (held & ~pulled_in) | below | above
             at_low = np.where(below, True, np.where(above, False, at_low))
-            held_at = np.where(below, low, np.where(above, high, held_at))
+            if fold is not self._settling:  # the bounds bind where they did not: let the nodes settle them
+                fold = self._settling
+                self._load(fold, A, B, quad, mu, low, high)
         self._active = None
+        self._use_settling = True
         return None
 
 

@@ -196,6 +196,7 @@ class SteppingStack:
         self.flat_feet = spec.foot_type == "flat"
         # each foot site's height above the ground it stands on: the sphere's radius, or 0 for soles
         self._site_height = np.zeros(spec.n_legs) if self.flat_feet else spec.foot_size[:, 0].copy()
+        self._sole_half = [(float(h[0]), float(h[1])) for h in spec.foot_size]  # per foot: half length, half width
         self.srb = SingleRigidBody(RigidBodyParams.from_spec(spec), spec.n_legs, wrench_feet=self.flat_feet)
         self.per_foot = self.srb.per_foot
         self._use_gait(cfg.gait or self.profile.default_gait)  # an unknown gait is named here
@@ -445,40 +446,47 @@ class SteppingStack:
             self._foothold_offsets = None
 
     def _forces_now(self, state: RobotState, stance: np.ndarray) -> np.ndarray:
-        """The plan's forces, corrected by its feedback gains where it has them."""
+        """The plan's forces, corrected by its feedback gains where it has them, and bounded again:
+        normal force within [0, fz_max], the friction pyramid |f_x|, |f_y| <= mu fz, and (flat feet)
+        the sole's moments (_bound_sole_moments). Per foot in floats: min/max on floats give
+        np.minimum/np.maximum's values, at a fraction of their cost every tick."""
         if self._feedback is None:
             return self._forces
         gains, x0, x_step, t_plan, dt, mu, fz_max, torsion_mu = self._feedback
         frac = min(1.0, (state.time - t_plan) / dt)
         error = self.srb_now(state) - (x0 + frac * x_step)
         error[2] = (error[2] + np.pi) % (2 * np.pi) - np.pi  # yaw: the short way round
-        forces = self._forces + (gains @ error).reshape(self._forces.shape)
-        forces[~stance] = 0.0
-        fz = np.maximum(forces[:, 2], 0.0)  # np.minimum / np.maximum: np.clip's values at a fifth of its cost
-        forces[:, 2] = fz if fz_max is None else np.minimum(fz, fz_max)
-        if mu is not None:  # per axis: the planners' friction pyramid, |f_x|, |f_y| <= mu fz
-            limit = mu * forces[:, 2:3]
-            forces[:, :2] = np.minimum(np.maximum(forces[:, :2], -limit), limit)
-        if forces.shape[1] == 6:
-            self._bound_sole_moments(state, forces, torsion_mu)
-        return forces
+        rows = (self._forces + (gains @ error).reshape(self._forces.shape)).tolist()
+        per = len(rows[0])
+        for i, row in enumerate(rows):
+            if not stance[i]:
+                rows[i] = [0.0] * per
+                continue
+            fz = max(row[2], 0.0)
+            row[2] = fz = fz if fz_max is None else min(fz, fz_max)
+            if mu is not None:
+                limit = mu * fz
+                row[0] = min(max(row[0], -limit), limit)
+                row[1] = min(max(row[1], -limit), limit)
+        if per == 6:
+            self._bound_sole_moments(state, rows, torsion_mu)
+        return np.array(rows)
 
-    def _bound_sole_moments(self, state: RobotState, wrenches: np.ndarray, torsion_mu: float | None) -> None:
-        """Corrected sole moments back inside the sole: the centre of pressure within its half length
-        and width (sole frame, at its yaw now), and the torsion within torsion_mu fz if given."""
-        half = self.spec.foot_size[:, :2]  # per foot: half length (x), half width (y)
+    def _bound_sole_moments(self, state: RobotState, wrenches: list[list[float]], torsion_mu: float | None) -> None:
+        """Corrected sole moments back inside the sole, in place: the centre of pressure within its
+        half length and width (sole frame, at its yaw now), and the torsion within torsion_mu fz if
+        given (a foot in the air, fz = 0, gets none)."""
         yaw = np.arctan2(state.foot_rot[:, 1, 0], state.foot_rot[:, 0, 0])
-        c, s = np.cos(yaw), np.sin(yaw)
-        fz = wrenches[:, 2]
-        mx, my = wrenches[:, 3], wrenches[:, 4]
-        # np.minimum(np.maximum(x, -b), b): np.clip's values at a fifth of its cost
-        width, length = half[:, 1] * fz, half[:, 0] * fz
-        roll = np.minimum(np.maximum(c * mx + s * my, -width), width)  # about the sole's x: the CoP's y
-        pitch = np.minimum(np.maximum(-s * mx + c * my, -length), length)
-        wrenches[:, 3], wrenches[:, 4] = c * roll - s * pitch, s * roll + c * pitch
-        if torsion_mu is not None:
-            torsion = torsion_mu * fz
-            wrenches[:, 5] = np.minimum(np.maximum(wrenches[:, 5], -torsion), torsion)
+        cos, sin = np.cos(yaw).tolist(), np.sin(yaw).tolist()
+        for w, (half_length, half_width), c, s in zip(wrenches, self._sole_half, cos, sin, strict=True):
+            fz, mx, my = w[2], w[3], w[4]
+            width, length = half_width * fz, half_length * fz
+            roll = min(max(c * mx + s * my, -width), width)  # about the sole's x: the CoP's y
+            pitch = min(max(-s * mx + c * my, -length), length)
+            w[3], w[4] = c * roll - s * pitch, s * roll + c * pitch
+            if torsion_mu is not None:
+                torsion = torsion_mu * fz
+                w[5] = min(max(w[5], -torsion), torsion)
 
     def _leg_commands(self, state: RobotState, stance: np.ndarray, progress: np.ndarray,
                       footholds: np.ndarray) -> JointCommand:

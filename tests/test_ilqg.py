@@ -192,3 +192,31 @@ def test_with_footholds_ilqg_and_ipopt_choose_the_same_footholds():
     assert out["landings"] >= 2 and ilqg_row["converged"] and ipopt_row["converged"]
     assert ipopt_row["foothold_move"] > 0.005  # the optimum does move them from the stack's
     assert ilqg_row["foothold_gap"] < 0.01 and abs(ilqg_row["cost_gap"]) < 1e-5
+
+
+@pytest.mark.parametrize("robot,options", [("quadruped", {}), ("biped", {}), ("quadruped", {"footholds": True})])
+def test_the_plans_derivatives_vanish_where_the_backward_pass_does_not_read_them(robot, options):
+    """The compiled backward pass skips the entries its Structure declares zero: along real plans
+    (trot, biped walk, footholds) A, B, l_xx, l_uu and l_ux are exactly zero there."""
+    from locobench.controllers import ilqg_solver
+
+    ctrl = make_controller("ilqg", robot, **options)
+    structure = ctrl.planner.functions.structure
+    masks = [np.array(getattr(structure, f), dtype=bool) for f in ("a", "b", "lxx", "luu", "lux")]
+    assert not masks[0].all() and not masks[1].all() and not masks[4].any()  # something is skipped
+    calls = []
+    original = ilqg_solver.CompiledBackwardPass.__call__
+
+    def checked(self, A, B, quad, *rest):
+        outside = [np.abs(x[:, ~mask]).max(initial=0.0) for x, mask in
+                   zip((A, B, quad.lxx[:-1], quad.luu, quad.lux), masks, strict=True)]
+        calls.append(max(outside))
+        return original(self, A, B, quad, *rest)
+
+    ilqg_solver.CompiledBackwardPass.__call__ = checked
+    try:
+        record = run_episode(robot, ctrl, "flat:vx=0.4,duration=1.0", seed=0)
+    finally:
+        ilqg_solver.CompiledBackwardPass.__call__ = original
+    assert record["error"] is None and len(calls) > 40
+    assert max(calls) == 0.0

@@ -178,7 +178,67 @@ def test_the_compiled_pass_frees_a_held_control_the_optimum_pulls_back_inside():
     for a, b in zip(got, exact, strict=True):
         np.testing.assert_allclose(a, b, atol=1e-9)
     # crossing (pass 1), both held (pass 2): a third pass is needed to free the first again
-    assert CompiledBackwardPass(2, 2, 1, codegen=False, attempts=2)(A, B, quad, us, lower, upper, 0.0) is None
+    plain = CompiledBackwardPass(2, 2, 1, codegen=False, attempts=2, local_iterations=0)
+    assert plain(A, B, quad, us, lower, upper, 0.0) is None
+    # where the node settles its own active set, the second pass frees it at once
+    settling = CompiledBackwardPass(2, 2, 1, codegen=False, attempts=2)
+    got = settling(A, B, quad, us, lower, upper, 0.0)
+    assert got is not None and settling.passes == 2
+    for a, b in zip(got, exact, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+def test_nodes_that_settle_their_own_active_sets_take_fewer_passes_to_the_same_bits():
+    """Tight bounds on an LQ problem hold 37 of its 40 controls: the whole-horizon loop takes 8
+    passes, the nodes that update their own active sets 2 (3 from a plain first pass), and both end
+    at the same bits, box_qp's answer."""
+    from locobench.controllers.ilqg_solver import CompiledBackwardPass, backward_pass
+
+    n_nodes = 20
+    problem, _ = _lq_problem(n_nodes, bound=0.05)
+    xs = np.random.default_rng(0).normal(size=(n_nodes + 1, 4))
+    us = np.zeros((n_nodes, 2))
+    A, B = problem.linearize(xs, us)
+    quad = problem.quadratize(xs, us)
+    args = (A, B, quad, us, problem.lower, problem.upper, 1e-6)
+    plain = CompiledBackwardPass(4, 2, n_nodes, codegen=False, attempts=30, local_iterations=0)
+    settling = CompiledBackwardPass(4, 2, n_nodes, codegen=False, attempts=30)
+    ref, first = plain(*args), settling(*args)  # a first call starts plain, and settles from its second pass
+    exact = backward_pass(*args)
+    assert ref is not None and first is not None and plain.passes == 8 and settling.passes == 3
+    assert np.sum(np.abs(exact[0]) >= 0.05 - 1e-9) == 37
+    for a, b, c in zip(ref, first, exact, strict=True):
+        assert np.array_equal(a, b)
+        np.testing.assert_allclose(a, c, rtol=1e-9, atol=1e-12)
+    settling.forget()  # from nothing held again, now settling from the first pass: the same bits
+    again = settling(*args)
+    assert settling.passes == 2 and all(np.array_equal(a, b) for a, b in zip(ref, again, strict=True))
+
+
+def test_a_sparse_structure_gives_the_dense_pass_bit_for_bit():
+    """Leaving out the products with entries a Structure declares zero changes no bit."""
+    from locobench.controllers.ilqg_solver import CompiledBackwardPass, Structure
+
+    n, m, n_nodes = 4, 3, 6
+    rng = np.random.default_rng(2)
+    masks = {"a": rng.random((n, n)) < 0.6, "b": rng.random((n, m)) < 0.6, "lxx": np.eye(n, dtype=bool),
+             "luu": np.eye(m, dtype=bool) | np.eye(m, k=1, dtype=bool) | np.eye(m, k=-1, dtype=bool),
+             "lux": np.zeros((m, n), dtype=bool)}
+    A = np.eye(n) * masks["a"] + rng.normal(scale=0.2, size=(n_nodes, n, n)) * masks["a"]
+    B = rng.normal(scale=0.3, size=(n_nodes, n, m)) * masks["b"]
+    lxx = np.broadcast_to(np.diag(rng.uniform(0.5, 2.0, n)), (n_nodes + 1, n, n)).copy()
+    luu = np.broadcast_to(np.diag([1.0, 2.0, 1.5]) + 0.3 * (np.eye(m, k=1) + np.eye(m, k=-1)), (n_nodes, m, m)).copy()
+    quad = Quadratic(rng.normal(size=(n_nodes + 1, n)), lxx, rng.normal(size=(n_nodes, m)), luu,
+                     np.zeros((n_nodes, m, n)))
+    us, lower, upper = np.zeros((n_nodes, m)), np.full((n_nodes, m), -0.4), np.full((n_nodes, m), 0.4)
+    dense = CompiledBackwardPass(n, m, n_nodes, codegen=False)(A, B, quad, us, lower, upper, 1e-4)
+    sparse = CompiledBackwardPass(n, m, n_nodes, codegen=False, structure=Structure.of(**masks))(
+        A, B, quad, us, lower, upper, 1e-4)
+    assert dense is not None and sparse is not None
+    assert np.any(np.abs(dense[0]) >= 0.4 - 1e-12)  # a bound binds: the active-set loop ran
+    assert all(np.array_equal(a, b) for a, b in zip(dense, sparse, strict=True))
+    with pytest.raises(ValueError, match="structure is for n=4, m=3"):
+        CompiledBackwardPass(5, 3, n_nodes, codegen=False, structure=Structure.of(**masks))
 
 
 def test_the_compiled_pass_starts_from_the_last_active_set_and_any_start_gives_the_box_qp_answer():
