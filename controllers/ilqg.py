@@ -174,8 +174,10 @@ class PlanFunctions:
     w the controls and x the state iLQG sees:
     - node(x, w, feet, yaw[, land], dt) -> (x+, A, B);
     - inputs(w, yaw) -> (u, du/dw), the foot forces;
-    - closed(x^, x, w, k, K, lower, upper, feet, yaw[, land], alpha, dt) -> (x^+, w^): one node of the
-      clamped closed-loop forward pass;
+    - closed(x^, x, w, k, K, lower, upper, feet, yaw[, land], alpha, dt, x_ref+, u_ref, ratio, q, r)
+      -> (x^+, w^, cost): one node of the clamped closed-loop forward pass, and its cost
+      q |x^+ - x_ref+|^2 + r |u(w^) - u_ref|^2 + ratio |w^|^2 (CentroidalTrajectory.cost per node);
+    - force_cost(w, yaw, u_ref, ratio, r) -> (l_w, l_ww): that cost's Gauss-Newton derivatives in w;
     - step(x, w, u, feet, land, dt) -> x+ with the forces u of w given, symbolic (for the NLP, whose
       cost has them already: one expression for both keeps IPOPT's derivatives as they were).
     Without footholds, x is the 12 centroidal states and w the box coordinates v. With them, x also
@@ -188,6 +190,7 @@ class PlanFunctions:
     node: ca.Function
     inputs: ca.Function
     closed: ca.Function
+    force_cost: ca.Function
     step: ca.Function
     n_state: int
     n_control: int
@@ -228,15 +231,25 @@ def _functions(mass: float, inertia: tuple[float, ...], n_feet: int, flat: bool,
                        [x_next, ca.jacobian(x_next, x), ca.jacobian(x_next, v)])
     u = box.forces(v[: box.n_input], yaw)
     inputs = ca.Function("ilqg_inputs" + suffix, [v, yaw], [u, ca.jacobian(u, v)])
+    # the cost's terms (CentroidalTrajectory.cost): state weights q, force weight r, the ratios' weights
+    x_ref, u_ref = ca.SX.sym("x_ref", n), ca.SX.sym("u_ref", box.n_input)
+    ratio, q, r = ca.SX.sym("ratio", m), ca.SX.sym("q", n), ca.SX.sym("r")
     vh = ca.fmin(ca.fmax(v + alpha * k + ca.reshape(gains, m, n) @ (xh - x), lower), upper)
-    closed = ca.Function("ilqg_closed" + suffix, [xh, x, v, k, gains, lower, upper, *params[:-1], alpha, dt],
-                         [step(xh, vh), vh])
+    xh_next = step(xh, vh)
+    cost = (ca.dot(q, (xh_next - x_ref) ** 2) + r * ca.sumsqr(box.forces(vh[: box.n_input], yaw) - u_ref)
+            + ca.dot(ratio, vh**2))
+    closed = ca.Function("ilqg_closed" + suffix, [xh, x, v, k, gains, lower, upper, *params[:-1], alpha, dt,
+                                                  x_ref, u_ref, ratio, q, r], [xh_next, vh, cost])
+    u_of_v = ca.jacobian(u, v)
+    force_cost = ca.Function("ilqg_force_cost" + suffix, [v, yaw, u_ref, ratio, r],
+                             [2.0 * r * (u_of_v.T @ (u - u_ref)) + 2.0 * ratio * v,
+                              2.0 * r * (u_of_v.T @ u_of_v) + ca.diag(2.0 * ratio)])
     forces = ca.SX.sym("u", box.n_input)
     symbolic = ca.Function("ilqg_step", [x, v, forces, feet, land, dt], [step(x, v, forces)])
     structure = _cost_structure(node, inputs, n, m)
     if codegen:
-        node, inputs, closed = compiled(node), compiled(inputs), compiled(closed)
-    return PlanFunctions(model, box, node, inputs, closed, symbolic, n, m, footholds, structure)
+        node, inputs, closed, force_cost = compiled(node), compiled(inputs), compiled(closed), compiled(force_cost)
+    return PlanFunctions(model, box, node, inputs, closed, force_cost, symbolic, n, m, footholds, structure)
 
 
 def _cost_structure(node: ca.Function, inputs: ca.Function, n: int, m: int) -> Structure:
@@ -281,6 +294,10 @@ class CentroidalTrajectory:
             self.params = (self.feet, self.yaw, self.land.T.astype(np.float64))
         self.x_ref, self.lower, self.upper, self.ratio = x_ref, lower, upper, ratio
         self.weights = planner.state_weights
+        # the cost's per-node terms, as the compiled rollout and force cost take them (nodes as columns)
+        self._cost_terms = (x_ref[1:].T, u_ref.T, ratio.T, np.tile(self.weights[:, None], (1, n)),
+                            cfg.r_weight)
+        self._rolled: tuple[np.ndarray, np.ndarray, float] | None = None  # the last rollout and its cost
         self.swinging = ~request.contact[0]
         self.fast_backward = planner.backward  # ilqg() tries it first; box QPs where a bound binds
 
@@ -296,19 +313,21 @@ class CentroidalTrajectory:
         return a.reshape(nx, n, nx).transpose(1, 0, 2), b.reshape(nx, n, m).transpose(1, 0, 2)
 
     def quadratize(self, xs: np.ndarray, vs: np.ndarray) -> Quadratic:
+        """The cost's derivatives: the state's from its weights, the forces' Gauss-Newton (compiled)."""
         (n, m), nx = vs.shape, xs.shape[1]
-        r = self.p.config.r_weight
-        u, g = self.inputs(vs)
+        _, u_ref, ratio, _, r = self._cost_terms
+        lu, luu = self.p.force_cost(vs.T, self.yaw, u_ref, ratio, r)
         lx = 2.0 * self.weights * (xs - self.x_ref)
         lx[0] = 0.0  # x_0 is measured: its cost is a constant
         lxx = np.zeros((n + 1, nx, nx))
         lxx[1:] = np.diag(2.0 * self.weights)
-        lu = 2.0 * r * np.einsum("kij,ki->kj", g, u - self.u_ref) + 2.0 * self.ratio * vs
-        luu = 2.0 * r * np.einsum("kij,kil->kjl", g, g)
-        luu[:, np.arange(m), np.arange(m)] += 2.0 * self.ratio
-        return Quadratic(lx, lxx, lu, luu, np.zeros((n, m, nx)))
+        return Quadratic(lx, lxx, lu.T, luu.reshape(m, n, m).transpose(1, 0, 2), np.zeros((n, m, nx)))
 
     def cost(self, xs: np.ndarray, vs: np.ndarray) -> float:
+        """q |x - x_ref|^2 + r |u - u_ref|^2 + ratio |w|^2 over the nodes: the rollout's own sum for
+        the trajectory it just returned, else computed here."""
+        if self._rolled is not None and xs is self._rolled[0] and vs is self._rolled[1]:
+            return self._rolled[2]
         u, _ = self.inputs(vs)
         dx = xs[1:] - self.x_ref[1:]
         with np.errstate(over="ignore", invalid="ignore"):  # a diverged line-search trial: inf, and rejected
@@ -319,9 +338,11 @@ class CentroidalTrajectory:
                 alpha: float) -> tuple[np.ndarray, np.ndarray]:
         n, m = vs.shape
         gains = K.transpose(0, 2, 1).reshape(n, -1).T  # column-major K_t per node, as CasADi reshapes
-        x_next, v = self.p.closed(x0, xs[:-1].T, vs.T, k.T, gains, self.lower.T, self.upper.T, *self.params,
-                                  np.full(n, alpha), self.dt)
-        return np.vstack([x0, x_next.T]), v.T
+        x_next, v, cost = self.p.closed(x0, xs[:-1].T, vs.T, k.T, gains, self.lower.T, self.upper.T, *self.params,
+                                        np.full(n, alpha), self.dt, *self._cost_terms)
+        new_xs, new_vs = np.vstack([x0, x_next.T]), v.T
+        self._rolled = (new_xs, new_vs, float(cost.sum()))  # inf or NaN for a diverged trial: rejected
+        return new_xs, new_vs
 
     def start(self, x0: np.ndarray) -> np.ndarray:
         """iLQG's x_0: the centroidal state, and (footholds) no offset yet."""
@@ -363,6 +384,7 @@ class ILQGPlanner:
         self.node = BufferedFunction(f.node.map(config.horizon))
         self.inputs = BufferedFunction(f.inputs.map(config.horizon))
         self.closed = BufferedFunction(f.closed.mapaccum(config.horizon))
+        self.force_cost = BufferedFunction(f.force_cost.map(config.horizon))
         self.backward = CompiledBackwardPass(f.n_state, f.n_control, config.horizon, config.codegen,
                                              structure=f.structure)
         half = spec.foot_size[0] if flat else np.zeros(3)
