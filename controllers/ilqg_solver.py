@@ -238,10 +238,12 @@ def _mask(x: np.ndarray) -> Mask:
 class Structure:
     """Where a problem's A, B, l_xx, l_uu and l_ux can be nonzero, the same at every node: the
     compiled backward pass leaves out the products with the other entries, which it never reads
-    (they must be exactly 0). Leaving out a product with an exact zero changes no bit of the
-    result, only the work: a centroidal model's RK4 Jacobians A and B are 56 % and 64-78 % filled, its cost's
-    l_xx is diagonal, l_uu block-diagonal per foot and l_ux zero. Masks as tuples, so that one
-    compiled pass serves every planner with the same structure."""
+    (they must be exactly 0; nothing checks it at run time, tests/test_ilqg.py does along real
+    plans). Leaving out a product with an exact zero changes no bit of a finite result (up to the
+    sign of a zero), where the compiler does not fuse multiply-adds (x86-64's baseline has no FMA),
+    only the work: a centroidal model's RK4 Jacobians A and B are 56 % and 64-78 % filled, its
+    cost's l_xx is diagonal, l_uu block-diagonal per foot and l_ux zero. Masks as tuples, so that
+    one compiled pass serves every planner with the same structure."""
 
     a: Mask  # (n, n)
     b: Mask  # (n, m)
@@ -319,9 +321,10 @@ def _riccati_node(structure: Structure, local_iterations: int = 0) -> ca.Functio
     own active set as CompiledBackwardPass's loop does the whole horizon's (hold a control whose step
     left the box, free a held one whose gradient points inside), from k alone (without K and V:
     each about a tenth of a pass): where the bounds bind, one pass then finds what took the loop
-    several. The final
-    solve is the same arithmetic whatever the iterations did, so a given active set gives the same
-    bits."""
+    several. The final solve is the same arithmetic whatever the iterations did, so a given active
+    set gives the same bits. Only the final set's Cholesky pivots are reported: an iteration
+    through a set on which Q_uu + mu I is indefinite is not caught (on an indefinite problem the
+    answer may then differ from box_qp's; ilqg's centroidal problem is positive definite)."""
     st = structure
     n, m = st.n, st.m
     vx, vxx = ca.SX.sym("vx", n), ca.SX.sym("vxx", n, n)
@@ -442,7 +445,15 @@ class CompiledBackwardPass:
     def _load(self, fold: BufferedFunction, A: np.ndarray, B: np.ndarray, quad: Quadratic, mu: float, low: np.ndarray,
               high: np.ndarray) -> None:
         """What every pass shares. The per-node inputs go straight into the fold's buffers: nodes last
-        to first, nonzeros only (l_x, l_xx: nodes 0..N-1)."""
+        to first, nonzeros only (l_x, l_xx: nodes 0..N-1). The flat gathers do not see shapes, so
+        they are checked here."""
+        n, m, h = self.n, self.m, self.horizon
+        for name, value, shape in (("A", A, (h, n, n)), ("B", B, (h, n, m)), ("lx", quad.lx, (h + 1, n)),
+                                   ("lxx", quad.lxx, (h + 1, n, n)), ("lu", quad.lu, (h, m)),
+                                   ("luu", quad.luu, (h, m, m)), ("lux", quad.lux, (h, m, n)), ("box", low, (h, m))):
+            if np.shape(value) != shape:
+                raise ValueError(f"CompiledBackwardPass: {name} has shape {np.shape(value)}, expected {shape} "
+                                 f"(horizon {h}, n={n}, m={m})")
         rev = slice(None, None, -1)
         fold.set(0, quad.lx[-1])
         fold.set(1, quad.lxx[-1])
@@ -460,7 +471,7 @@ class CompiledBackwardPass:
         low, high = lower - us, upper - us  # the box of the step k
         fold = self._settling if self._use_settling else self._plain
         self._load(fold, A, B, quad, mu, low, high)
-        fixed = ~(lower < upper)
+        fixed = ~(high - low > 0)  # as the fold tells them: bounds that meet are held, not released
         if self._active is None:
             held, at_low = fixed.copy(), np.zeros_like(fixed)
         else:
@@ -473,14 +484,14 @@ class CompiledBackwardPass:
             if not np.all(pivot > 0.0):
                 return None
             k, grad = k.T[rev], grad.T[rev]
-            settled = not np.array_equal(held_used.T[rev] > 0.5, held)  # a node changed its own active set
+            changed = not np.array_equal(held_used.T[rev] > 0.5, held)  # a node changed its own active set
             held, at_low = held_used.T[rev] > 0.5, at_low_used.T[rev] > 0.5
             below, above = k < low - 1e-12, k > high + 1e-12
             # held controls whose gradient says the optimum would move them back inside
             pulled_in = held & ~fixed & np.where(at_low, grad < 0.0, grad > 0.0)
             if not (below.any() or above.any() or pulled_in.any()):  # box_qp's answer: the KKT point
                 self._active = (held & ~fixed, at_low & ~fixed)
-                self._use_settling = attempt > 0 or settled
+                self._use_settling = attempt > 0 or changed
                 return k, K.reshape(m, h, n).transpose(1, 0, 2)[rev], d_v.sum(axis=1)
             # free those and hold the crossed ones, in one pass
             held = (held & ~pulled_in) | below | above

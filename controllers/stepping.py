@@ -449,7 +449,8 @@ class SteppingStack:
         """The plan's forces, corrected by its feedback gains where it has them, and bounded again:
         normal force within [0, fz_max], the friction pyramid |f_x|, |f_y| <= mu fz, and (flat feet)
         the sole's moments (_bound_sole_moments). Per foot in floats: min/max on floats give
-        np.minimum/np.maximum's values, at a fraction of their cost every tick."""
+        np.minimum/np.maximum's values for finite ones (not NaN's: Python's keep the first
+        argument), at a fraction of their cost every tick."""
         if self._feedback is None:
             return self._forces
         gains, x0, x_step, t_plan, dt, mu, fz_max, torsion_mu = self._feedback

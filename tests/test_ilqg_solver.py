@@ -215,8 +215,10 @@ def test_nodes_that_settle_their_own_active_sets_take_fewer_passes_to_the_same_b
     assert settling.passes == 2 and all(np.array_equal(a, b) for a, b in zip(ref, again, strict=True))
 
 
-def test_a_sparse_structure_gives_the_dense_pass_bit_for_bit():
-    """Leaving out the products with entries a Structure declares zero changes no bit."""
+@pytest.mark.parametrize("codegen", [False, True])
+def test_a_sparse_structure_gives_the_dense_pass_bit_for_bit(codegen):
+    """Leaving out the products with entries a Structure declares zero changes no bit, nor does
+    settling the nodes' active sets first: in CasADi's virtual machine and compiled."""
     from locobench.controllers.ilqg_solver import CompiledBackwardPass, Structure
 
     n, m, n_nodes = 4, 3, 6
@@ -231,14 +233,18 @@ def test_a_sparse_structure_gives_the_dense_pass_bit_for_bit():
     quad = Quadratic(rng.normal(size=(n_nodes + 1, n)), lxx, rng.normal(size=(n_nodes, m)), luu,
                      np.zeros((n_nodes, m, n)))
     us, lower, upper = np.zeros((n_nodes, m)), np.full((n_nodes, m), -0.4), np.full((n_nodes, m), 0.4)
-    dense = CompiledBackwardPass(n, m, n_nodes, codegen=False)(A, B, quad, us, lower, upper, 1e-4)
-    sparse = CompiledBackwardPass(n, m, n_nodes, codegen=False, structure=Structure.of(**masks))(
-        A, B, quad, us, lower, upper, 1e-4)
+    args = (A, B, quad, us, lower, upper, 1e-4)
+    dense = CompiledBackwardPass(n, m, n_nodes, codegen=codegen, local_iterations=0)(*args)
+    sparse_pass = CompiledBackwardPass(n, m, n_nodes, codegen=codegen, structure=Structure.of(**masks))
+    sparse_pass._use_settling = True  # its nodes settle their active sets from the first pass
+    sparse = sparse_pass(*args)
     assert dense is not None and sparse is not None
     assert np.any(np.abs(dense[0]) >= 0.4 - 1e-12)  # a bound binds: the active-set loop ran
     assert all(np.array_equal(a, b) for a, b in zip(dense, sparse, strict=True))
     with pytest.raises(ValueError, match="structure is for n=4, m=3"):
         CompiledBackwardPass(5, 3, n_nodes, codegen=False, structure=Structure.of(**masks))
+    with pytest.raises(ValueError, match=r"A has shape \(5, 4, 4\), expected \(6, 4, 4\)"):
+        sparse_pass(A[:5], *args[1:])  # one node short: the flat gathers would not notice
 
 
 def test_the_compiled_pass_starts_from_the_last_active_set_and_any_start_gives_the_box_qp_answer():
