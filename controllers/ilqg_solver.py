@@ -484,8 +484,9 @@ class CompiledBackwardPass:
             if not np.all(pivot > 0.0):
                 return None
             k, grad = k.T[rev], grad.T[rev]
-            changed = not np.array_equal(held_used.T[rev] > 0.5, held)  # a node changed its own active set
-            held, at_low = held_used.T[rev] > 0.5, at_low_used.T[rev] > 0.5
+            held_after = held_used.T[rev] > 0.5  # the active set the nodes ended with
+            changed = not np.array_equal(held_after, held)  # a node changed its own
+            held, at_low = held_after, at_low_used.T[rev] > 0.5
             below, above = k < low - 1e-12, k > high + 1e-12
             # held controls whose gradient says the optimum would move them back inside
             pulled_in = held & ~fixed & np.where(at_low, grad < 0.0, grad > 0.0)
