@@ -8,6 +8,7 @@ with the observation normalisation and the facts needed to run it. It loads with
 
 from __future__ import annotations
 
+import os
 from importlib.resources import files
 from pathlib import Path
 from typing import Any
@@ -164,3 +165,10 @@ class PPOController:
             q_des = spec.q_home + spec.action_scale * np.clip(action, -1.0, 1.0)
             return JointCommand(q_des, zeros, np.asarray(spec.kp, float),
                                 np.asarray(spec.kd, float), zeros)
+
+
+def ppo_controller(spec: RobotSpec, policy: str | os.PathLike | None = None) -> PPOController:
+    """The registry's factory: `ppo:policy=PATH`, or the robot's shipped policy without it."""
+    if policy is not None and not isinstance(policy, (str, os.PathLike)):
+        raise ValueError(f"ppo: policy must be a file path, got {policy!r}")
+    return PPOController(spec, policy)

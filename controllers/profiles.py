@@ -59,8 +59,10 @@ class ControllerProfile:
 # side needs quick steps with the feet under the body, bounding no flight phase; the footsteps use
 # MIT's 0.03 s velocity feedback (the capture-point gain, ~0.17 s here, made the trot sway: vel RMSE
 # 0.10 -> 0.07 m/s at 0.5 m/s). Trot above 0.5 m/s: quicker steps (0.5 s cycle up to 0.5 m/s,
-# 0.35 s at 1 m/s) and integral action on velocity (1 m/s: vel RMSE 0.156 -> 0.09 m/s); below, both
-# off (stairs at 0.4 m/s). MPC weights: the Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5
+# 0.35 s at 1 m/s) and integral action on velocity (1 m/s: vel RMSE 0.156 -> 0.09 m/s); below, the
+# 0.5 s cycle and the integral clamped to a quarter of the command (SteppingConfig
+# .slow_integral_fraction; without it nmpc walked 0.45 m/s at 0.5, with the full clamp the stairs
+# climb at 0.4 m/s lost its balance). MPC weights: the Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5
 # (measured mean speed at 1 m/s 0.83 -> 0.89 m/s; r weights the deviation from the shared weight).
 # NMPC: roll and pitch 0.25 -> 1. With 0.25 its (converged, SQP too) plan let the pitch grow to
 # 0.35 rad while accelerating to 1 m/s and it fell at 0.9 s; at 1: vel RMSE 0.060 at 1 m/s, 0.072

@@ -9,37 +9,32 @@ the robot's RobotSpec, and must return an object with the Controller protocol's 
 from __future__ import annotations
 
 import importlib
+import inspect
 import numbers
-import os
 import re
+import typing
 from collections.abc import Callable
 from typing import Any
 
 from locobench.controllers.base import Controller, limit_blas_threads
-from locobench.controllers.convex_mpc import convex_mpc
-from locobench.controllers.ilqg import ilqg_controller
-from locobench.controllers.lip_dcm import make_lip_dcm
-from locobench.controllers.nmpc import nmpc
-from locobench.controllers.ppo import PPOController
-from locobench.controllers.stand import StandController
 from locobench.envs.robots import RobotSpec, load_robot
 
-
-def _ppo(spec: RobotSpec, policy: str | os.PathLike | None = None) -> PPOController:
-    if policy is not None and not isinstance(policy, (str, os.PathLike)):
-        raise ValueError(f"ppo: policy must be a file path, got {policy!r}")
-    return PPOController(spec, policy)
-
-
-# name -> factory(spec, **options); each model-based controller adds itself here as it lands.
-CONTROLLERS: dict[str, Callable[..., Controller]] = {
-    "stand": lambda spec, **options: StandController(**options),
-    "convex_mpc": convex_mpc,
-    "lip_dcm": lambda spec, **options: make_lip_dcm(spec, **options),
-    "nmpc": nmpc,
-    "ilqg": ilqg_controller,
-    "ppo": _ppo,
+# name -> "module:factory", factory(spec, **options). Imported only when a controller of that name is
+# built, so an episode loads (and its results' resume key hashes, eval/provenance.py) the code of its
+# own controller and not of the others: editing the stepping stack reruns convex_mpc, not ppo.
+CONTROLLERS: dict[str, str] = {
+    "stand": "locobench.controllers.stand:stand_controller",
+    "convex_mpc": "locobench.controllers.convex_mpc:convex_mpc",
+    "lip_dcm": "locobench.controllers.lip_dcm:make_lip_dcm",
+    "nmpc": "locobench.controllers.nmpc:nmpc",
+    "ilqg": "locobench.controllers.ilqg:ilqg_controller",
+    "ppo": "locobench.controllers.ppo:ppo_controller",
 }
+
+
+def factory_module(name: str) -> str:
+    """The module that defines a registered controller's factory."""
+    return CONTROLLERS[name].partition(":")[0]
 # package.module:Factory, then optionally :options
 IMPORT_PATH = re.compile(r"^(?P<module>[A-Za-z_][\w.]*):(?P<attr>[A-Za-z_]\w*)(?::(?P<options>.*))?$")
 PROTOCOL = ("name", "control_dt", "stats", "reset", "act")
@@ -102,6 +97,28 @@ def import_factory(path: str) -> Callable[..., Controller]:
     return factory
 
 
+def typed_options(factory: Callable[..., Controller], options: dict[str, Any], path: str) -> dict[str, Any]:
+    """A plug-in's options converted to its signature: a string's numbers are floats, so `n=3` becomes
+    the int 3 where the parameter is annotated `int` (or defaults to an int), and `n=2.5` is an error
+    naming it."""
+    try:
+        target = factory.__init__ if inspect.isclass(factory) else factory
+        hints = typing.get_type_hints(target)
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError, NameError):  # no signature to read: pass the options as parsed
+        return options
+    out = dict(options)
+    for key, value in options.items():
+        param = params.get(key)
+        hint = hints.get(key)
+        wants_int = hint is int or (hint is None and param is not None and type(param.default) is int)
+        if wants_int and isinstance(value, float):
+            if not value.is_integer():
+                raise ValueError(f"controller {path}: option {key}={value:g} must be a whole number")
+            out[key] = int(value)
+    return out
+
+
 def make_controller(name: str, robot: str | RobotSpec, **options: Any) -> Controller:
     """A controller for `robot`. `name` may carry options ("stand:kp_scale=2"), or be the import path
     of a controller elsewhere ("mypkg.walkers:MyWalker:gain=2"); keywords win."""
@@ -110,12 +127,14 @@ def make_controller(name: str, robot: str | RobotSpec, **options: Any) -> Contro
     if is_import_path(base):
         factory = import_factory(base)
     elif base in CONTROLLERS:
-        factory = CONTROLLERS[base]
+        factory = import_factory(CONTROLLERS[base])
     else:
         raise ValueError(f"unknown controller {base!r}; available: {', '.join(CONTROLLERS)}, "
                          f"or package.module:Factory")
     limit_blas_threads()
     spec = load_robot(robot)
+    if is_import_path(base):
+        parsed = typed_options(factory, parsed, base)
     try:
         controller = factory(spec, **parsed)
     except TypeError as exc:

@@ -64,3 +64,8 @@ class StandController:
         f, *_ = np.linalg.lstsq(jc[:, base].T, d.qfrc_bias[base], rcond=None)
         dofs = spec.dof_idx
         return d.qfrc_bias[dofs] - jc[:, dofs].T @ f
+
+
+def stand_controller(spec: RobotSpec, **options) -> StandController:
+    """The registry's factory: stand takes no robot at construction (reset gives it one)."""
+    return StandController(**options)

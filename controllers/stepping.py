@@ -60,6 +60,10 @@ class SteppingConfig:
     touchdown_ramp_s: float = 0.02  # s
     velocity_ki: float | None = None  # 1/s, integral gain on the heading-frame velocity error; None: per gait (0)
     velocity_integral_max: float = 0.3  # m/s, clamp of that correction
+    # ... and below quick_steps_above, clamped to this fraction of the commanded speed: with none there,
+    # the trot trailed slow commands by 5-10 % (nmpc 0.45 m/s at 0.5); with the full clamp it wound up
+    # while climbing stairs and cost the climb its balance
+    slow_integral_fraction: float = 0.25
     period_per_speed: float | None = None  # s per m/s: each cycle is this much shorter per commanded speed
     min_gait_period: float = 0.3  # s
     quick_steps_above: float | None = None  # m/s: above it the period shortens and velocity integral
@@ -82,6 +86,7 @@ class SteppingConfig:
         check(o, "touchdown_ramp_s", self.touchdown_ramp_s, 0.0, 1.0)
         check(o, "velocity_ki", self.velocity_ki, 0.0, 100.0, optional=True)
         check(o, "velocity_integral_max", self.velocity_integral_max, 0.0, 5.0)
+        check(o, "slow_integral_fraction", self.slow_integral_fraction, 0.0, 1.0)
         check(o, "period_per_speed", self.period_per_speed, 0.0, 5.0, optional=True)
         check(o, "min_gait_period", self.min_gait_period, 0.0, 5.0, low_open=True)
         check(o, "quick_steps_above", self.quick_steps_above, 0.0, optional=True)
@@ -336,11 +341,9 @@ class SteppingStack:
         v = state.base_lin_vel_world
         v_heading = np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
         err = np.array([command.vx, command.vy]) - v_heading
-        if np.hypot(command.vx, command.vy) <= self._quick_above:  # a fast-trot aid only (below,
-            self._v_integral[:] = 0.0  # it cost the stairs climb its balance)
-            return
-        self._v_integral = np.clip(self._v_integral + self._velocity_ki * self.planner.period * err,
-                                   -cfg.velocity_integral_max, cfg.velocity_integral_max)
+        speed = float(np.hypot(command.vx, command.vy))
+        limit = cfg.velocity_integral_max if speed > self._quick_above else cfg.slow_integral_fraction * speed
+        self._v_integral = np.clip(self._v_integral + self._velocity_ki * self.planner.period * err, -limit, limit)
 
     def _footholds(self, state: RobotState, command: Command, stance: np.ndarray,
                    progress: np.ndarray) -> np.ndarray:

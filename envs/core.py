@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import mujoco
 import numpy as np
@@ -95,6 +95,8 @@ class EnvConfig:
             push=_as(PushConfig, self.push, push),
             terrain=_as(TerrainConfig, self.terrain, terrain),
             gait_clock=_as(GaitClock, self.gait_clock, None),
+            reward=_as(RewardConfig, self.reward, None),
+            observation=_as(ObservationConfig, self.observation, ObservationConfig()),
         )
         if cfg.action_mode not in ACTION_MODES:
             raise ValueError(f"unknown action_mode {cfg.action_mode!r}; expected one of: {', '.join(ACTION_MODES)}")
@@ -140,6 +142,10 @@ def _as(cls: type, value: object, default: object) -> object:
     if value is None:
         return default
     if isinstance(value, dict):
+        unknown = sorted(set(value) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f"{cls.__name__}: unknown field(s) {unknown}; expected some of: "
+                             f"{', '.join(f.name for f in fields(cls))}")
         return cls(**value)
     if not isinstance(value, cls):
         raise TypeError(f"expected {cls.__name__} or dict, got {type(value).__name__}")

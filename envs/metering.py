@@ -7,7 +7,9 @@ the ground and its motors:
 - penetration: the deepest robot-terrain contact;
 - stance slip: the horizontal speed of the foot's material point at its contact, for feet in
   contact after their first step of it (a rolling sphere's centre moves without slipping, so the
-  site's own speed would count rolling as slip);
+  site's own speed would count rolling as slip): its median, its 95th percentile, and slip events,
+  each a stretch of contact in which one foot slides faster than SLIP_EVENT_SPEED for at least
+  SLIP_EVENT_S (the brief slide of a landing foot is not one);
 - envelope time: the fraction of steps in which any joint's torque sits on a bound of its motor's
   torque-speed envelope (current or voltage limit, envs/motors.py);
 - copper heat: the integral of R/K^2 tau^2 over the joints (an electrical cost of transport).
@@ -28,14 +30,19 @@ from locobench.envs.motors import MotorEnvelope, heating_coefficient
 ON_BOUND_NM = 1e-6  # a torque this close to an envelope bound is on it
 _GEOM = mujoco.mjtObj.mjOBJ_GEOM  # looked up once: the meter passes it per foot in contact, every physics step
 SPAWN_SETTLE_S = 0.25
+SLIP_EVENT_SPEED = 0.2  # m/s of a foot in contact: a slide, not the creep of a loaded contact
+SLIP_EVENT_S = 0.01
 
 
 @dataclass
 class MeterSummary:
+    touchdown_count: int  # the touch-downs the speeds below are over
     touchdown_speed_median: float | None  # m/s, downward
     touchdown_speed_max: float | None
     penetration_max_mm: float
-    slip_speed_median: float | None  # m/s
+    slip_speed_median: float | None  # m/s, over every physics step of every foot in contact
+    slip_speed_p95: float | None
+    slip_events: int  # stretches of contact with a foot sliding faster than SLIP_EVENT_SPEED
     envelope_frac: float  # of physics steps
     copper_heat_j: float
 
@@ -57,12 +64,15 @@ class ContactMeter:
     on_envelope: int = 0
     steps: int = 0
     heat: float = 0.0
+    slip_events: int = 0
 
     def __post_init__(self) -> None:
         n = len(self.foot_sites)
         self._prev_pos: np.ndarray | None = None
         self._prev_dq: np.ndarray | None = None  # joint speeds the last step's torques were computed at
         self._in_contact = [False] * n
+        self._sliding = [0] * n  # physics steps each foot has been sliding
+        self._event_steps = max(1, round(SLIP_EVENT_S / self.dt))
         self._heating = heating_coefficient(self.model, self.actuators)
         self._envelope = MotorEnvelope.of(self.model, self.actuators)
         self._vel6 = np.zeros(6)
@@ -93,11 +103,17 @@ class ContactMeter:
         if vel is not None and settled:
             was = self._in_contact
             for i, now in enumerate(contact):
+                sliding = 0
                 if now and not was[i]:
                     self.touchdown.append(max(0.0, -float(vel[i, 2])))
                 elif now:
                     geom, k = where[i]
-                    self.slip.append(self._contact_point_speed(d, geom, contacts.pos[k]))
+                    speed = self._contact_point_speed(d, geom, contacts.pos[k])
+                    self.slip.append(speed)
+                    sliding = self._sliding[i] + 1 if speed > SLIP_EVENT_SPEED else 0
+                    if sliding == self._event_steps:
+                        self.slip_events += 1
+                self._sliding[i] = sliding
         self._in_contact = contact
         self._prev_pos = pos
         tau = d.actuator_force[self.actuators]
@@ -120,10 +136,13 @@ class ContactMeter:
     def summary(self) -> MeterSummary:
         td = np.asarray(self.touchdown)
         return MeterSummary(
+            touchdown_count=int(td.size),
             touchdown_speed_median=float(np.median(td)) if td.size else None,
             touchdown_speed_max=float(td.max()) if td.size else None,
             penetration_max_mm=1e3 * self.penetration,
             slip_speed_median=float(np.median(self.slip)) if self.slip else None,
+            slip_speed_p95=float(np.percentile(self.slip, 95)) if self.slip else None,
+            slip_events=self.slip_events,
             envelope_frac=self.on_envelope / self.steps if self.steps else 0.0,
             copper_heat_j=self.heat,
         )

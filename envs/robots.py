@@ -168,8 +168,10 @@ class RobotSpec:
     def q_home(self) -> np.ndarray:
         return self.home_qpos[self.qpos_idx].copy()
 
-    @cached_property
+    @property
     def _home_data(self) -> mujoco.MjData:
+        """A fresh MjData at `home`, for the properties read from it (each cached, the data not:
+        a spec holds no simulation state, so handing one to a plug-in's process hands it none)."""
         d = mujoco.MjData(self.model)
         d.qpos[:] = self.home_qpos
         mujoco.mj_forward(self.model, d)

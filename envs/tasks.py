@@ -56,20 +56,40 @@ class Push:
     """One push: velocity change `dv` (m/s) of the whole robot, horizontal direction `dir_deg` in the
     heading frame at push start (0 = forward, 90 = left), from `start_s` for `duration_s`.
 
-    With `jitter_s` > 0 the start is drawn per episode, uniform in [start_s, start_s + jitter_s]: a
-    benchmark sets it to one gait cycle, so that seeds push at every phase of the gait."""
+    With `jitter_s` > 0 the start is drawn per episode, uniform in [start_s, start_s + jitter_s], so
+    a controller cannot know when it comes. With `cycle_s` > 0 and `strata` > 1 the draw keeps to
+    phase stratum `stratum` of a cycle of that length: uniform over the window's cycles, and within
+    a cycle uniform over [stratum, stratum + 1) / strata of it. A benchmark gives seed k stratum
+    k mod strata of the gait cycle, so that any `strata` consecutive seeds push at every phase."""
 
     dv: float
     dir_deg: float = 0.0
     start_s: float = 3.0
     duration_s: float = 0.1
     jitter_s: float = 0.0
+    cycle_s: float = 0.0
+    strata: int = 1
+    stratum: int = 0
 
     def __post_init__(self) -> None:
         _check_finite("Push", dv=self.dv, dir_deg=self.dir_deg, start_s=self.start_s, duration_s=self.duration_s,
-                      jitter_s=self.jitter_s)
-        if self.dv < 0 or self.duration_s <= 0 or self.start_s < 0 or self.jitter_s < 0:
-            raise ValueError(f"Push: need dv >= 0, duration_s > 0, start_s >= 0, jitter_s >= 0, got {self}")
+                      jitter_s=self.jitter_s, cycle_s=self.cycle_s)
+        if self.dv < 0 or self.duration_s <= 0 or self.start_s < 0 or self.jitter_s < 0 or self.cycle_s < 0:
+            raise ValueError(f"Push: need dv >= 0, duration_s > 0, start_s >= 0, jitter_s >= 0, cycle_s >= 0, "
+                             f"got {self}")
+        if not (isinstance(self.strata, int) and self.strata >= 1 and 0 <= self.stratum < self.strata):
+            raise ValueError(f"Push: need whole strata >= 1 and 0 <= stratum < strata, got {self.strata}, "
+                             f"{self.stratum}")
+
+    def draw_start(self, rng: np.random.Generator) -> float:
+        """This episode's start time (s)."""
+        if self.jitter_s <= 0:
+            return self.start_s
+        if self.cycle_s <= 0 or self.strata == 1:
+            return self.start_s + rng.uniform(0.0, self.jitter_s)
+        cycles = max(1, int(self.jitter_s / self.cycle_s + 1e-9))
+        phase = (self.stratum + rng.uniform()) / self.strata
+        return self.start_s + self.cycle_s * (int(rng.integers(cycles)) + phase)
 
 
 @dataclass(frozen=True)
@@ -123,8 +143,7 @@ class PushSchedule:
     queue: list[ScheduledPush] = field(default_factory=list)
 
     def reset(self, rng: np.random.Generator) -> None:
-        self.queue = [self._scheduled(p.start_s + (rng.uniform(0.0, p.jitter_s) if p.jitter_s > 0 else 0.0),
-                                      p.duration_s, p.dv, p.dir_deg) for p in self.config.pushes]
+        self.queue = [self._scheduled(p.draw_start(rng), p.duration_s, p.dv, p.dir_deg) for p in self.config.pushes]
         if self.config.random:
             self._draw_random(rng, after_s=0.0)
         self.queue.sort(key=lambda p: p.start_step)

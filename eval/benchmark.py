@@ -1,88 +1,141 @@
 """The benchmark run: plain scenarios and scenario families, for every (robot, controller, terrain
-offer), in rounds of sweeps that all append to one results.jsonl.
+offer, timing), in rounds of sweeps that all append to one results.jsonl.
 
 A family's searches (eval/families.py) decide their next level from the records alone, so a run
 that is interrupted and started again with the same arguments replays the finished rounds from
 the file and goes on from where it stopped. `families.json` beside results.jsonl records what the
 searches were, so the report can recompute their numbers.
+
+Once every search is over, a family's number is the fitted threshold of eval/thresholds.py, and
+seeds are added sequentially where it is uncertain: each level whose index lies inside a row's
+95 % interval gets that row's next batch of seeds (seed numbers shared by every row, so seed k is
+the same trial for every controller), and the same batch for the controller it is compared with
+on the pre-registered list (eval/comparisons.py), up to `max_seeds` per level and `budget`
+episodes in all. Those decisions too are a function of the records.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from locobench.envs.robots import load_robot
+from locobench.eval.code_identity import CodeIdentity
+from locobench.eval.episode import EpisodeSpec, record_key
 from locobench.eval.families import LevelSearch, SearchState, expand_family, is_family, level_passes, search_state
+from locobench.eval.output_lock import output_lock
 from locobench.eval.stats import wilson_interval
-from locobench.eval.sweep import Job, fingerprinted, latest_records, load_results, record_key, run_sweep
+from locobench.eval.sweep import identified, latest_records, load_results, run_sweep
+from locobench.eval.thresholds import LevelCount, Threshold, fit_threshold, index_to_value
 
 FAMILIES_FILE = "families.json"
 
 
 @dataclass(frozen=True)
 class Row:
-    """One row of the comparison: a controller on a robot, with what it was offered of the terrain."""
+    """One row of the comparison: a controller on a robot, with what it was offered of the terrain,
+    its timing, and the code it runs."""
 
     robot: str
     controller: str
     terrain_info: str = "map"
     timing: str = "sync"
     quick: bool = False
-    fingerprint: str = ""
+    code: CodeIdentity = CodeIdentity()
 
-    def job(self, scenario: str, seed: int) -> Job:
-        return Job(self.robot, self.controller, scenario, seed, self.quick, self.fingerprint, self.terrain_info,
-                   self.timing)
+    def spec(self, scenario: str, seed: int) -> EpisodeSpec:
+        return EpisodeSpec(self.robot, self.controller, scenario, seed, self.quick, self.terrain_info, self.timing,
+                           self.code)
+
+    @property
+    def label(self) -> tuple[str, str, str, str]:
+        """What the row is, whatever code it ran: (robot, controller, terrain offered, timing)."""
+        return (self.robot, self.controller, self.terrain_info, self.timing)
 
 
 @dataclass(frozen=True)
 class Planned:
-    """A family search for one row, over the given seeds."""
+    """A family search for one row: every level it runs gets the base `seeds`; refinement may add
+    batches of as many more, up to `max_seeds` per level."""
 
     row: Row
     search: LevelSearch
     seeds: tuple[int, ...]
+    max_seeds: int = 0  # 0: no refinement (the base seeds only)
+
+    @property
+    def cell(self) -> tuple[str, str, str]:
+        """The family cell the row's number is for: (robot, family string, axis)."""
+        return (self.row.robot, self.search.family, self.search.axis)
+
+    def batches(self) -> list[tuple[int, ...]]:
+        """The base seeds, then each batch refinement may add, in order."""
+        size, first = len(self.seeds), max(self.seeds) + 1
+        out = [self.seeds]
+        total = max(self.max_seeds, size)
+        while sum(map(len, out)) < total:
+            start = first + (len(out) - 1) * size
+            out.append(tuple(range(start, start + min(size, total - sum(map(len, out))))))
+        return out
+
+    def all_seeds(self) -> tuple[int, ...]:
+        return tuple(s for b in self.batches() for s in b)
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """How far the sequential seeds go: per level, in all, and which rows are compared (pairs of
+    (controller, terrain offered, timing) per cell, from the pre-registered list)."""
+
+    max_seeds: int = 0
+    budget: int | None = None  # episodes in all, the plain scenarios' and the families' base included
+    pairs: frozenset[tuple[tuple[str, str, str], tuple[str, str, str, str], tuple[str, str, str, str]]] = \
+        field(default_factory=frozenset)
 
 
 Part = tuple[Row, list[str]]  # a row and the scenarios (plain and families) it runs
 
 
-def plan(parts: list[Part], seeds: list[int]) -> tuple[list[Job], list[Planned]]:
-    """(the plain scenarios' jobs, the family searches) of a benchmark; bad family strings are named
-    before anything runs."""
-    jobs: list[Job] = []
+def plan(parts: list[Part], seeds: list[int], max_seeds: int = 0) -> tuple[list[EpisodeSpec], list[Planned]]:
+    """(the plain scenarios' episodes, the family searches) of a benchmark; bad family strings are
+    named before anything runs."""
+    jobs: list[EpisodeSpec] = []
     searches: dict[str, list[LevelSearch]] = {}
     planned = []
     for row, scenarios in parts:
-        r = _fingerprinted(row)
-        jobs += [r.job(s, seed) for s in scenarios if not is_family(s) for seed in seeds]
+        r = _identified(row)
+        jobs += [r.spec(s, seed) for s in scenarios if not is_family(s) for seed in seeds]
         spec = load_robot(r.robot)
         for f in (s for s in scenarios if is_family(s)):
-            key = f"{r.robot}|{f}"
+            key = f"{r.robot}|{f}|{r.quick}"
             if key not in searches:
                 searches[key] = expand_family(f, spec, quick=r.quick)
-            planned += [Planned(r, s, tuple(seeds)) for s in searches[key]]
+            planned += [Planned(r, s, tuple(seeds), max_seeds) for s in searches[key]]
     return jobs, planned
 
 
-def _fingerprinted(row: Row) -> Row:
-    job = fingerprinted([row.job("", 0)])[0]
-    return Row(row.robot, row.controller, row.terrain_info, row.timing, row.quick, job.fingerprint)
+def _identified(row: Row) -> Row:
+    if row.code.source:
+        return row
+    return replace(row, code=identified([row.spec("", 0)])[0].code)
+
+
+def _by_key(records: list[dict[str, Any]]) -> dict[tuple, dict[str, Any]]:
+    return {record_key(r): r for r in records}
 
 
 def outcome_lookup(records: list[dict[str, Any]]) -> Callable[[Planned, str], list[bool] | None]:
-    """outcome(planned, scenario): the seeds' successes at that level, or None unless every seed has
-    a record that was not lost. A lost episode (its worker died: `lost` in the record) says nothing
-    about the controller: it is run again and the search waits for it. A controller that raised has
-    failed the episode, as it would have on the robot."""
-    by_key = {record_key(r): r for r in records}
+    """outcome(planned, scenario): the base seeds' successes at that level, or None unless every base
+    seed has a record that was not lost. A lost episode (its worker died: `lost` in the record) says
+    nothing about the controller: it is run again and the search waits for it. A controller that
+    raised has failed the episode, as it would have on the robot."""
+    by_key = _by_key(records)
 
     def outcome(p: Planned, scenario: str) -> list[bool] | None:
-        found = [by_key.get(p.row.job(scenario, seed).key) for seed in p.seeds]
+        found = [by_key.get(p.row.spec(scenario, seed).key) for seed in p.seeds]
         if any(r is None or r.get("lost") for r in found):
             return None
         return [bool(r["success"]) for r in found]
@@ -90,41 +143,128 @@ def outcome_lookup(records: list[dict[str, Any]]) -> Callable[[Planned, str], li
     return outcome
 
 
+def level_records(p: Planned, level: int, by_key: dict[tuple, dict[str, Any]]) -> list[dict[str, Any]]:
+    """Every scored record of one level of a search (base and added seeds; lost ones left out)."""
+    scenario = p.search.scenarios[level]
+    found = (by_key.get(p.row.spec(scenario, seed).key) for seed in p.all_seeds())
+    return [r for r in found if r is not None and not r.get("lost")]
+
+
+def level_counts(p: Planned, by_key: dict[tuple, dict[str, Any]]) -> list[LevelCount]:
+    counts = []
+    for i in range(len(p.search.scenarios)):
+        rs = level_records(p, i, by_key)
+        if rs:
+            counts.append(LevelCount(i, sum(bool(r["success"]) for r in rs), len(rs)))
+    return counts
+
+
+def _base_wants(planned: list[Planned], records: list[dict[str, Any]]) -> list[EpisodeSpec]:
+    outcome = outcome_lookup(records)
+    todo = []
+    for p in planned:
+        state = search_state(p.search, lambda s, p=p: outcome(p, s))
+        todo += [p.row.spec(p.search.scenarios[level], seed) for level in state.wanted for seed in p.seeds]
+    return todo
+
+
+def refinement_wants(planned: list[Planned], records: list[dict[str, Any]],
+                     pairs: frozenset = frozenset()) -> list[tuple[float, EpisodeSpec]]:
+    """(priority, episode) of the next round of added seeds: for each finished search whose
+    threshold interval holds a level it ran, that level's next batch, for it and for the rows it is
+    compared with there. Wider intervals first."""
+    by_key = _by_key(records)
+    outcome = outcome_lookup(records)
+    by_cell: dict[tuple, list[Planned]] = {}
+    for p in planned:
+        by_cell.setdefault(p.cell, []).append(p)
+    wants: dict[EpisodeSpec, float] = {}
+
+    def add(p: Planned, level: int, priority: float) -> None:
+        present = {int(r["seed"]) for r in level_records(p, level, by_key)}
+        for batch in p.batches()[1:]:
+            if not set(batch) <= present:
+                for seed in batch:
+                    spec = p.row.spec(p.search.scenarios[level], seed)
+                    if seed not in present:
+                        wants[spec] = max(wants.get(spec, 0.0), priority)
+                return
+
+    for p in planned:
+        if p.max_seeds <= len(p.seeds) or search_state(p.search, lambda s, p=p: outcome(p, s)).next_level is not None:
+            continue
+        counts = level_counts(p, by_key)
+        th = fit_threshold(counts, len(p.search.scenarios))
+        if th is None:
+            continue
+        for c in counts:
+            if not th.straddles(c.index):
+                continue
+            width = th.high - th.low
+            add(p, c.index, width)
+            for q in by_cell[p.cell]:  # the rows it is compared with here, where they ran this level too
+                if q is not p and (p.cell, p.row.label, q.row.label) in pairs and any(
+                        d.index == c.index for d in level_counts(q, by_key)):
+                    add(q, c.index, width)
+    return sorted(((w, s) for s, w in wants.items()), key=lambda x: -x[0])
+
+
 def run_benchmark(parts: list[Part], seeds: list[int], out_dir: Path, workers: int = 1, backend: str = "local",
-                  progress: bool = True) -> tuple[list[dict[str, Any]], list[Planned]]:
-    """Run the plain jobs, then the family searches round by round until every search is over; return
-    (this benchmark's records, the searches)."""
-    jobs, planned = plan(parts, seeds)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_families(out_dir, planned)
-    records = run_sweep(jobs, out_dir, workers=workers, backend=backend, progress=progress) if jobs else \
-        latest_records(load_results(out_dir / "results.jsonl"))
-    tried = {j.key for j in jobs}  # run in this call: an episode that errored again waits for the next call
-    while True:
-        outcome = outcome_lookup(records)
-        todo = []
-        for p in planned:
-            state = search_state(p.search, lambda s, p=p, o=outcome: o(p, s))
-            todo += [j for level in state.wanted for seed in p.seeds
-                     if (j := p.row.job(p.search.scenarios[level], seed)).key not in tried]
-        if not todo:
-            break
-        tried |= {j.key for j in todo}
-        records = run_sweep(list(dict.fromkeys(todo)), out_dir, workers=workers, backend=backend, progress=progress)
-    wanted = {j.key for j in jobs} | {p.row.job(s, seed).key for p in planned for s in p.search.scenarios
-                                      for seed in p.seeds}
-    return [r for r in records if record_key(r) in wanted], planned
+                  progress: bool = True, refinement: Refinement | None = None
+                  ) -> tuple[list[dict[str, Any]], list[Planned]]:
+    """Run the plain episodes, then the family searches round by round until every search is over,
+    then the refinement rounds; return (this benchmark's records, the searches)."""
+    refine = refinement or Refinement()
+    jobs, planned = plan(parts, seeds, refine.max_seeds)
+    with output_lock(out_dir):
+        write_families(out_dir, planned)
+        records = run_sweep(jobs, out_dir, workers=workers, backend=backend, progress=progress) if jobs else \
+            latest_records(load_results(out_dir / "results.jsonl"))
+        tried = {j.key for j in jobs}  # run in this call: an episode that errored again waits for the next call
+        while todo := [j for j in dict.fromkeys(_base_wants(planned, records)) if j.key not in tried]:
+            tried |= {j.key for j in todo}
+            records = run_sweep(todo, out_dir, workers=workers, backend=backend, progress=progress)
+        while True:
+            wanted = [s for _, s in refinement_wants(planned, records, refine.pairs) if s.key not in tried]
+            if refine.budget is not None:
+                used = len(_wanted_keys(jobs, planned) & {record_key(r) for r in records})
+                wanted = wanted[: max(0, refine.budget - used)]
+            if not wanted:
+                break
+            tried |= {s.key for s in wanted}
+            records = run_sweep(wanted, out_dir, workers=workers, backend=backend, progress=progress)
+    keys = _wanted_keys(jobs, planned)
+    return [r for r in records if record_key(r) in keys], planned
+
+
+def _wanted_keys(jobs: list[EpisodeSpec], planned: list[Planned]) -> set[tuple]:
+    return {j.key for j in jobs} | {p.row.spec(s, seed).key for p in planned for s in p.search.scenarios
+                                    for seed in p.all_seeds()}
+
+
+def _entry(p: Planned) -> dict[str, Any]:
+    row = asdict(p.row)
+    return {"row": row, "search": asdict(p.search), "seeds": list(p.seeds), "max_seeds": p.max_seeds}
+
+
+def _entry_id(e: dict[str, Any]) -> str:
+    """What makes two families.json entries the same search: the row without its code, the search."""
+    row = {k: v for k, v in e["row"].items() if k != "code"}
+    return json.dumps({"row": row, "search": e["search"]}, sort_keys=True)
 
 
 def write_families(out_dir: Path, planned: list[Planned]) -> None:
-    """families.json: every search of this run (merged with those of earlier runs into the same dir)."""
+    """families.json: every search of this run, merged with those of earlier runs into the same dir
+    (a search run again, with other seeds or other code, replaces its entry)."""
     path = out_dir / FAMILIES_FILE
-    entries = {json.dumps(e, sort_keys=True): e for e in read_families_raw(path)}
+    entries = {_entry_id(e): e for e in read_families_raw(path) if isinstance(e, dict) and "row" in e}
     for p in planned:  # this run's searches last, so that they are the latest (read_families)
-        e = {"row": asdict(p.row), "search": asdict(p.search), "seeds": list(p.seeds)}
-        entries.pop(json.dumps(e, sort_keys=True), None)
-        entries[json.dumps(e, sort_keys=True)] = e
-    path.write_text(json.dumps(list(entries.values()), indent=1) + "\n")
+        e = _entry(p)
+        entries.pop(_entry_id(e), None)
+        entries[_entry_id(e)] = e
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(list(entries.values()), indent=1) + "\n")
+    tmp.replace(path)
 
 
 def read_families_raw(path: Path) -> list[dict[str, Any]]:
@@ -140,53 +280,81 @@ def read_families_raw(path: Path) -> list[dict[str, Any]]:
 
 
 def read_families(out_dir: Path) -> list[Planned]:
-    """The searches of families.json; where runs into the directory searched the same family string
-    for the same row with other seeds, the latest one."""
+    """The searches of families.json, the latest entry per row and search."""
     planned: dict[tuple, Planned] = {}
     for e in read_families_raw(out_dir / FAMILIES_FILE):
         try:
             s = e["search"]
             search = LevelSearch(s["family"], s["axis"], s["unit"], tuple(s["values"]), tuple(s["scenarios"]),
                                  s["search"])
-            p = Planned(Row(**e["row"]), search, tuple(int(x) for x in e["seeds"]))
+            row = dict(e["row"])
+            code = CodeIdentity.from_dict(row.pop("code", None)) or CodeIdentity()
+            row.pop("fingerprint", None)  # families.json of protocol 2
+            p = Planned(Row(**row, code=code), search, tuple(int(x) for x in e["seeds"]), int(e.get("max_seeds", 0)))
         except (KeyError, TypeError) as exc:
             raise ValueError(f"{out_dir / FAMILIES_FILE}: an entry is not a search ({exc})") from exc
-        key = (p.row, search.family, search.axis)
+        key = (p.row.label, p.row.quick, search.family, search.axis)
         planned.pop(key, None)  # re-inserted last: the latest run's order
         planned[key] = p
     return list(planned.values())
 
 
+def _mean(values: list[Any]) -> float | None:
+    v = [float(x) for x in values if x is not None]
+    return sum(v) / len(v) if v else None
+
+
+AXIS_COMPONENT = {"forward": 0, "lateral": 1, "yaw": 2}  # speed_sweep axes: which achieved component
+
+
 def family_results(planned: list[Planned], records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per search: the number it found, the level above it that failed, and each level run
-    (successes of n, with its Wilson interval)."""
+    """One row per search: the fitted threshold (value, 95 % interval, floor or ceiling) and each
+    level run (successes of n, with its Wilson interval and what was achieved there)."""
     outcome = outcome_lookup(records)
-    by_key = {record_key(r): r for r in records}
+    by_key = _by_key(records)
     rows = []
     for p in planned:
         state: SearchState = search_state(p.search, lambda s, p=p: outcome(p, s))
         levels = []
+        component = AXIS_COMPONENT.get(p.search.axis) if p.search.family.startswith("speed_sweep") else None
         for i, scen in enumerate(p.search.scenarios):
-            found = [by_key.get(p.row.job(scen, seed).key) for seed in p.seeds]
-            found = [r for r in found if r is not None and not r.get("lost")]  # what the search counts
+            found = level_records(p, i, by_key)
             if not found:
                 continue
             wins = sum(bool(r["success"]) for r in found)
+            achieved = None
+            if component is not None:
+                achieved = _mean([r["achieved"][component] if r.get("achieved") else None for r in found])
             levels.append({"level": i, "value": p.search.values[i], "scenario": scen, "successes": wins,
-                           "n": len(found), "rate": wins / len(found),
+                           "n": len(found), "rate": wins / len(found), "seeds": sorted(int(r["seed"]) for r in found),
                            "passed": level_passes([bool(r["success"]) for r in found]),
                            "errors": sum(1 for r in found if r.get("error")),  # controllers that raised
-                           "wilson": wilson_interval(wins, len(found)),
-                           "vel_rmse": [r.get("vel_rmse") for r in found],
-                           "vel_rmse_cycle": [r.get("vel_rmse_cycle") for r in found]})
-        best = state.best()
-        failed_above = min((i for i in state.failed if best is None or i > best), default=None)
-        rows.append({
-            **asdict(p.row), "family": p.search.family, "kind": p.search.family.partition(":")[0],
-            "axis": p.search.axis, "unit": p.search.unit, "search": p.search.search, "seeds": len(p.seeds),
-            "value": p.search.values[best] if best is not None else None,
-            "best_level": best,  # index into the levels (None: not even the first passed)
-            "failed_at": p.search.values[failed_above] if failed_above is not None else None,
-            "complete": state.next_level is None, "levels": levels,
-        })
+                           "wilson": wilson_interval(wins, len(found)), "achieved": achieved,
+                           "vel_rmse_cycle": _mean([r.get("vel_rmse_cycle") for r in found])})
+        th = fit_threshold([LevelCount(lv["level"], lv["successes"], lv["n"]) for lv in levels],
+                           len(p.search.scenarios))
+        rows.append({**_row_fields(p.row), "family": p.search.family, "kind": p.search.family.partition(":")[0],
+                     "axis": p.search.axis, "unit": p.search.unit, "search": p.search.search, "seeds": len(p.seeds),
+                     "max_seeds": max(p.max_seeds, len(p.seeds)), "complete": state.next_level is None,
+                     "levels": levels, "top": p.search.values[-1], "bottom": p.search.values[0],
+                     "n_levels": len(p.search.scenarios),
+                     **_threshold_fields(th, p.search.values, levels)})
     return rows
+
+
+def _row_fields(row: Row) -> dict[str, Any]:
+    return {"robot": row.robot, "controller": row.controller, "terrain_info": row.terrain_info,
+            "timing": row.timing, "quick": row.quick, "code": row.code.as_dict()}
+
+
+def _threshold_fields(th: Threshold | None, values: tuple[float, ...], levels: list[dict[str, Any]]
+                      ) -> dict[str, Any]:
+    """The threshold as values of the ladder (and the achieved value at the hardest level passed)."""
+    if th is None:
+        return {"value": None, "low": None, "high": None, "floor": False, "ceiling": False, "achieved": None,
+                "index": None}
+    passed = [lv for lv in levels if lv["passed"] and lv["level"] <= th.estimate + 1e-9]
+    return {"value": index_to_value(th.estimate, values), "low": index_to_value(th.low, values),
+            "high": index_to_value(th.high, values), "floor": th.floor, "ceiling": th.ceiling, "index": th.estimate,
+            "index_low": th.low, "index_high": th.high,
+            "achieved": passed[-1]["achieved"] if passed else None}

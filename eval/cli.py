@@ -7,47 +7,92 @@ import json
 import os
 import signal
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 DEMO_SCENARIOS = ["flat:vx=0", "flat:vx=0.5", "push:dv=0.5,dir=90", "terrain:type=rough,amp=0.02"]
 
 
-# `--preset`: what `make demo` (quick) and the full benchmark run; explicit flags win over it
-PRESETS: dict[str, dict[str, object]] = {
-    "quick": {"scenario": ["flat:vx=0,duration=5", "speed_sweep:res=0.5,yaw_res=1,duration=5",
-                           "push_sweep:res=0.5,max=2,dirs=4", "terrain_ladder:type=stairs_up,search=bisect",
-                           "terrain_ladder:type=rough,search=bisect"],
-              "episodes": 1, "terrain_info": ["map"]},
-    # blind rows only where the map can matter (terrain): on flat ground both rows are one episode
-    "full": {"scenario": ["flat:vx=0", "speed_sweep", "push_sweep", "terrain_ladder", "mismatch"],
-             "episodes": 5, "terrain_info": ["map", "blind"], "blind_only": ("terrain",)},
+@dataclass(frozen=True)
+class Preset:
+    """What `--preset` runs; every flag it sets is fixed (giving one of them too is an error)."""
+
+    scenarios: tuple[str, ...]
+    episodes: int
+    terrain_info: tuple[str, ...] = ("map",)
+    blind_only: tuple[str, ...] = ()  # the blind rows run only these scenarios (by prefix)
+    only: tuple[tuple[str, tuple[str, ...]], ...] = ()  # controller -> the only scenarios it runs
+    realtime: tuple[tuple[str, tuple[str, ...]], ...] = ()  # controller -> scenarios also run with realtime timing
+    max_seeds: int = 0  # refinement: seeds per level where a threshold is uncertain (0: none)
+    budget: int | None = None  # episodes in all
+
+    def scenarios_of(self, controller: str, info: str, offers: list[str]) -> list[str]:
+        """The scenarios one row runs: blind rows only the terrain ones where the controller also runs
+        with the map (elsewhere the two are one episode), a baseline only its own."""
+        scenarios = list(dict(self.only).get(controller, self.scenarios))
+        if info == "blind" and "map" in offers and self.blind_only:
+            scenarios = [s for s in scenarios if s.startswith(self.blind_only)]
+        return scenarios
+
+
+# `--preset`: what `make demo` (quick) and the full benchmark of RESULTS.md run
+PRESETS: dict[str, Preset] = {
+    "quick": Preset(("flat:vx=0,duration=5", "speed_sweep:res=0.5,yaw_res=1,duration=5",
+                     "push_sweep:res=0.5,max=2,dirs=4", "terrain_ladder:type=stairs_up,search=bisect",
+                     "terrain_ladder:type=rough,search=bisect"), episodes=1),
+    # stand is the baseline that proves the model sound: it fails every walking case by design, so it
+    # runs standing only; nmpc and ilqg, the two that solve online, also run with realtime timing
+    "full": Preset(("flat:vx=0", "speed_sweep", "push_sweep", "terrain_ladder", "mismatch"), episodes=5,
+                   terrain_info=("map", "blind"), blind_only=("terrain",), only=(("stand", ("flat:vx=0",)),),
+                   realtime=(("nmpc", ("flat:vx=0", "speed_sweep", "push_sweep")),
+                             ("ilqg", ("flat:vx=0", "speed_sweep", "push_sweep"))),
+                   max_seeds=20, budget=8370),
 }
+PRESET_FLAGS = ("scenario", "episodes", "terrain_info", "max_seeds", "budget")
 
 
 def _eval(args: argparse.Namespace) -> int:
     from locobench.controllers.registry import CONTROLLERS, make_controller
     from locobench.envs.core import EnvConfig
     from locobench.envs.robots import load_robot
-    from locobench.eval.benchmark import Row, run_benchmark
+    from locobench.eval.benchmark import Refinement, Row, plan, run_benchmark
+    from locobench.eval.comparisons import load_comparisons, pairs_of
     from locobench.eval.families import expand_family, is_family
+    from locobench.eval.output_lock import output_lock
     from locobench.eval.report import write_reports
     from locobench.eval.run_info import finish_run, record_run
     from locobench.eval.runner import terrain_label
     from locobench.eval.scenarios import parse_scenario
 
-    preset = PRESETS[args.preset] if args.preset else {}
-    blind_only = preset.get("blind_only") if args.scenario is None else None  # the preset's scenarios only
-    for key, default in (("scenario", DEMO_SCENARIOS), ("episodes", 1), ("terrain_info", ["map"])):
-        if getattr(args, key) is None:
-            setattr(args, key, preset.get(key, default))
-    _at_least_one("--episodes", args.episodes)
-    _at_least_one("--workers", args.workers)
+    preset = PRESETS.get(args.preset)
+    if preset is not None:
+        given = [f"--{k.replace('_', '-')}" for k in PRESET_FLAGS if getattr(args, k) is not None]
+        if given:
+            raise ValueError(f"--preset {args.preset} fixes {', '.join(given)}; drop them, or run without --preset")
+    else:
+        preset = Preset(tuple(args.scenario or DEMO_SCENARIOS), 1 if args.episodes is None else args.episodes,
+                        tuple(args.terrain_info or ["map"]),
+                        max_seeds=args.max_seeds or 0, budget=args.budget)
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    if args.backend == "ray" and args.workers is not None:
+        raise ValueError("--workers applies to the local backend; with --backend ray the cluster's CPUs decide how "
+                         "many episodes run at once")
+    workers = 1 if args.workers is None else args.workers
+    _at_least_one("--episodes", preset.episodes)
+    _at_least_one("--workers", workers)
+    if args.max_seeds is not None and args.max_seeds < preset.episodes:
+        raise ValueError(f"--max-seeds must be >= --episodes ({preset.episodes}), got {args.max_seeds}")
+    if preset.budget is not None and preset.budget < 1:
+        raise ValueError(f"--budget must be >= 1 episode, got {preset.budget}")
+    if not args.out.strip():
+        raise ValueError("--out must name a directory (it is empty)")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file; give a directory for results.jsonl and the summaries")
     specs = {r: load_robot(r) for r in args.robot}
     everything = args.controller == ["all"]
-    parts = []  # (robot, controller, terrain offered) and what it runs; fail fast on a bad name or option
+    parts = []  # (robot, controller, terrain offered, timing) and what it runs; fail fast on a bad name or option
     for r in args.robot:
         for c in list(CONTROLLERS) if everything else args.controller:
             try:
@@ -58,32 +103,39 @@ def _eval(args: argparse.Namespace) -> int:
                 print(f"skipping {c} on {r}: {exc}", file=sys.stderr)
                 continue
             # a controller that uses no map reads the same with or without one: one run, offered none
-            offers = args.terrain_info if terrain_label(controller, "map") == "map" else ["blind"]
+            offers = list(preset.terrain_info) if terrain_label(controller, "map") == "map" else ["blind"]
             for info in dict.fromkeys(offers):
-                parts.append((Row(r, c, info, args.timing, args.quick),
-                              _scenarios_for(info, offers, args.scenario, blind_only)))
+                if scenarios := preset.scenarios_of(c, info, offers):
+                    parts.append((Row(r, c, info, args.timing, args.quick), scenarios))
+            if args.timing == "sync" and (realtime := dict(preset.realtime).get(c)):
+                parts.append((Row(r, c, offers[0], "realtime", args.quick), list(realtime)))
     for spec in specs.values():  # ... and on a bad scenario value, before an episode runs
-        for s in args.scenario:
+        for s in dict.fromkeys(s for _, scenarios in parts for s in scenarios):
             if is_family(s):
                 expand_family(s, spec, quick=args.quick)
             else:
                 EnvConfig(robot=spec, **parse_scenario(s, spec, quick=args.quick).env_kwargs).resolved()
-    seeds = [args.seed + e for e in range(args.episodes)]
-    entry = record_run(out, sys.argv if args.argv is None else args.argv, seeds)
-    previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` ends the sitting as Ctrl-C does
-    try:
-        records, planned = run_benchmark(parts, seeds, out, workers=args.workers, backend=args.backend,
-                                         progress=not args.no_progress)
-    except KeyboardInterrupt:  # Ctrl-C, a kill: the sitting's time still counts toward the benchmark's cost
-        finish_run(out, entry, "interrupted")
-        raise
-    except Exception:
-        finish_run(out, entry, "failed")
-        raise
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-    finish_run(out, entry, "errors" if any(r.get("error") for r in records) else "finished")
-    print(write_reports(records, out, planned))
+    seeds = [args.seed + e for e in range(preset.episodes)]
+    refinement = Refinement(preset.max_seeds, preset.budget)
+    if preset.max_seeds > preset.episodes:  # added seeds are paired for the registered comparisons
+        comparisons, _ = load_comparisons(Path(args.comparisons) if args.comparisons else None)
+        refinement = Refinement(preset.max_seeds, preset.budget, pairs_of(comparisons, plan(parts, seeds)[1]))
+    with output_lock(out):
+        entry = record_run(out, sys.argv if args.argv is None else args.argv, seeds)
+        previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` ends the sitting as Ctrl-C does
+        try:
+            records, planned = run_benchmark(parts, seeds, out, workers=workers, backend=args.backend,
+                                             progress=not args.no_progress, refinement=refinement)
+        except KeyboardInterrupt:  # Ctrl-C, a kill: the sitting's time still counts toward the benchmark's cost
+            finish_run(out, entry, "interrupted")
+            raise
+        except Exception:
+            finish_run(out, entry, "failed")
+            raise
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+        finish_run(out, entry, "errors" if any(r.get("error") for r in records) else "finished")
+        print(write_reports(records, out, planned, comparisons=_saved_comparisons(out)))
     print(f"results: {out / 'results.jsonl'}  summary: {out / 'summary.md'}, {out / 'summary.csv'}  "
           f"report: {out / 'report.html'}")
     errored = [r for r in records if r.get("error")]
@@ -100,33 +152,82 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def _scenarios_for(info: str, offers: list[str], scenarios: list[str], blind_only: tuple[str, ...] | None) -> list[str]:
-    """A preset's blind rows run only its terrain scenarios when the same controller also runs with
-    the map (everything else is flat ground, where the two are the same episode)."""
-    if info != "blind" or "map" not in offers or not blind_only:
-        return list(scenarios)
-    return [s for s in scenarios if s.startswith(blind_only)]
+COMPARISONS_FILE = "comparisons.json"
 
 
-def _report(args: argparse.Namespace) -> int:
-    from locobench.eval.benchmark import read_families
-    from locobench.eval.report import write_reports
+def _saved_comparisons(out: Path) -> list[dict] | None:
+    """The comparisons `locobench compare` last wrote into the directory, for the report."""
+    path = out / COMPARISONS_FILE
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    return data if isinstance(data, list) else None
+
+
+def _current_records(out: Path) -> list[dict]:
+    """The latest record per episode of this protocol version (others are other episodes: a warning)."""
+    from locobench.eval.scenarios import PROTOCOL_VERSION
     from locobench.eval.sweep import latest_records, load_results
 
-    out = Path(args.dir)
     path = out / "results.jsonl"
     if not path.is_file():
         raise ValueError(f"{out} has no results.jsonl: give the --out directory of a `locobench eval` run")
-    from locobench.eval.scenarios import PROTOCOL_VERSION
-
     records = latest_records(load_results(path))
     old = [r for r in records if int(r.get("protocol", 1)) != PROTOCOL_VERSION]
     if old:  # another protocol's episodes are other episodes: never one table
         print(f"warning: left out {len(old)} record(s) of protocol versions other than {PROTOCOL_VERSION} "
               f"(eval/scenarios.py PROTOCOL_VERSION)", file=sys.stderr)
-        records = [r for r in records if int(r.get("protocol", 1)) == PROTOCOL_VERSION]
-    write_reports(records, out, read_families(out))
-    print(f"wrote {out / 'summary.md'}, {out / 'summary.csv'}, {out / 'report.html'} from {len(records)} records")
+    return [r for r in records if int(r.get("protocol", 1)) == PROTOCOL_VERSION]
+
+
+def _report(args: argparse.Namespace) -> int:
+    from locobench.eval.benchmark import read_families
+    from locobench.eval.report import write_reports
+
+    out = Path(args.dir)
+    records = _current_records(out)
+    planned = read_families(out)
+    if args.strict:
+        from functools import cache
+
+        from locobench.eval.audit import audit
+        from locobench.eval.provenance import code_identity
+
+        problems = audit(records, planned, cache(code_identity))
+        if problems:
+            print(f"locobench report: --strict: {out} does not trace to one code:", file=sys.stderr)
+            for line in problems:
+                print(f"  {line}", file=sys.stderr)
+            return 1
+    write_reports(records, out, planned, comparisons=_saved_comparisons(out))
+    print(f"wrote {out / 'summary.md'}, {out / 'summary.csv'}, {out / 'report.html'} from {len(records)} records"
+          + (" (--strict: every row traces to the checkout's code)" if args.strict else ""))
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from locobench.eval.benchmark import read_families
+    from locobench.eval.comparisons import Comparison, compare_all, load_comparisons, markdown
+    from locobench.eval.report import report_records, write_reports
+
+    out = Path(args.dir)
+    records = _current_records(out)
+    planned = read_families(out)
+    if args.pair:
+        if not (args.robot and args.family and args.axis):
+            raise ValueError("--pair A B needs --robot, --family and --axis (an axis of the family, or mean)")
+        comparisons, alpha = [Comparison(args.robot, args.family, args.axis, *args.pair)], 0.05
+    else:
+        comparisons, alpha = load_comparisons(Path(args.list) if args.list else None)
+    results = compare_all(comparisons, alpha, planned, report_records(records))
+    print(markdown(results))
+    if not args.pair:  # the registered list's results go into the report
+        (out / COMPARISONS_FILE).write_text(json.dumps(results, indent=1) + "\n")
+        write_reports(records, out, planned, comparisons=results)
+        print(f"wrote {out / COMPARISONS_FILE} and the report with it")
     return 0
 
 
@@ -251,12 +352,20 @@ def build_parser() -> argparse.ArgumentParser:
                         "terrain_ladder mismatch, with options: push_sweep:res=0.25,max=2)")
     e.add_argument("--episodes", type=int, default=None,
                    help="episodes (seeds seed .. seed+episodes-1) per case; default 1, or the preset's")
+    e.add_argument("--max-seeds", type=int, default=None,
+                   help="families: add seeds, a batch of --episodes at a time, at levels where a threshold is "
+                        "uncertain, up to this many per level (default: none added; the full preset: 20)")
+    e.add_argument("--budget", type=int, default=None,
+                   help="stop adding seeds once the run holds this many episodes (the full preset: 8370)")
+    e.add_argument("--comparisons", help="the comparison list whose pairs get paired seeds (default: the "
+                                         "registered one)")
     e.add_argument("--preset", choices=sorted(PRESETS),
                    help="quick: what make demo runs (one seed, coarse envelopes and ladders); full: the benchmark "
-                        "of RESULTS.md (5 seeds, 8 directions, every ladder and mismatch, map and blind)")
+                        "of RESULTS.md (5 seeds and up to 20 where uncertain, 8 directions, every ladder and "
+                        "mismatch, map and blind, realtime rows for nmpc and ilqg)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--out", default="runs/eval")
-    e.add_argument("--workers", type=int, default=1, help="local worker processes")
+    e.add_argument("--workers", type=int, default=None, help="local worker processes (default 1)")
     e.add_argument("--backend", choices=["local", "ray"], default="local")
     e.add_argument("--quick", action="store_true", help="5 s flat episodes (recorded in params)")
     e.add_argument("--terrain-info", nargs="+", choices=["map", "blind"], default=None,
@@ -270,7 +379,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("report", help="summary.md, summary.csv and report.html again from a run's results.jsonl")
     rp.add_argument("dir", help="the --out directory of a `locobench eval` run")
+    rp.add_argument("--strict", action="store_true",
+                    help="refuse (exit 1) unless every row traces to one committed code, the checkout's, every "
+                         "family cell has its threshold interval and the rows of a cell share their seeds")
     rp.set_defaults(func=_report)
+
+    cp = sub.add_parser("compare", help="paired comparisons of thresholds (the registered list, or one pair)")
+    cp.add_argument("dir", help="the --out directory of a `locobench eval` run")
+    cp.add_argument("--list", help="a comparison list (JSON; default: the registered headline list)")
+    cp.add_argument("--pair", nargs=2, metavar=("A", "B"),
+                    help="compare two rows, e.g. 'nmpc' 'ilqg (map) [realtime]' (with --robot, --family, --axis)")
+    cp.add_argument("--robot")
+    cp.add_argument("--family", help="the family string as run, e.g. push_sweep")
+    cp.add_argument("--axis", help="an axis of the family (dir=90, forward, stairs_up, payload) or mean")
+    cp.set_defaults(func=_compare)
 
     b = sub.add_parser("bench", help="env step costs against raw mj_step on the same model")
     b.add_argument("--robot", nargs="+", default=["quadruped", "biped"])

@@ -2,15 +2,15 @@
 
 A family string (`push_sweep:res=0.25`, `speed_sweep`, `terrain_ladder:type=stairs_up`,
 `mismatch:kind=payload`) expands, per robot, into `LevelSearch`es: an ordered list of scenario
-strings, easiest first, and the question "what is the hardest level passed?". A level passes when
-at least PASS_FRACTION of its seeds succeed. `bisect` search assumes that passing is monotone in
-the level and needs about log2(levels) rounds; `ladder` climbs until the first failure (every
-smaller level passed too, the push envelope of DESIGN.md); `grid` runs every level (the mismatch
-curves, success and error against severity).
+strings, easiest first. The search decides which levels to run with the base seeds: `bisect`
+assumes that passing (at least PASS_FRACTION of the seeds succeed) is monotone in the level and
+needs about log2(levels) rounds; `ladder` climbs until the first level that does not pass; `grid`
+runs every level (the mismatch grid, read cell by cell). The number a family reports is not the
+search's last pass but the threshold fitted over every level run (eval/thresholds.py).
 
-Everything here is a pure function of the records: the search's next level, and the number it
-reports, are computed from results.jsonl, so an interrupted family resumes where it stopped and
-the report recomputes the same numbers.
+Everything here is a pure function of the records: the search's next level is computed from
+results.jsonl, so an interrupted family resumes where it stopped and the report recomputes the
+same numbers.
 """
 
 from __future__ import annotations
@@ -24,11 +24,15 @@ import numpy as np
 from locobench.controllers.registry import parse_spec_string
 from locobench.envs.robots import RobotSpec
 from locobench.envs.terrain import TERRAIN_KEYS, TERRAIN_LADDERS, TERRAIN_TYPES
-from locobench.eval.scenarios import MISMATCH_KEYS
+from locobench.eval.scenarios import MISMATCH_KEYS, terrain_ladder
 
 PASS_FRACTION = 0.8
 SEARCHES = ("bisect", "ladder", "grid")
 PUSH_DIRECTIONS = 8
+# The push sweep's cap (m/s): a velocity change beyond a Go1's ~3.5 m/s top running speed (and twice
+# a G1's) leaves the robot faster than any of its gaits can catch; every controller's sweep ends at
+# its first failing level below it.
+PUSH_SWEEP_MAX = 4.0
 MISMATCH_LEVELS: dict[str, tuple[float, ...]] = {  # the issue's severities, as modelled first
     "payload": (0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
     "strength": (1.0, 0.9, 0.8, 0.7),
@@ -174,7 +178,7 @@ def _terrain_ladder(text: str, p: dict[str, Any], spec: RobotSpec, quick: bool) 
             raise ValueError(f"{text!r}: unknown terrain type {t!r}; expected one of: {', '.join(TERRAIN_LADDERS)}")
     out = []
     for t in types:
-        values = TERRAIN_LADDERS[t]
+        values = terrain_ladder(t, spec)
         scen = tuple(f"terrain:type={t},level={k}" for k in range(len(values)))
         key = TERRAIN_KEYS[t]
         unit = {"deg": "deg", "mu": "mu"}.get(key, f"{key} m")
@@ -202,7 +206,7 @@ def _mismatch(text: str, p: dict[str, Any], spec: RobotSpec, quick: bool) -> lis
 
 # name -> (builder, its keys with defaults)
 FAMILIES: dict[str, tuple[Callable[..., list[LevelSearch]], dict[str, Any]]] = {
-    "push_sweep": (_push_sweep, {"res": 0.25, "max": 2.0, "dirs": float(PUSH_DIRECTIONS), "vx": None,
+    "push_sweep": (_push_sweep, {"res": 0.25, "max": PUSH_SWEEP_MAX, "dirs": float(PUSH_DIRECTIONS), "vx": None,
                                  "search": None}),
     "speed_sweep": (_speed_sweep, {"res": 0.1, "yaw_res": 0.25, "duration": 10.0, "search": None}),
     "terrain_ladder": (_terrain_ladder, {"type": None, "search": None}),

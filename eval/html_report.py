@@ -13,15 +13,16 @@ from pathlib import Path
 from typing import Any
 
 from locobench.eval import plots
-from locobench.eval.report import family_tables, scenario_tables
+from locobench.eval.report import code_table, contact_tables, family_tables, scenario_tables
 from locobench.eval.run_info import read_runs
 
 STYLE = """
-body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1200px; color: #222; }
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1440px; color: #222; }
 table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.85em; }
 th, td { border: 1px solid #ccc; padding: 0.25em 0.5em; text-align: left; }
 th { background: #f3f3f3; }
-figure { display: inline-block; margin: 0.5em; vertical-align: top; }
+figure { display: block; margin: 1em 0; }
+figure img { max-width: 100%; }
 code, pre { background: #f6f6f6; }
 pre { padding: 0.5em; overflow-x: auto; font-size: 0.8em; }
 """
@@ -83,28 +84,53 @@ def _ranges(values: list[int]) -> str:
     return ", ".join(out)
 
 
+def report_figures(records: list[dict[str, Any]], families: list[dict[str, Any]], robot: str,
+                   colors: dict[str, str]) -> list[tuple[Any, str]]:
+    """(matplotlib figure or None, caption) of every figure of one robot, in page order."""
+    return [
+        (plots.push_envelope(families, robot, colors), f"{robot}: push threshold by direction"),
+        (plots.speed_envelope(families, robot, colors), f"{robot}: speed envelope"),
+        (plots.terrain_ladders(families, robot, colors), f"{robot}: terrain ladders"),
+        (plots.mismatch_curves(families, robot, colors), f"{robot}: model mismatch"),
+        (plots.cost_of_transport(records, robot, colors), f"{robot}: cost of transport against speed"),
+        (plots.timing_cdfs(records, robot, colors, "act_ms"), f"{robot}: act() time CDF"),
+        (plots.timing_cdfs(records, robot, colors, "solve_ms"), f"{robot}: solve time CDF"),
+    ]
+
+
 def write_html(out_dir: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]],
-               families: list[dict[str, Any]]) -> Path:
+               families: list[dict[str, Any]], comparisons: list[dict[str, Any]] | None = None) -> Path:
     robots = list(dict.fromkeys(r["robot"] for r in records))
+    colors = plots.row_colors([*records, *families])
     body = ["<h1>locobench results</h1>",
-            "<p>Success cells: success % [95 % Wilson interval] n=episodes (mean velocity RMSE, m/s). Families: "
-            "the hardest level passed by at least 80 % of the seeds, and (fails …) the next harder level, which "
-            "did not pass. Each row says what the controller read of the terrain: <em>map</em> or "
-            "<em>blind</em>.</p>"]
+            "<p>Success cells: success % [95 % Wilson interval] n=episodes, the achieved forward speed and the "
+            "cycle-averaged velocity error (RMS, m/s). Family cells: the level at which the success probability, "
+            "fitted over every level run, crosses 80 %, with its 95 % profile-likelihood interval (figures: error "
+            "bars and bands). Each row says what the controller read of the terrain: <em>map</em> or "
+            "<em>blind</em>; a controller has one colour in every figure.</p>"]
+    if comparisons:
+        from locobench.eval.comparisons import markdown as comparison_markdown
+
+        body.append("<h2>Paired comparisons</h2>" + _markdown_as_table(comparison_markdown(comparisons)))
     for robot in robots:
         body.append(f"<h2>{html.escape(robot)}</h2>")
-        body.append(_figure(plots.push_envelope(families, robot), f"{robot}: push envelope"))
-        body.append(_figure(plots.speed_envelope(families, robot), f"{robot}: speed envelope"))
-        body.append(_figure(plots.terrain_ladders(families, robot), f"{robot}: terrain ladders"))
-        body.append(_figure(plots.cost_of_transport(records, robot), f"{robot}: cost of transport against speed"))
-        body.append(_figure(plots.timing_cdfs(records, robot, "act_ms"), f"{robot}: act() time CDF"))
-        body.append(_figure(plots.timing_cdfs(records, robot, "solve_ms"), f"{robot}: solve time CDF"))
-        body.append(_figure(plots.mismatch_curves(families, robot), f"{robot}: model mismatch"))
         body += [_table(*t) for t in family_tables([f for f in families if f["robot"] == robot])]
         body += [_table(*t) for t in scenario_tables([r for r in rows if r["robot"] == robot])]
+        body += [_table(*t) for t in contact_tables([r for r in records if r["robot"] == robot])]
+        body += [_figure(plots.png(fig), caption) for fig, caption in report_figures(records, families, robot, colors)]
+    body.append(_table(*code_table(records)))
     body.append(_reproduce(out_dir, records))
     page = (f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>locobench report</title>"
             f"<style>{STYLE}</style><script>{CHECK_SCRIPT}</script></head><body>{''.join(body)}</body></html>\n")
     path = out_dir / "report.html"
     path.write_text(page)
     return path
+
+
+def _markdown_as_table(text: str) -> str:
+    """The comparison markdown (a paragraph and a pipe table) as HTML."""
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    rows = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines if ln.startswith("|")]
+    intro = " ".join(ln for ln in lines if not ln.startswith("|"))
+    header, body = rows[0], [r for r in rows[2:]]
+    return f"<p>{html.escape(intro)}</p>" + _table("", header, body).replace("<h3></h3>", "")

@@ -1,5 +1,6 @@
 """summary.csv, summary.md, families.csv and report.html, all derived from results.jsonl (and the
-searches in families.json): the comparison tables, per robot, with intervals and episode counts."""
+searches in families.json): the comparison tables, per robot, with intervals and episode counts,
+and what code each row ran."""
 
 from __future__ import annotations
 
@@ -10,23 +11,52 @@ from typing import Any
 
 import numpy as np
 from locobench.eval.benchmark import Planned, family_results
+from locobench.eval.code_identity import CodeIdentity
+from locobench.eval.episode import record_key
 from locobench.eval.stats import bootstrap_interval, wilson_interval
 
 # means over a row's episodes (None where no episode has the value)
-MEAN_FIELDS = ("vel_rmse", "vel_rmse_cycle", "yaw_rate_rmse", "cost_of_transport", "electrical_cost_of_transport",
-               "touchdown_speed_median", "touchdown_speed_max", "penetration_max_mm", "slip_speed_median",
-               "envelope_frac", "act_ms_mean", "act_ms_p95", "solve_ms_mean", "solve_ms_p95")
+MEAN_FIELDS = ("vel_rmse", "vel_rmse_cycle", "yaw_rate_rmse", "progress", "cost_of_transport",
+               "electrical_cost_of_transport", "touchdown_speed_median", "touchdown_speed_max", "penetration_max_mm",
+               "slip_speed_median", "slip_speed_p95", "slip_events", "envelope_frac", "recovery_time_s",
+               "act_ms_mean", "act_ms_p95", "solve_ms_mean", "solve_ms_p95")
 INTERVAL_FIELDS = ("vel_rmse", "cost_of_transport")  # with a bootstrap interval of the mean
 ROW_KEYS = ("robot", "controller", "terrain_info", "timing", "scenario")
-SUMMARY_FIELDS = [*ROW_KEYS, "episodes", "success_rate", "success_low", "success_high", "fall_rate", *MEAN_FIELDS,
-                  *(f"{k}_{b}" for k in INTERVAL_FIELDS for b in ("low", "high", "n")), "solver_failures", "errors"]
-FAMILY_FIELDS = ["robot", "controller", "terrain_info", "timing", "kind", "family", "axis", "unit", "value",
-                 "failed_at", "seeds", "episodes", "complete"]
+SUMMARY_FIELDS = [*ROW_KEYS, "episodes", "success_rate", "success_low", "success_high", "fall_rate", "achieved_vx",
+                  "achieved_vy", "achieved_yaw_rate", *MEAN_FIELDS,
+                  *(f"{k}_{b}" for k in INTERVAL_FIELDS for b in ("low", "high", "n")), "solver_failures", "errors",
+                  "code"]
+FAMILY_FIELDS = ["robot", "controller", "terrain_info", "timing", "kind", "family", "axis", "unit", "value", "low",
+                 "high", "floor", "ceiling", "achieved", "seeds", "max_seeds", "episodes", "complete", "levels", "code"]
 
 
 def _mean(values: list[Any]) -> float | None:
     v = [x for x in values if x is not None]
     return float(np.mean(v)) if v else None
+
+
+def report_records(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One record per episode whatever code ran it: the latest (a rerun after a code change replaces
+    the older record in the tables; `report --strict` refuses a directory where that happened)."""
+    latest: dict[tuple, dict[str, Any]] = {}
+    for r in records:
+        key = record_key(r)
+        latest.pop(key[:8], None)
+        latest[key[:8]] = r  # without the code hashes
+    return list(latest.values())
+
+
+def row_name(row: dict[str, Any]) -> str:
+    name = f"{row['controller']} ({row.get('terrain_info', 'map')})"
+    return name if row.get("timing", "sync") == "sync" else f"{name} [{row['timing']}]"
+
+
+def short_code(code: dict[str, Any] | None) -> str:
+    c = CodeIdentity.from_dict(code)
+    if c is None or not c.source:
+        return "unknown"
+    policy = f" policy {c.policy[:8]}" if c.policy else ""
+    return f"{c.commit[:8]}{'+dirty' if c.dirty else ''} src {c.source[:8]} model {c.model[:8]}{policy}"
 
 
 def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -38,11 +68,15 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for key, rs in groups.items():
         wins = sum(bool(r["success"]) for r in rs)
         low, high = wilson_interval(wins, len(rs))
+        achieved = [r.get("achieved") for r in rs if r.get("achieved")]
         row: dict[str, Any] = {**dict(zip(ROW_KEYS, key, strict=True)), "episodes": len(rs),
                                "success_rate": wins / len(rs), "success_low": low, "success_high": high,
                                "fall_rate": float(np.mean([r["fell"] for r in rs])),
                                "solver_failures": int(sum(r.get("solver_failures") or 0 for r in rs)),
-                               "errors": sum(1 for r in rs if r.get("error"))}
+                               "errors": sum(1 for r in rs if r.get("error")),
+                               "code": "; ".join(sorted({short_code(r.get("code")) for r in rs}))}
+        for i, k in enumerate(("achieved_vx", "achieved_vy", "achieved_yaw_rate")):
+            row[k] = _mean([a[i] for a in achieved])
         for k in MEAN_FIELDS:
             row[k] = _mean([r.get(k) for r in rs])
         for k in INTERVAL_FIELDS:
@@ -61,15 +95,11 @@ def fmt(value: Any, digits: int = 2) -> str:
     return str(value)
 
 
-def row_name(row: dict[str, Any]) -> str:
-    name = f"{row['controller']} ({row.get('terrain_info', 'map')})"
-    return name if row.get("timing", "sync") == "sync" else f"{name} [{row['timing']}]"
-
-
 def success_cell(row: dict[str, Any]) -> str:
-    """'80 [38–96] n=5 (0.12)': success %, its Wilson interval, episodes, mean velocity RMSE."""
+    """'80 [38–96] n=5, v 0.49, rms 0.05': success %, its Wilson interval, episodes, the achieved
+    forward speed (m/s) and the cycle-averaged velocity error (m/s)."""
     return (f"{100 * row['success_rate']:.0f} [{100 * row['success_low']:.0f}–{100 * row['success_high']:.0f}] "
-            f"n={row['episodes']} ({fmt(row['vel_rmse'])})")
+            f"n={row['episodes']}, v {fmt(row['achieved_vx'])}, rms {fmt(row['vel_rmse_cycle'])}")
 
 
 def scenario_tables(rows: list[dict[str, Any]]) -> list[tuple[str, list[str], list[list[str]]]]:
@@ -89,32 +119,98 @@ def scenario_tables(rows: list[dict[str, Any]]) -> list[tuple[str, list[str], li
     return out
 
 
+def threshold_text(f: dict[str, Any]) -> str:
+    """A family cell: '1.62 [1.41–1.75]', or its floor / ceiling; '…' while the search is unfinished."""
+    if f["value"] is None:
+        text = "–"
+    elif f["floor"] and f["ceiling"]:
+        text = "? (no level decides)"
+    elif f["ceiling"]:
+        text = f"≥ top {f['top']:g} (> {f['low']:.3g})"
+    elif f["floor"]:
+        text = f"< first {f['bottom']:g} (< {f['high']:.3g})"
+    else:
+        lo, hi = sorted((f["low"], f["high"]))
+        text = f"{f['value']:.3g} [{lo:.3g}–{hi:.3g}]"
+    if f.get("achieved") is not None and f["kind"] == "speed_sweep":
+        text += f", achieved {f['achieved']:.2f}"
+    return text + ("" if f["complete"] else " …")
+
+
+def levels_text(f: dict[str, Any]) -> str:
+    """Every level run: 'value: successes/n', easiest first."""
+    return " ".join(f"{lv['value']:g}:{lv['successes']}/{lv['n']}" for lv in f["levels"])
+
+
 def family_tables(families: list[dict[str, Any]]) -> list[tuple[str, list[str], list[list[str]]]]:
-    """Per robot and family string: controllers x axes, each cell the number found and the level
-    beyond it that failed (the threshold lies between the two), with the seeds behind it."""
+    """Per robot and family string: controllers x axes, each cell the fitted 0.8 threshold with its
+    95 % interval. The mismatch grid is shown cell by cell (successes of n at each severity)."""
     out = []
     for robot in dict.fromkeys(f["robot"] for f in families):
         for family in dict.fromkeys(f["family"] for f in families if f["robot"] == robot):
             fs = [f for f in families if f["robot"] == robot and f["family"] == family]
             axes = list(dict.fromkeys(f["axis"] for f in fs))
             cell = {(row_name(f), f["axis"]): f for f in fs}
-            body = []
-            for name in dict.fromkeys(row_name(f) for f in fs):
-                cells = []
-                for a in axes:
-                    f = cell.get((name, a))
-                    if f is None:
-                        cells.append("")
-                        continue
-                    fails = f" (fails {f['failed_at']:g})" if f["failed_at"] is not None else ""
-                    value = "none" if f["value"] is None else f"{f['value']:g}"
-                    cells.append(f"{value}{fails}{'' if f['complete'] else ' …'}")
-                body.append([name, *cells])
+            names = list(dict.fromkeys(row_name(f) for f in fs))
             units = {f["axis"]: f["unit"] for f in fs}
+            body = [[name, *(threshold_text(cell[(name, a)]) if (name, a) in cell else "" for a in axes)]
+                    for name in names]
             seeds = max(f["seeds"] for f in fs)
-            title = f"{robot}: {family} (>= 80 % of {seeds} seed{'s' if seeds > 1 else ''} per level)"
+            most = max(f["max_seeds"] for f in fs)
+            added = f", up to {most} where uncertain" if most > seeds else ""
+            title = f"{robot}: {family} (level where success crosses 80 %, 95 % interval; {seeds} seeds{added})"
             out.append((title, ["controller", *(f"{a} ({units[a]})" for a in axes)], body))
+            if fs[0]["kind"] == "mismatch":
+                for a in axes:
+                    values = list(dict.fromkeys(lv["value"] for f in fs if f["axis"] == a for lv in f["levels"]))
+                    grid = []
+                    for name in names:
+                        f = cell.get((name, a))
+                        by_value = {lv["value"]: lv for lv in f["levels"]} if f else {}
+                        grid.append([name, *(f"{by_value[v]['successes']}/{by_value[v]['n']}" if v in by_value
+                                             else "" for v in values)])
+                    out.append((f"{robot}: mismatch {a}, cell by cell (successes/episodes)",
+                                ["controller", *(f"{v:g} {units[a]}" for v in values)], grid))
     return out
+
+
+def contact_tables(records: list[dict[str, Any]]) -> list[tuple[str, list[str], list[list[str]]]]:
+    """Per robot: how each row met the ground and spent energy, over its successful flat-ground
+    walking episodes (plain scenarios and speed sweeps, no mismatch), saying how many."""
+    out = []
+    for robot in dict.fromkeys(r["robot"] for r in records):
+        groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for r in records:
+            p = r.get("params") or {}
+            if (r["robot"] == robot and r["success"] and r["scenario"].startswith("flat:") and
+                    not any(k in p for k in ("payload", "strength", "latency", "noise", "friction"))):
+                groups[row_name(r)].append(r)
+        body = []
+        for name, rs in groups.items():
+            cot = [r["cost_of_transport"] for r in rs if r.get("cost_of_transport") is not None
+                   and 0.4 <= (r.get("params") or {}).get("vx", 0.0) <= 0.6]
+            td = [r["touchdown_speed_median"] for r in rs if r.get("touchdown_speed_median") is not None]
+            body.append([name, f"{len(rs)}", f"{fmt(_mean(cot))} (n={len(cot)})",
+                         f"{fmt(_mean(td))} (n={len(td)}, {sum(r.get('touchdown_count', 0) for r in rs)} touch-downs)",
+                         fmt(_mean([r.get("penetration_max_mm") for r in rs]), 1),
+                         fmt(_mean([r.get("slip_speed_p95") for r in rs]), 3),
+                         fmt(_mean([r.get("slip_events") for r in rs]), 1)])
+        if body:
+            out.append((f"{robot}: ground contact and energy (successful flat walking episodes)",
+                        ["controller", "episodes", "CoT at 0.4–0.6 m/s", "touch-down speed median m/s",
+                         "penetration max mm", "slip speed p95 m/s", "slip events / episode"], body))
+    return out
+
+
+def code_table(records: list[dict[str, Any]]) -> tuple[str, list[str], list[list[str]]]:
+    """Which code made each row: commit, source, model and policy hashes, and how many episodes."""
+    groups: dict[tuple[str, str], dict[str, int]] = defaultdict(lambda: defaultdict(int))
+    for r in records:
+        groups[(r["robot"], row_name(r))][short_code(r.get("code"))] += 1
+    body = [[robot, name, "; ".join(f"{code} ({n})" for code, n in codes.items())]
+            for (robot, name), codes in groups.items()]
+    return "code behind each row (commit, hashes of the episode's source, robot model and policy; episodes)", \
+        ["robot", "row", "code"], body
 
 
 def _markdown_table(title: str, header: list[str], body: list[list[str]]) -> str:
@@ -123,25 +219,33 @@ def _markdown_table(title: str, header: list[str], body: list[list[str]]) -> str
     return "\n".join(lines) + "\n"
 
 
-def markdown(rows: list[dict[str, Any]], families: list[dict[str, Any]] | None = None) -> str:
+def markdown(rows: list[dict[str, Any]], families: list[dict[str, Any]] | None = None,
+             records: list[dict[str, Any]] | None = None) -> str:
     """The tables of summary.md."""
     parts = []
     if rows:
-        parts.append("Cells: success % [95 % Wilson interval] n=episodes (mean velocity RMSE, m/s). Rows say what "
-                     "the controller read of the terrain (map or blind).\n")
+        parts.append("Cells: success % [95 % Wilson interval] n=episodes, the achieved forward speed (m/s) and the "
+                     "velocity error averaged over each gait cycle (RMS, m/s). Rows say what the controller read of "
+                     "the terrain (map or blind).\n")
         parts += [_markdown_table(*t) for t in scenario_tables(rows)]
     if families:
-        parts.append("Families: the hardest level passed by >= 80 % of seeds (fails: the next harder level, which "
-                     "did not pass); 'none': not even the first level; '…': the search is unfinished.\n")
+        parts.append("Families: the level at which the success probability, fitted over every level run, crosses "
+                     "80 %, with its 95 % profile-likelihood interval; 'top'/'first': the interval reaches past the "
+                     "sweep's last or first level; '…': the search is unfinished. families.csv has every level's "
+                     "counts.\n")
         parts += [_markdown_table(*t) for t in family_tables(families)]
+    if records:
+        parts += [_markdown_table(*t) for t in contact_tables(records)]
+        parts.append(_markdown_table(*code_table(records)))
     return "\n".join(parts)
 
 
 def write_reports(records: list[dict[str, Any]], out_dir: Path, planned: list[Planned] | None = None,
-                  html: bool = True) -> str:
+                  html: bool = True, comparisons: list[dict[str, Any]] | None = None) -> str:
     """Write summary.csv, families.csv, summary.md and report.html; return the markdown."""
     from locobench.eval.html_report import write_html
 
+    records = report_records(records)
     family_keys = {(p.row.robot, p.row.controller, s) for p in planned or [] for s in p.search.scenarios}
     plain = [r for r in records if (r["robot"], r["controller"], r["scenario"]) not in family_keys]
     rows = summarise(plain)
@@ -154,9 +258,15 @@ def write_reports(records: list[dict[str, Any]], out_dir: Path, planned: list[Pl
         with (out_dir / "families.csv").open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=FAMILY_FIELDS, extrasaction="ignore")
             writer.writeheader()
-            writer.writerows({**fam, "episodes": sum(lv["n"] for lv in fam["levels"])} for fam in families)
-    text = markdown(rows, families)
+            writer.writerows({**fam, "episodes": sum(lv["n"] for lv in fam["levels"]), "levels": levels_text(fam),
+                              "code": short_code(fam["code"])} for fam in families)
+    text = markdown(rows, families, records)
+    if comparisons:
+        from locobench.eval.comparisons import markdown as comparison_markdown
+
+        text += "\n" + comparison_markdown(comparisons)
     (out_dir / "summary.md").write_text(text)
     if html:
-        write_html(out_dir, records, rows, families)
+        write_html(out_dir, records, rows, families, comparisons or [])
     return text
+

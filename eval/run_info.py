@@ -69,8 +69,16 @@ def record_run(out_dir: Path, argv: list[str], seeds: list[int]) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     runs = read_runs(out_dir)
     runs.append(run_entry(argv, seeds))
-    (out_dir / RUN_FILE).write_text(json.dumps(runs, indent=1) + "\n")
+    _write(out_dir, runs)
     return len(runs) - 1
+
+
+def _write(out_dir: Path, runs: list[dict[str, Any]]) -> None:
+    """run.json whole or not at all: a temporary file renamed over it (the eval's lock on the directory
+    keeps a second writer out)."""
+    tmp = out_dir / f".{RUN_FILE}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(runs, indent=1) + "\n")
+    os.replace(tmp, out_dir / RUN_FILE)
 
 
 def finish_run(out_dir: Path, index: int, status: str) -> None:
@@ -86,7 +94,7 @@ def finish_run(out_dir: Path, index: int, status: str) -> None:
         entry["wall_s"] = round((end - datetime.datetime.fromisoformat(entry["started_utc"])).total_seconds(), 1)
     except (KeyError, ValueError):
         pass
-    (out_dir / RUN_FILE).write_text(json.dumps(runs, indent=1) + "\n")
+    _write(out_dir, runs)
 
 
 def read_runs(out_dir: Path) -> list[dict[str, Any]]:

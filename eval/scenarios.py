@@ -1,4 +1,5 @@
-"""Benchmark scenarios: a string like "push:dv=0.5,dir=90" -> env settings and a success rule.
+"""Benchmark scenarios: a string like "push:dv=0.5,dir=90" -> env settings, when the episode ends,
+and the success rule, which each scenario owns (`Scenario.failure`).
 
 Defaults that depend on the robot (walking speed, stair tread) are chosen by its number of legs,
 so a new RobotSpec gets the quadruped's or the biped's benchmark.
@@ -14,23 +15,39 @@ from locobench.controllers.registry import parse_spec_string
 from locobench.envs.robots import RobotSpec
 from locobench.envs.tasks import CommandConfig, Push, PushConfig
 from locobench.envs.terrain import TERRAIN_KEYS, TERRAIN_LADDERS, TERRAIN_TYPES, TerrainConfig, generate_terrain
+from locobench.eval.metrics import EpisodeTrace, TrackingRule
 
 # The version of what a scenario string means (its episode distribution and success rule). It is part
 # of every record and of the resume key: after a change that moves results, bump it, and a results
-# directory reruns its episodes instead of mixing old and new ones. 1: before seeds varied the trial
-# and success meant tracking (no field); 2: issue 13's protocol.
-PROTOCOL_VERSION = 2
+# directory reruns its episodes instead of mixing old and new ones. 1: before seeds varied the trial;
+# 2: seeds vary the trial, success means 70 % progress; 3: 90 % progress after the ramp, pushes at a
+# stratified time within four gait cycles, judged on the last two cycles' RMS, biped stairs from 1 cm.
+PROTOCOL_VERSION = 3
 
-PUSH_WINDOW_S = 4.0  # a push is survived when there is no fall in the 4 s after it
+PUSH_WINDOW_S = 4.0  # a push is survived when there is no fall in the 4 s after it (the episode then ends)
+PUSH_CYCLES = 4  # the push comes anywhere in this many gait cycles after `t`: a controller cannot time it
+PUSH_STRATA = 8  # seed k pushes in phase stratum k mod 8 of the gait cycle
 FLAT_RAMP_S = 0.5  # commands ramp up from standing, so a 1 m/s step is not an impulse
 
-# What a seed varies, as a real trial would (`vary=0` in a scenario turns it off): the push time and
-# the command's start, each uniform over one gait cycle (so every gait phase is met), the home
-# joint angles by up to INIT_JOINT_NOISE_RAD, and the ground's friction by up to FRICTION_JITTER
-# (relative) where the scenario does not fix it.
+# What a seed varies, as a real trial would (`vary=0` in a scenario turns it off): the push time
+# (over PUSH_CYCLES gait cycles, its phase stratified by seed) and the command's start (uniform over
+# one gait cycle), the home joint angles by up to INIT_JOINT_NOISE_RAD, and the ground's friction by
+# up to FRICTION_JITTER (relative) where the scenario does not fix it.
 INIT_JOINT_NOISE_RAD = 0.02
 FRICTION_JITTER = 0.1
 GAIT_CYCLE_S = {4: 0.5, 2: 0.6}  # s: the quadruped's trot and the biped's two steps, as the controllers walk
+TRACKING = TrackingRule()
+
+# Terrain ladders that differ by robot class: a G1-class biped's first stair is 1 cm (nobody climbed
+# the shared ladder's 3 cm first step, so it ranked nothing).
+_BIPED_STAIRS = (0.01, 0.02, 0.03, 0.05, 0.08, 0.10, 0.12, 0.15)
+ROBOT_LADDERS: dict[int, dict[str, tuple[float, ...]]] = {2: {"stairs_up": _BIPED_STAIRS,
+                                                              "stairs_down": _BIPED_STAIRS}}
+
+
+def terrain_ladder(ttype: str, spec: RobotSpec) -> tuple[float, ...]:
+    """The sizes of a terrain type's ladder for this robot, easiest first."""
+    return tuple(float(v) for v in ROBOT_LADDERS.get(spec.n_legs, {}).get(ttype, TERRAIN_LADDERS[ttype]))
 
 
 MAX_DURATION_S = 3600.0
@@ -78,20 +95,113 @@ def _check_command(scenario: str, p: dict[str, Any], spec: RobotSpec, keys: tupl
 
 
 @dataclass(frozen=True)
+class EpisodeEnd:
+    """What the runner saw of an episode, for its scenario to judge."""
+
+    trace: EpisodeTrace
+    fell: bool
+    error: str | None
+    reached_goal: bool
+    command_start_s: float
+    push_start_s: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
 class Scenario:
-    """A parsed scenario: its name, the given string, every parameter (defaults filled in), and
-    what the env needs."""
+    """A parsed scenario: its name, the given string, every parameter (defaults filled in), what the
+    env needs, and (in subclasses) its success rule and what it measures beyond every scenario."""
 
     name: str
     text: str
     params: dict[str, Any]
     env_kwargs: dict[str, Any] = field(compare=False)
-    goal_x: float | None = None  # terrain: the base must pass this x
-    cycle_s: float = 0.5  # the robot's gait cycle: the window of the jitters and of the tracking average
+    cycle_s: float = 0.5  # the robot's gait cycle: the window of the jitters and of the tracking averages
 
     @property
     def duration_s(self) -> float:
         return float(self.env_kwargs["max_episode_s"])
+
+    @property
+    def goal_x(self) -> float | None:
+        return None
+
+    def env_kwargs_for(self, seed: int) -> dict[str, Any]:
+        """The env settings of this seed's episode (a push's phase stratum depends on the seed)."""
+        return self.env_kwargs
+
+    def end_s(self, push_start_s: tuple[float, ...]) -> float:
+        """When the episode ends, given what the seed drew."""
+        return self.duration_s
+
+    def ramp_end_s(self, command_start_s: float) -> float:
+        return command_start_s + FLAT_RAMP_S
+
+    def failure(self, end: EpisodeEnd) -> str | None:
+        """None if the episode did its task, else why not ("fell", "error", or the rule it missed)."""
+        if end.error is not None:
+            return "error"
+        if end.fell:
+            return "fell"
+        return self._missed(end)
+
+    def _missed(self, end: EpisodeEnd) -> str | None:
+        return None
+
+    def measures(self, end: EpisodeEnd, spec: RobotSpec) -> dict[str, Any]:
+        """Record fields this kind of scenario adds."""
+        return {}
+
+
+@dataclass(frozen=True)
+class FlatScenario(Scenario):
+    """Walk at a commanded velocity: success is no fall and tracking (TrackingRule.walking_failure)."""
+
+    def _missed(self, end: EpisodeEnd) -> str | None:
+        return TRACKING.walking_failure(end.trace, self.cycle_s, self.ramp_end_s(end.command_start_s))
+
+
+@dataclass(frozen=True)
+class PushScenario(Scenario):
+    """Walk, take one push at a time the seed draws, and keep walking: no fall in the PUSH_WINDOW_S
+    after it (the episode ends then), and the walk tracked again over the last gait cycles."""
+
+    def env_kwargs_for(self, seed: int) -> dict[str, Any]:
+        push_config: PushConfig = self.env_kwargs["push"]
+        (push,) = push_config.pushes
+        if push.strata == 1:
+            return self.env_kwargs
+        return {**self.env_kwargs, "push": replace(push_config, pushes=(replace(push, stratum=seed % push.strata),))}
+
+    def end_s(self, push_start_s: tuple[float, ...]) -> float:
+        return min(self.duration_s, max(push_start_s, default=0.0) + self.params["dur"] + PUSH_WINDOW_S)
+
+    def _missed(self, end: EpisodeEnd) -> str | None:
+        return TRACKING.resume_failure(end.trace, self.cycle_s)
+
+    def measures(self, end: EpisodeEnd, spec: RobotSpec) -> dict[str, Any]:
+        push_end = max(end.push_start_s, default=0.0) + self.params["dur"]
+        bound = TRACKING.velocity_bound(abs(self.params["vx"]))
+        recovered = None if end.fell or end.error else end.trace.recovery_time(push_end, self.cycle_s, bound)
+        return {"impulse_Ns": spec.total_mass * self.params["dv"],
+                "resume_error": TRACKING.resume_error(end.trace, self.cycle_s),
+                "recovery_time_s": recovered}  # from the push's end until the cycle-averaged error stays in bound
+
+
+@dataclass(frozen=True)
+class TerrainScenario(Scenario):
+    """Cross a patch: success is the base passing `goal` (0.5 m beyond the patch) in time, no fall."""
+
+    goal: float = 0.0
+
+    @property
+    def goal_x(self) -> float | None:
+        return self.goal
+
+    def _missed(self, end: EpisodeEnd) -> str | None:
+        return None if end.reached_goal else "timeout"
+
+    def measures(self, end: EpisodeEnd, spec: RobotSpec) -> dict[str, Any]:
+        return {"reached_goal": end.reached_goal, "goal_x": self.goal}
 
 
 # What the robot or its world may differ by from the model a controller was built on (the
@@ -122,7 +232,7 @@ def _flat(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
               **_mismatch(p, spec)}
     for key in set(MISMATCH_KEYS) - given:  # a record's params show only the mismatch it was given
         del p[key]
-    return Scenario("flat", "", p, kwargs)
+    return FlatScenario("flat", "", p, kwargs)
 
 
 def _mismatch(p: dict[str, Any], spec: RobotSpec) -> dict[str, Any]:
@@ -140,20 +250,21 @@ def _mismatch(p: dict[str, Any], spec: RobotSpec) -> dict[str, Any]:
 
 
 def _push(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
-    defaults = {"dv": None, "dir": 0.0, "vx": 0.2 if _is_biped(spec) else 0.3, "t": 3.0, "dur": 0.1, "vary": 1.0}
+    defaults = {"dv": None, "dir": 0.0, "vx": 0.2 if _is_biped(spec) else 0.3, "t": 2.0, "dur": 0.1, "vary": 1.0}
     p = _fill("push", p, defaults, required=("dv",))
     _in_range("push", "dv", p["dv"], 0.0, MAX_PUSH_DV, "the allowed velocity change", "m/s")
     _check_command("push", p, spec, ("vx",))
     _in_range("push", "t", p["t"], 0.0, MAX_DURATION_S, "the episode", "s")
     _in_range("push", "dur", p["dur"], 0.0, MAX_PUSH_DURATION_S, "a push's duration", "s", low_open=True)
     vary = _vary("push", p)
-    cycle = _gait_cycle(spec) if vary else 0.0
+    cycle = _gait_cycle(spec)
+    window = PUSH_CYCLES * cycle if vary else 0.0
     push = PushConfig(pushes=(Push(dv=p["dv"], dir_deg=p["dir"], start_s=p["t"], duration_s=p["dur"],
-                                   jitter_s=cycle),))
-    command = CommandConfig(vx=p["vx"], ramp_s=FLAT_RAMP_S, start_jitter_s=cycle)
-    duration = p["t"] + cycle + p["dur"] + PUSH_WINDOW_S  # the whole window after the latest push
+                                   jitter_s=window, cycle_s=cycle, strata=PUSH_STRATA if vary else 1),))
+    command = CommandConfig(vx=p["vx"], ramp_s=FLAT_RAMP_S, start_jitter_s=cycle if vary else 0.0)
+    duration = p["t"] + window + p["dur"] + PUSH_WINDOW_S  # the window after the latest possible push
     kwargs = {"task": "push", "command": command, "push": push, "max_episode_s": duration, **_seed_variation(vary)}
-    return Scenario("push", "", p, kwargs)
+    return PushScenario("push", "", p, kwargs)
 
 
 def _terrain(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
@@ -166,16 +277,23 @@ def _terrain(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
     p = _fill("terrain", p, defaults)
     if (p[key] is None) == (p["level"] is None):
         raise ValueError(f"terrain scenario {ttype!r}: give either {key}=... or level=... "
-                         f"(levels 0..{len(TERRAIN_LADDERS[ttype]) - 1}: {TERRAIN_LADDERS[ttype]})")
+                         f"(levels 0..{len(terrain_ladder(ttype, spec)) - 1}: {terrain_ladder(ttype, spec)})")
     if p[key] is not None:
         low, low_open, quad_high, biped_high = TERRAIN_SIZE_LIMITS[key]
         high = biped_high if _is_biped(spec) else quad_high
         _in_range("terrain", key, p[key], low, high, f"the {ttype} sizes a {spec.name}-class robot could meet",
                   TERRAIN_UNITS[key], low_open=low_open)
-    level = 0 if p["level"] is None else p["level"]
     tread = 0.35 if _is_biped(spec) else 0.30
+    size = p[key]
+    if size is None:
+        ladder = terrain_ladder(ttype, spec)
+        level = p["level"]
+        if not (level == int(level) and 0 <= level < len(ladder)):
+            raise ValueError(f"scenario 'terrain': level {level:g} out of range for {ttype!r} on the {spec.name}: "
+                             f"its ladder has {len(ladder)} levels (0..{len(ladder) - 1}: {ladder})")
+        size = ladder[int(level)]
     try:
-        terrain = TerrainConfig(type=ttype, size=p[key], level=level, tread=tread)
+        terrain = TerrainConfig(type=ttype, size=size, tread=tread)
     except ValueError as exc:
         raise ValueError(f"scenario 'terrain': {exc}") from exc
     p[key] = terrain.value()
@@ -189,7 +307,7 @@ def _terrain(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
                             start_jitter_s=_gait_cycle(spec) if vary else 0.0)
     kwargs = {"task": "terrain", "command": command, "terrain": terrain, "max_episode_s": duration,
               **_seed_variation(vary)}
-    return Scenario("terrain", "", p, kwargs, goal_x=goal)
+    return TerrainScenario("terrain", "", p, kwargs, goal=goal)
 
 
 SCENARIOS = {"flat": _flat, "push": _push, "terrain": _terrain}

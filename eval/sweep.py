@@ -15,78 +15,24 @@ import os
 import sys
 from collections import deque
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
-from locobench.eval.runner import failed_record, run_episode
-from locobench.eval.scenarios import PROTOCOL_VERSION
+from locobench.eval.code_identity import CodeIdentity
+from locobench.eval.episode import EpisodeSpec, record_key
+from locobench.eval.output_lock import output_lock
+from locobench.eval.provenance import code_identity
+from locobench.eval.runner import failed_record, run
 from tqdm import tqdm
 
-
-@dataclass(frozen=True)
-class Job:
-    robot: str
-    controller: str
-    scenario: str
-    seed: int
-    quick: bool = False
-    fingerprint: str = ""  # what the controller string does not say (a policy file's content)
-    terrain_info: str = "map"  # what the controller is offered: "map" or "blind" (records: terrain_offered)
-    timing: str = "sync"  # "sync" (the sim waits for act()) or "realtime" (commands act after act()'s wall time)
-
-    @property
-    def key(self) -> tuple[str, str, str, int, bool, str, str, str, int]:
-        return (self.robot, self.controller, self.scenario, self.seed, self.quick, self.fingerprint,
-                self.terrain_info, self.timing, PROTOCOL_VERSION)
-
-
-def record_key(record: dict[str, Any]) -> tuple[str, str, str, int, bool, str, str, str, int]:
-    """A record's job (what it answers); a record of an older protocol answers no job of this one."""
-    return (record["robot"], record["controller"], record["scenario"], int(record["seed"]),
-            bool(record.get("quick", False)), record.get("fingerprint", ""), record.get("terrain_offered", "map"),
-            record.get("timing", "sync"), int(record.get("protocol", 1)))
-
-
-def controller_fingerprint(robot: str, controller: str) -> str:
-    """What the controller string does not say about what runs, as 16 hex digits of a sha256: the
-    policy file a `ppo` string loads, or the source file of a `module:Factory` controller; '' for
-    the built-in model-based controllers. Part of a result's resume key, so a retrained policy or an
-    edited controller at the same path is evaluated again rather than answered from an old
-    results.jsonl."""
-    import hashlib
-    import importlib
-    import inspect
-
-    from locobench.controllers.ppo import shipped_policy
-    from locobench.controllers.registry import is_import_path, split_controller
-    from locobench.envs.robots import load_robot
-
-    name, options = split_controller(controller)
-    if is_import_path(name):
-        module_name, _, attr = name.partition(":")
-        try:
-            module = importlib.import_module(module_name)
-            sources = {inspect.getsourcefile(module), inspect.getsourcefile(getattr(module, attr))}
-        except Exception:  # make_controller names the failure
-            return ""
-        paths = sorted(Path(p) for p in sources if p)  # the module and, if elsewhere, the factory's own file
-    elif name == "ppo":
-        paths = [Path(str(options["policy"])) if "policy" in options else shipped_policy(load_robot(robot))]
-    else:
-        return ""
-    digest = hashlib.sha256()
-    for path in paths:
-        if not path.is_file():
-            return ""
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+run_spec = run  # what a worker calls for each episode (tests replace it with a scripted stand-in)
 
 
 # what a line must hold to count as a record: its key, and what the summary reads first
 RECORD_FIELDS = {"robot": str, "controller": str, "scenario": str, "seed": int, "success": bool, "fell": bool}
-OPTIONAL_FIELDS = {"quick": bool, "fingerprint": str, "terrain_offered": str, "timing": str, "protocol": int}
+OPTIONAL_FIELDS = {"quick": bool, "terrain_offered": str, "timing": str, "protocol": int, "code": dict}
 
 
 def load_results(path: Path, warn: bool = True) -> list[dict[str, Any]]:
@@ -141,30 +87,23 @@ def _end_with_newline(path: Path) -> None:
                 f.write(b"\n")
 
 
-def _run(job: Job) -> dict[str, Any]:
+def _run(spec: EpisodeSpec) -> dict[str, Any]:
     """One episode; an exception outside the episode loop (e.g. building the controller) becomes a
     failed record too, so one bad case never costs the sweep its other episodes."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
-        record = run_episode(job.robot, job.controller, job.scenario, seed=job.seed, quick=job.quick,
-                             terrain_info=job.terrain_info, timing=job.timing)
+        return run_spec(spec).as_dict()
     except Exception as exc:
-        error = f"{type(exc).__name__}: {exc}"
-        record = _errored(job, error)
-    return {**record, "fingerprint": job.fingerprint} if job.fingerprint else record
+        return failed_record(spec, f"{type(exc).__name__}: {exc}")
 
 
-def _errored(job: Job, error: str, lost: bool = False) -> dict[str, Any]:
+def _errored(spec: EpisodeSpec, error: str, lost: bool = False) -> dict[str, Any]:
     """The record of a job that produced none. `lost`: the machine lost it (a worker died), so it says
     nothing about the controller; otherwise the job itself failed (a controller that cannot be built)."""
-    record = failed_record(job.robot, job.controller, job.scenario, job.seed, job.quick, error,
-                           terrain_info=job.terrain_info, timing=job.timing)
-    if lost:
-        record["lost"] = True
-    return {**record, "fingerprint": job.fingerprint} if job.fingerprint else record
+    return failed_record(spec, error, lost=lost)
 
 
-def _results(jobs: list[Job], workers: int, backend: str) -> Iterator[dict[str, Any]]:
+def _results(jobs: list[EpisodeSpec], workers: int, backend: str) -> Iterator[dict[str, Any]]:
     if backend == "ray":
         yield from _ray_results(jobs)
     elif workers <= 1:
@@ -197,9 +136,9 @@ class _Worker:
         self.process = ctx.Process(target=_worker_loop, args=(child,), daemon=True)
         self.process.start()
         child.close()
-        self.job: Job | None = None
+        self.job: EpisodeSpec | None = None
 
-    def give(self, job: Job) -> bool:
+    def give(self, job: EpisodeSpec) -> bool:
         """Send a job; False if the process is gone (the job never started)."""
         try:
             self.conn.send(job)
@@ -220,13 +159,13 @@ class _Worker:
         self.conn.close()
 
 
-def _worker_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
+def _worker_results(jobs: list[EpisodeSpec], workers: int) -> Iterator[dict[str, Any]]:
     """Records as workers finish them. A worker that dies yields its job as errored and is replaced."""
     ctx = multiprocessing.get_context("spawn")
     queue = deque(jobs)
     pool = [_Worker(ctx) for _ in range(min(workers, len(queue)))]
 
-    def feed(k: int) -> list[Job]:
+    def feed(k: int) -> list[EpisodeSpec]:
         """Give worker k the next job, replacing a worker that cannot take it; a job that three fresh
         workers could not take is returned as lost, and the next one is tried."""
         lost = []
@@ -275,7 +214,7 @@ def _worker_results(jobs: list[Job], workers: int) -> Iterator[dict[str, Any]]:
             worker.stop()
 
 
-def _ray_results(jobs: list[Job]) -> Iterator[dict[str, Any]]:
+def _ray_results(jobs: list[EpisodeSpec]) -> Iterator[dict[str, Any]]:
     try:
         import ray
     except ImportError as exc:
@@ -292,25 +231,31 @@ def _ray_results(jobs: list[Job]) -> Iterator[dict[str, Any]]:
             yield _errored(job, f"{type(exc).__name__}: {exc}", lost=True)
 
 
-def fingerprinted(jobs: Iterable[Job]) -> list[Job]:
-    """The jobs with their controller fingerprints filled in (each policy file hashed once)."""
-    cache: dict[tuple[str, str], str] = {}
+def identified(specs: Iterable[EpisodeSpec]) -> list[EpisodeSpec]:
+    """The specs with the identity of the code they run filled in (eval/provenance.py; once per
+    robot and controller). A controller that cannot be named keeps an empty identity: its
+    episodes fail with make_controller's error."""
+    cache: dict[tuple[str, str], CodeIdentity] = {}
     out = []
-    for j in jobs:
-        if not j.fingerprint:
-            key = (j.robot, j.controller)
+    for s in specs:
+        if not s.code.source:
+            key = (s.robot, s.controller)
             if key not in cache:
-                cache[key] = controller_fingerprint(j.robot, j.controller)
-            j = replace(j, fingerprint=cache[key])
-        out.append(j)
+                try:
+                    cache[key] = code_identity(s.robot, s.controller)
+                except (ValueError, ImportError):
+                    cache[key] = CodeIdentity()
+            s = replace(s, code=cache[key])
+        out.append(s)
     return out
 
 
-def run_sweep(jobs: Iterable[Job], out_dir: Path, workers: int = 1, backend: str = "local",
+def run_sweep(jobs: Iterable[EpisodeSpec], out_dir: Path, workers: int = 1, backend: str = "local",
               progress: bool = True) -> list[dict[str, Any]]:
-    """Run every job not already in out_dir/results.jsonl (or there only with an error); return the
-    file's records, the latest per job. Controllers are names with options or `module:Factory`
-    import paths (importable in the worker processes too)."""
+    """Run every episode not already in out_dir/results.jsonl (or there only with an error); return
+    the file's records, the latest per episode. Controllers are names with options or
+    `module:Factory` import paths (importable in the worker processes too). One sweep writes into a
+    directory at a time (eval/output_lock.py)."""
     if backend not in ("local", "ray"):
         raise ValueError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -319,17 +264,18 @@ def run_sweep(jobs: Iterable[Job], out_dir: Path, workers: int = 1, backend: str
         raise ValueError(f"output directory {out_dir} is a file; give a directory")
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "results.jsonl"
-    jobs = fingerprinted(jobs)
-    done = {record_key(r) for r in load_results(path) if not r.get("error")}  # errored episodes run again
-    todo = [j for j in jobs if j.key not in done]
-    bar = tqdm(total=len(todo), desc="episodes", unit="ep", disable=not progress)
-    _end_with_newline(path)  # a line cut short by an interruption must not swallow the next record
-    with path.open("a") as f:
-        for record in _results(todo, workers, backend):
-            f.write(json.dumps(record) + "\n")
-            f.flush()
-            bar.set_postfix_str(f"{record['robot']}/{record['controller']}/{record['scenario']}: "
-                                f"{'ok' if record['success'] else 'FAIL'}")
-            bar.update()
-    bar.close()
-    return latest_records(load_results(path, warn=False))
+    jobs = identified(jobs)
+    with output_lock(out_dir):
+        done = {record_key(r) for r in load_results(path) if not r.get("error")}  # errored episodes run again
+        todo = list(dict.fromkeys(j for j in jobs if j.key not in done))
+        bar = tqdm(total=len(todo), desc="episodes", unit="ep", disable=not progress)
+        _end_with_newline(path)  # a line cut short by an interruption must not swallow the next record
+        with path.open("a") as f:
+            for record in _results(todo, workers, backend):
+                f.write(json.dumps(record) + "\n")
+                f.flush()
+                bar.set_postfix_str(f"{record['robot']}/{record['controller']}/{record['scenario']}: "
+                                    f"{'ok' if record['success'] else 'FAIL'}")
+                bar.update()
+        bar.close()
+        return latest_records(load_results(path, warn=False))

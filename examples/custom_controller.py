@@ -12,8 +12,9 @@ with options after another colon; the factory is called as `Factory(spec, **opti
         --controller custom_controller:CrouchController:depth=0.5 --scenario push:dv=0.2,dir=90 \\
         --workers 2 --out runs/crouch
 
-The worker processes import the module themselves, so it must be importable there (installed, or
-on PYTHONPATH as here). `run_sweep` takes the same string in a `Job`.
+A controller named by import path runs in a process of its own, which imports the module itself and
+receives only the RobotState and the command (nothing of the simulator), so it must be importable
+there (installed, or on PYTHONPATH as here). `run_sweep` takes the same string in an `EpisodeSpec`.
 """
 
 from pathlib import Path
@@ -22,8 +23,9 @@ from tempfile import mkdtemp
 import numpy as np
 from locobench.controllers import ControllerStats, make_controller
 from locobench.envs import Command, JointCommand, LocomotionEnv, RobotSpec, RobotState
+from locobench.eval.episode import EpisodeSpec
 from locobench.eval.runner import run_episode
-from locobench.eval.sweep import Job, run_sweep
+from locobench.eval.sweep import run_sweep
 
 # per-leg joint offsets that lower the hip and keep the foot under it (and flat): hip pitch +d, knee -2d
 # for the quadruped's (abd, hip, knee) legs; hip pitch -d, knee +2d, ankle pitch -d for the biped's
@@ -69,9 +71,9 @@ if __name__ == "__main__":
     # ... or scored by the benchmark runner, like any registered controller: an instance ...
     record = run_episode("quadruped", CrouchController(env.robot), "push:dv=0.2,dir=90", seed=0)
     print({k: record[k] for k in ("success", "fell", "duration_s", "act_ms_p95")})
-    # ... or its import path, which worker processes build themselves (what --workers needs); running
-    # this file puts its folder on sys.path, and the workers inherit that
-    jobs = [Job(robot, "custom_controller:CrouchController:depth=0.5", "flat:vx=0,duration=1", seed=0)
+    # ... or its import path, which each episode's own process builds (what --workers needs); running
+    # this file puts its folder on sys.path, and those processes inherit that
+    jobs = [EpisodeSpec(robot, "custom_controller:CrouchController:depth=0.5", "flat:vx=0,duration=1", seed=0)
             for robot in ("quadruped", "biped")]
     records = run_sweep(jobs, Path(mkdtemp(prefix="locobench-")), workers=2, progress=False)
     print([(r["robot"], r["controller"], r["success"]) for r in records])

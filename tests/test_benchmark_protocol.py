@@ -8,15 +8,15 @@ import json
 import math
 import subprocess
 import sys
-import textwrap
 
 import mujoco
 import numpy as np
 import pytest
 from locobench.envs.locomotion_env import LocomotionEnv
 from locobench.envs.robots import load_robot
+from locobench.eval.episode import EpisodeSpec
 from locobench.eval.runner import run_episode
-from locobench.eval.sweep import Job, run_sweep
+from locobench.eval.sweep import run_sweep
 
 TIMINGS = ("wall_s", "act_ms", "solve_ms", "solve_tick_act_ms", "command_delay_ms")  # wall-clock: differ by run
 
@@ -29,13 +29,15 @@ def test_seeds_push_at_different_times_and_a_repeated_seed_repeats():
     scenario = "push:dv=0.3,dir=90,vx=0"
     records = [run_episode("quadruped", "stand", scenario, seed=s) for s in (0, 1, 2)]
     starts = [r["push_start_s"][0] for r in records]
-    assert len(set(starts)) == 3 and all(3.0 <= t <= 3.5 for t in starts)  # within one trot cycle of 3 s
+    assert len(set(starts)) == 3 and all(2.0 <= t <= 4.0 for t in starts)  # within four trot cycles after 2 s
+    phases = [((t - 2.0) % 0.5) / 0.5 for t in starts]  # seed k: stratum k of the trot cycle's 8
+    assert all(k / 8 <= phase < (k + 1) / 8 for k, phase in enumerate(phases)), phases
     assert len({r["friction"] for r in records}) == 3 and len({r["command_start_s"] for r in records}) == 3
     assert len({round(r["distance_m"], 9) for r in records}) == 3  # three different episodes
     again = run_episode("quadruped", "stand", scenario, seed=1)
     assert _without_timings(again) == _without_timings(records[1])
     fixed = [run_episode("quadruped", "stand", scenario + ",vary=0", seed=s) for s in (0, 1)]
-    assert fixed[0]["push_start_s"] == fixed[1]["push_start_s"] == [3.0]
+    assert fixed[0]["push_start_s"] == fixed[1]["push_start_s"] == [2.0]
     # ... and the joints start off home by up to 0.02 rad, differently per seed, with no foot in the ground
     from locobench.eval.scenarios import parse_scenario
 
@@ -54,7 +56,42 @@ def test_standing_still_does_not_pass_a_walking_case_and_walking_does():
     assert not stand["fell"] and not stand["success"]
     assert stand["failure"].startswith("progress") and abs(stand["progress"]) < 0.05
     walk = run_episode("quadruped", "convex_mpc", "flat:vx=0.5,duration=6", seed=0)
-    assert walk["success"] and walk["progress"] >= 0.7 and walk["vel_rmse_cycle"] <= 0.15, walk
+    assert walk["success"] and walk["progress"] >= 0.9 and walk["vel_rmse_cycle"] <= 0.15, walk
+    assert walk["achieved"][0] == pytest.approx(0.5 * walk["progress"], rel=0.05)
+
+
+class ScaledCommand:
+    """A plug-in that hands a controller 72 % of the command: it walks, but not at the speed asked."""
+
+    def __init__(self, spec, inner: str = "convex_mpc", scale: float = 0.72):
+        from locobench.controllers.registry import make_controller
+
+        self.inner = make_controller(inner, spec)
+        self.scale = scale
+        self.name, self.control_dt, self.stats = f"scaled {inner}", self.inner.control_dt, self.inner.stats
+
+    def reset(self, spec, state):
+        self.inner.reset(spec, state)
+
+    def act(self, state, command):
+        from locobench.envs.types import Command
+
+        return self.inner.act(state, Command(self.scale * command.vx, self.scale * command.vy,
+                                             self.scale * command.yaw_rate))
+
+
+@pytest.mark.parametrize("vx", [0.5, 0.8, 1.0, 1.5])
+def test_a_controller_walking_at_72_percent_of_the_command_fails_and_the_controller_itself_passes(vx):
+    spec = load_robot("quadruped")
+    scenario = f"flat:vx={vx:g},duration=8"
+    scaled = run_episode(spec, ScaledCommand(spec), scenario, seed=0)
+    assert not scaled["success"]
+    plain = run_episode(spec, "convex_mpc", scenario, seed=0)
+    if plain["success"]:  # where the controller itself tracks, the scaled one walks, and fails on its speed
+        assert not scaled["fell"] and scaled["failure"].startswith("progress"), scaled
+        assert scaled["progress"] < 0.8 and scaled["achieved"][0] < 0.8 * vx
+    else:  # convex_mpc's forward threshold is about 1.1 m/s
+        assert vx > 1.0, plain
 
 
 def _arrays_reachable(obj: object, seen: set[int] | None = None, depth: int = 0) -> list[np.ndarray]:
@@ -197,7 +234,8 @@ from locobench.controllers.stand import StandController
 
 
 class Killer(StandController):
-    """stand, except that with die=1 its worker process is killed with SIGKILL in the first act()."""
+    """stand, except that with die=1 its worker process is killed with SIGKILL in the first act() (a
+    plug-in runs in a process of its own, started by the worker: its parent)."""
 
     def __init__(self, spec, die=0.0):
         super().__init__()
@@ -205,22 +243,17 @@ class Killer(StandController):
 
     def act(self, state, command):
         if self.die:
-            os.kill(os.getpid(), signal.SIGKILL)
+            os.kill(os.getppid(), signal.SIGKILL)
         return super().act(state, command)
 '''
 
 
-def test_a_killed_worker_costs_only_its_episode(tmp_path, monkeypatch):
-    package = tmp_path / "src" / "killpkg"
-    package.mkdir(parents=True)
-    (package / "__init__.py").write_text("")
-    (package / "killer.py").write_text(textwrap.dedent(KILLER))
-    monkeypatch.syspath_prepend(str(tmp_path / "src"))
-    monkeypatch.setenv("PYTHONPATH", str(tmp_path / "src"))
+def test_a_killed_worker_costs_only_its_episode(tmp_path, plugin_package):
+    plugin_package("killpkg", killer=KILLER)
     out = tmp_path / "out"
     scenario = "flat:vx=0,duration=1"
-    jobs = [Job("quadruped", "killpkg.killer:Killer", scenario, seed=s) for s in range(4)]
-    jobs.insert(1, Job("quadruped", "killpkg.killer:Killer:die=1", scenario, seed=0))
+    jobs = [EpisodeSpec("quadruped", "killpkg.killer:Killer", scenario, seed=s) for s in range(4)]
+    jobs.insert(1, EpisodeSpec("quadruped", "killpkg.killer:Killer:die=1", scenario, seed=0))
     records = run_sweep(jobs, out, workers=2, progress=False)
     assert len(records) == 5
     died = [r for r in records if r["error"]]

@@ -50,6 +50,68 @@ def test_bad_values_are_one_line_errors(tmp_path, capsys, args, needle):
     _one_line_error(capsys, ["eval", *QUICK, "--out", str(tmp_path / "out"), *args], needle)
 
 
+@pytest.mark.parametrize("args,needle", [
+    (["--seed", "-1"], "--seed must be >= 0, got -1"),
+    (["--out", ""], "--out must name a directory"),
+    (["--out", "  "], "--out must name a directory"),
+    (["--preset", "full", "--scenario", "flat:vx=0.5"], "--preset full fixes --scenario"),
+    (["--preset", "quick", "--episodes", "3"], "--preset quick fixes --episodes"),
+    (["--backend", "ray", "--workers", "2"], "--workers applies to the local backend"),
+    (["--max-seeds", "0", "--episodes", "2"], "--max-seeds must be >= --episodes"),
+    (["--budget", "0"], "--budget must be >= 1"),
+])
+def test_cli_defects_are_one_line_errors_before_any_episode(tmp_path, capsys, args, needle):
+    out = args[args.index("--out") + 1] if "--out" in args else str(tmp_path / "out")
+    rest = [a for i, a in enumerate(args) if a != "--out" and (i == 0 or args[i - 1] != "--out")]
+    argv = ["eval", *QUICK, "--out", out, *rest]
+    if "--preset" in args:
+        argv = ["eval", "--robot", "quadruped", "--controller", "stand", "--no-progress", "--out", out, *rest]
+    _one_line_error(capsys, argv, needle)
+    assert not (tmp_path / "out" / "results.jsonl").exists() and not Path("results.jsonl").exists()
+
+
+PLAIN = '''
+    """A plug-in with typed options: `n=3` in a controller string must arrive as the int 3."""
+    from locobench.controllers import make_controller
+
+
+    class Typed:
+        name = "typed"
+
+        def __init__(self, spec, n: int = 1, gain: float = 1.0, steps=2):
+            assert type(n) is int and type(steps) is int and type(gain) is float, (n, steps, gain)
+            self.inner = make_controller("stand", spec)
+            self.control_dt, self.stats = self.inner.control_dt, self.inner.stats
+
+        def reset(self, spec, state):
+            self.inner.reset(spec, state)
+
+        def act(self, state, command):
+            return self.inner.act(state, command)
+'''
+
+
+def test_a_plugin_factory_gets_its_options_as_its_signature_types(tmp_path, monkeypatch, capsys):
+    from locobench.controllers import make_controller
+
+    monkeypatch.syspath_prepend(str(_package(tmp_path / "src", typed=PLAIN)))
+    ctrl = make_controller("mypkg.typed:Typed:n=3,gain=2,steps=4", "quadruped")
+    assert ctrl.name == "typed"
+    with pytest.raises(ValueError, match="option n=2.5 must be a whole number"):
+        make_controller("mypkg.typed:Typed:n=2.5", "quadruped")
+
+
+def test_env_reward_and_observation_options_take_dicts_and_name_bad_fields():
+    import gymnasium as gym
+    import locobench.envs  # noqa: F401
+
+    env = gym.make("locobench/QuadrupedFlat-v0", reward={"tracking_lin_vel": 2.0}, observation={"clip": 50.0})
+    env.reset(seed=0)
+    assert env.unwrapped.config.reward.tracking_lin_vel == 2.0 and env.unwrapped.config.observation.clip == 50.0
+    with pytest.raises(ValueError, match="RewardConfig: unknown field.*'lin_vel'"):
+        gym.make("locobench/QuadrupedFlat-v0", reward={"lin_vel": 1.0})
+
+
 def test_out_naming_a_file_is_refused(tmp_path, capsys):
     path = tmp_path / "results.txt"
     path.write_text("keep me")
@@ -175,24 +237,27 @@ def test_a_controller_from_another_package_runs_in_both_workers(tmp_path):
     log = tmp_path / "pids"
     log.mkdir()
     out = tmp_path / "out"
-    result = _cli(["eval", "--robot", "quadruped", "biped", "--controller", f"mypkg.wiggle:Wiggle:amp=0.05,log={log}",
-                   "--scenario", "flat:vx=0,duration=1", "push:dv=0.1,dir=90,vx=0", "--episodes", "2",
+    result = _cli(["eval", "--robot", "quadruped", "biped", "--controller", f"mypkg.wiggle:Wiggle:amp=0.02,log={log}",
+                   "--scenario", "flat:vx=0,duration=1", "flat:vx=0,duration=0.5", "--episodes", "2",
                    "--workers", "2", "--out", str(out), "--no-progress"], root)
     assert result.returncode == 0, result.stderr
     records = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
     assert len(records) == 8 and all(r["success"] and r["error"] is None for r in records)
-    assert {r["controller_options"]["amp"] for r in records} == {0.05}
-    assert all(len(r["fingerprint"]) == 16 for r in records)  # the module's source: an edit reruns
+    assert {r["controller_options"]["amp"] for r in records} == {0.02}
+    assert all(len(r["code"]["source"]) == 16 for r in records)  # its module's source too: an edit reruns
+    assert all(r["act_in"] == "plugin" for r in records)  # timed in the plug-in's own process
     builders = {p.name: p.read_text().count("built") for p in log.iterdir()}
-    # the CLI process built it once per robot (its up-front check), then two workers scored it
-    assert len(builders) == 3 and sum(builders.values()) == 2 + 8, builders
+    # the CLI process built it once per robot (its up-front check), then each episode's own process
+    assert len(builders) == 1 + 8 and sum(builders.values()) == 2 + 8, builders
 
 
 def test_run_sweep_takes_an_import_path(tmp_path, monkeypatch):
-    from locobench.eval.sweep import Job, run_sweep
+    from locobench.eval.episode import EpisodeSpec
+    from locobench.eval.sweep import run_sweep
 
     monkeypatch.syspath_prepend(str(_package(tmp_path / "src", wiggle=WIGGLE)))
-    jobs = [Job("biped", "mypkg.wiggle:Wiggle:amp=0.02", "flat:vx=0,duration=0.5", seed=s) for s in (0, 1)]
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path / "src"))
+    jobs = [EpisodeSpec("biped", "mypkg.wiggle:Wiggle:amp=0.02", "flat:vx=0,duration=0.5", seed=s) for s in (0, 1)]
     records = run_sweep(jobs, tmp_path / "out", workers=2, progress=False)
     assert [r["success"] for r in records] == [True, True]
     with pytest.raises(ValueError, match="workers"):

@@ -51,7 +51,8 @@ def test_trot_steps_quicker_above_half_a_metre_per_second():
     run_episode("quadruped", fast, "flat:vx=1.0,duration=2", seed=0)
     assert slow.scheduler.gait.period == pytest.approx(0.5)
     assert fast.scheduler.gait.period == pytest.approx(0.5 - 0.3 * 0.5)
-    assert not slow._v_integral.any() and fast._v_integral.any()
+    # integral action on velocity at every speed, clamped to a quarter of a slow command
+    assert 0 < np.abs(slow._v_integral).max() <= 0.25 * 0.4 + 1e-12 and np.abs(fast._v_integral).max() > 0
 
 
 def test_switching_gaits_while_walking():

@@ -38,7 +38,7 @@ def test_cli_eval_stand_flat_both_robots(tmp_path):
         assert r["act_ms_p95"] > 0 and r["solve_ms_p95"] is None  # stand has no solver
     assert (tmp_path / "summary.csv").exists()
     table = (tmp_path / "summary.md").read_text()
-    assert "| stand (blind) | 100 [21–100] n=1 (0.00) |" in table and "### biped" in table
+    assert "| stand (blind) | 100 [21–100] n=1, v 0.00, rms 0.00 |" in table and "### biped" in table
     assert "| stand (blind) |" in proc.stdout  # the table is printed
 
 
@@ -74,7 +74,8 @@ def test_a_retrained_policy_at_the_same_path_is_evaluated_again(tmp_path):
     save_policy(policy, PolicyNetwork(45, 12, [16], "elu"), meta)  # retrained, same path
     assert main(args) == 0
     records = _records(tmp_path / "out")
-    assert len(records) == 2 and records[0]["fingerprint"] != records[1]["fingerprint"]
+    assert len(records) == 2 and records[0]["code"]["policy"] != records[1]["code"]["policy"]
+    assert records[0]["code"]["source"] == records[1]["code"]["source"]
 
 
 def test_parallel_workers_give_the_same_records(tmp_path):
@@ -92,15 +93,18 @@ def test_parallel_workers_give_the_same_records(tmp_path):
 def test_push_scenario_defaults_and_impulse():
     quad, biped = load_robot("quadruped"), load_robot("biped")
     s = parse_scenario("push:dv=0.5,dir=90", quad)
-    assert s.params == {"dv": 0.5, "dir": 90.0, "vx": 0.3, "t": 3.0, "dur": 0.1, "vary": 1.0}
-    assert s.duration_s == pytest.approx(3.0 + 0.5 + 0.1 + 4.0)  # the latest push (one trot cycle late) + 4 s
-    assert parse_scenario("push:dv=0.5,vary=0", quad).duration_s == pytest.approx(3.0 + 0.1 + 4.0)
+    assert s.params == {"dv": 0.5, "dir": 90.0, "vx": 0.3, "t": 2.0, "dur": 0.1, "vary": 1.0}
+    assert s.duration_s == pytest.approx(2.0 + 4 * 0.5 + 0.1 + 4.0)  # the latest push (four trot cycles late) + 4 s
+    assert parse_scenario("push:dv=0.5,vary=0", quad).duration_s == pytest.approx(2.0 + 0.1 + 4.0)
     assert parse_scenario("push:dv=0.5", biped).params["vx"] == 0.2
     r = run_episode("quadruped", "stand", "push:dv=0.2,dir=180,vx=0", seed=0)
     assert r["success"] and r["impulse_Ns"] == pytest.approx(quad.total_mass * 0.2)
+    assert 0 <= r["duration_s"] - (r["push_start_s"][0] + 0.1 + 4.0) < 0.02  # 4 s after the push (a control step)
+    assert r["recovery_time_s"] is not None and r["recovery_time_s"] < 4.0
     # standing still under a walking command survives the push but does not resume tracking
     r = run_episode("quadruped", "stand", "push:dv=0.2,dir=180", seed=0)
-    assert not r["success"] and not r["fell"] and r["failure"].startswith("mean velocity error")
+    assert not r["success"] and not r["fell"] and r["failure"].startswith("velocity error")
+    assert r["recovery_time_s"] is None
 
 
 def test_terrain_scenario_needs_to_reach_the_goal():
@@ -208,11 +212,12 @@ def test_a_killed_eval_records_its_sitting_as_interrupted(tmp_path):
 
 
 def test_report_leaves_out_records_of_another_protocol(tmp_path, capsys):
+    from locobench.eval.episode import EpisodeSpec
     from locobench.eval.runner import failed_record
 
-    old = {**failed_record("quadruped", "stand", "flat:vx=0", 0, False, None), "success": True, "error": None}
+    old = {**failed_record(EpisodeSpec("quadruped", "stand", "flat:vx=0", 0), None), "success": True}
     del old["protocol"]  # written before the protocol had a version
-    new = {**failed_record("quadruped", "stand", "flat:vx=0", 1, False, None), "success": False, "error": None}
+    new = {**failed_record(EpisodeSpec("quadruped", "stand", "flat:vx=0", 1), None), "success": False}
     (tmp_path / "results.jsonl").write_text(json.dumps(old) + "\n" + json.dumps(new) + "\n")
     assert main(["report", str(tmp_path)]) == 0
     assert "left out 1 record" in capsys.readouterr().err

@@ -1,21 +1,22 @@
-"""Families of scenarios: envelopes and ladders found by search, from records alone, resumable;
-and the report built from them, rendered in a real headless browser."""
+"""Families of scenarios: searches from records alone, resumable; thresholds with intervals, seeds
+added where they are uncertain; and the report built from them, rendered in a real headless browser."""
 
 from __future__ import annotations
 
 import json
 import shutil
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from locobench.controllers.registry import parse_spec_string
 from locobench.envs.robots import load_robot
 from locobench.eval import sweep
-from locobench.eval.benchmark import Row, family_results, read_families, run_benchmark
+from locobench.eval.benchmark import Refinement, Row, family_results, read_families, run_benchmark
+from locobench.eval.episode import EpisodeRecord
 from locobench.eval.families import LevelSearch, expand_family, search_state
 from locobench.eval.report import write_reports
-from locobench.eval.runner import failed_record
 
 QUAD = load_robot("quadruped")
 
@@ -44,89 +45,112 @@ def test_a_search_finds_a_scripted_threshold_within_its_resolution(mode, thresho
         assert len(runs) == 8
 
 
-def test_a_level_passes_with_80_percent_of_its_seeds():
-    search = _search((0.5, 1.0, 1.5), "ladder")
-    outcome = {"push:dv=0.5": [True] * 5, "push:dv=1": [True, True, True, True, False],
-               "push:dv=1.5": [True, True, True, False, False]}
-    state = search_state(search, outcome.get)
-    assert state.next_level is None and search.values[state.best()] == 1.0
-
-
 def _scripted_episode(threshold_of):
-    """run_episode's stand-in: success iff dv <= threshold_of(direction, seed); every record field."""
-    def run(robot, controller, scenario, seed=0, quick=False, terrain_info="map", timing="sync", **_):
-        name, p = parse_spec_string(scenario)
-        record = failed_record(robot, controller, scenario, seed, quick, None, terrain_info, timing)
-        ok = p["dv"] <= threshold_of(p.get("dir", 0.0), seed) if name == "push" else p.get("vx", 0.0) <= 1.2
-        level = p.get("level", 0.0)
+    """The runner's stand-in: success iff dv <= threshold_of(direction, seed); every record field."""
+    def run(spec):
+        name, p = parse_spec_string(spec.scenario)
+        ok = p["dv"] <= threshold_of(p.get("dir", 0.0), spec.seed) if name == "push" else p.get("vx", 0.0) <= 1.2
         if name == "terrain":
-            ok = level <= {"stairs_up": 2, "rough": 4}.get(p["type"], 0)
-        record.update(success=ok, fell=not ok, failure=None if ok else "fell", params=p,
-                      vel_rmse=0.05 + 0.01 * seed, cost_of_transport=0.5 + p.get("vx", 0.0), distance_m=2.0,
-                      electrical_cost_of_transport=1.5 + p.get("vx", 0.0),
-                      act_ms_quantiles=list(np.linspace(0.1, 2, 21)),
-                      solve_ms_quantiles=list(np.linspace(0.5, 3, 21)), error=None)
-        return record
+            ok = p.get("level", 0.0) <= {"stairs_up": 2, "rough": 4}.get(p["type"], 0)
+        if "payload" in p:
+            ok = p["payload"] <= 0.3
+        base = EpisodeRecord.failed(spec, None)
+        return replace(base, success=ok, fell=not ok, failure=None if ok else "fell", params=p, error=None,
+                       vel_rmse=0.05 + 0.01 * spec.seed, vel_rmse_cycle=0.03, cost_of_transport=0.5 + p.get("vx", 0.0),
+                       distance_m=2.0, electrical_cost_of_transport=1.5 + p.get("vx", 0.0),
+                       achieved=[0.95 * p.get("vx", 0.0), 0.0, 0.0], touchdown_speed_median=0.3, touchdown_count=40,
+                       act_ms_quantiles=list(np.linspace(0.1, 2, 21)), solve_ms_quantiles=list(np.linspace(0.5, 3, 21)))
     return run
 
 
-def test_push_sweep_through_the_benchmark_returns_the_scripted_envelope_and_resumes(tmp_path, monkeypatch):
-    # forward 1.1 m/s, sideways and back 0.6; seed 4 is weaker by 0.3 (1 seed of 5: still >= 80 %)
-    monkeypatch.setattr(sweep, "run_episode", _scripted_episode(
+def test_push_sweep_through_the_benchmark_gives_intervals_around_the_scripted_thresholds_and_resumes(
+        tmp_path, monkeypatch):
+    # forward 1.1 m/s, sideways and back 0.6; seed 4 is weaker by 0.3 (1 seed of 5 fails a level more)
+    monkeypatch.setattr(sweep, "run_spec", _scripted_episode(
         lambda d, seed: (1.1 if d == 0 else 0.6) - (0.3 if seed == 4 else 0.0)))
     rows = [Row("quadruped", "stand", "blind")]
     args = ([(r, ["push_sweep:res=0.25,max=2,dirs=4"]) for r in rows], [0, 1, 2, 3, 4], tmp_path)
     records, planned = run_benchmark(*args, progress=False)
-    found = {f["axis"]: (f["value"], f["failed_at"]) for f in family_results(planned, records)}
-    assert found == {"dir=0": (1.0, 1.25), "dir=90": (0.5, 0.75), "dir=180": (0.5, 0.75), "dir=270": (0.5, 0.75)}
+    found = {f["axis"]: f for f in family_results(planned, records)}
+    assert found["dir=0"]["low"] <= 1.0 <= found["dir=0"]["high"] <= 1.25 + 1e-9  # passes 1.0 (4/5), fails 1.25
+    assert 0.5 <= found["dir=0"]["value"] <= 1.25
+    for d in ("dir=90", "dir=180", "dir=270"):
+        assert found[d]["low"] <= 0.5 < found[d]["high"] <= 0.75 + 1e-9 and not found[d]["floor"]
+        assert [(lv["value"], lv["successes"], lv["n"]) for lv in found[d]["levels"]] == \
+            [(0.25, 5, 5), (0.5, 4, 5), (0.75, 0, 5)]
     lines = (tmp_path / "results.jsonl").read_text().count("\n")
     assert lines == len(records) and lines == 5 * (5 + 3 * 3)  # a ladder climbs to the first failing level
     again, _ = run_benchmark(*args, progress=False)  # everything is in results.jsonl: nothing runs again
     assert (tmp_path / "results.jsonl").read_text().count("\n") == lines and len(again) == len(records)
     assert read_families(tmp_path) == planned  # what the report recomputes the numbers from
+    assert all(r["code"]["source"] and r["code"]["model"] for r in records)  # every record names its code
+
+
+def test_seeds_are_added_where_a_threshold_is_uncertain_up_to_the_cap_and_the_budget(tmp_path, monkeypatch):
+    # every third seed fails at 1.0 m/s: the level where the success rate is 2/3, uncertain at 5 seeds
+    monkeypatch.setattr(sweep, "run_spec", _scripted_episode(lambda d, seed: 1.0 if seed % 3 else 0.75))
+    parts = [(Row("quadruped", "stand", "blind"), ["push_sweep:res=0.25,max=2,dirs=1"])]
+    records, planned = run_benchmark(parts, [0, 1, 2, 3, 4], tmp_path, progress=False,
+                                     refinement=Refinement(max_seeds=20))
+    (f,) = family_results(planned, records)
+    by_value = {lv["value"]: lv for lv in f["levels"]}
+    assert by_value[0.25]["n"] == 5  # certain: never refined
+    assert by_value[1.0]["n"] > 5 and by_value[1.0]["n"] <= 20 and by_value[1.0]["seeds"][:5] == [0, 1, 2, 3, 4]
+    assert all(lv["n"] % 5 == 0 for lv in f["levels"])  # whole batches of the base size
+    assert f["value"] < 1.0 < f["high"] + 0.25 and f["high"] - f["low"] < 0.5
+    total = (tmp_path / "results.jsonl").read_text().count("\n")
+    # the same run with a budget stops adding seeds once the directory holds that many episodes
+    capped, planned = run_benchmark(parts, [0, 1, 2, 3, 4], tmp_path / "capped", progress=False,
+                                    refinement=Refinement(max_seeds=20, budget=20 + 5))
+    assert len(capped) == 25 < total
 
 
 def test_an_errored_level_is_run_again_and_not_scored_as_a_failure(tmp_path, monkeypatch):
     crashed = {"once": False}
     scripted = _scripted_episode(lambda d, seed: 1.1)
 
-    def crash_once(robot, controller, scenario, seed=0, **kw):
-        record = scripted(robot, controller, scenario, seed=seed, **kw)
-        if scenario == "push:dv=1,dir=0" and seed == 0 and not crashed["once"]:
+    def crash_once(spec):
+        record = scripted(spec)
+        if spec.scenario == "push:dv=1,dir=0" and spec.seed == 0 and not crashed["once"]:
             crashed["once"] = True
-            record.update(success=False, error="WorkerDied: killed", lost=True)
+            record = replace(record, success=False, error="WorkerDied: killed", lost=True)
         return record
 
-    monkeypatch.setattr(sweep, "run_episode", crash_once)
+    monkeypatch.setattr(sweep, "run_spec", crash_once)
     parts = [(Row("quadruped", "stand", "blind"), ["push_sweep:res=0.25,max=2,dirs=1"])]
     records, planned = run_benchmark(parts, [0, 1], tmp_path, progress=False)
     first = family_results(planned, records)[0]
-    assert not first["complete"] and first["value"] == 0.75  # waiting for the errored level, not failing it
+    assert not first["complete"]  # waiting for the lost episode, not failing it
     records, planned = run_benchmark(parts, [0, 1], tmp_path, progress=False)  # the next call reruns it
     second = family_results(planned, records)[0]
-    assert second["complete"] and (second["value"], second["failed_at"]) == (1.0, 1.25)
+    assert second["complete"] and [lv["successes"] for lv in second["levels"]] == [2, 2, 2, 2, 0]
 
 
 def test_a_controller_that_raises_fails_its_level_and_a_grid_runs_every_level(tmp_path, monkeypatch):
     scripted = _scripted_episode(lambda d, seed: 1.0)
 
-    def raises_at_02(robot, controller, scenario, seed=0, **kw):
-        record = scripted(robot, controller, scenario, seed=seed, **kw)
-        if "payload=0.2" in scenario:  # deterministic: the controller raises every time
-            record.update(success=False, fell=False, failure="error", error="RuntimeError: solver blew up")
+    def raises_at_02(spec):
+        record = scripted(spec)
+        if "payload=0.2" in spec.scenario:  # deterministic: the controller raises every time
+            record = replace(record, success=False, fell=False, failure="error", error="RuntimeError: solver blew up")
         return record
 
-    monkeypatch.setattr(sweep, "run_episode", raises_at_02)
+    monkeypatch.setattr(sweep, "run_spec", raises_at_02)
     parts = [(Row("quadruped", "stand", "blind"), ["mismatch:kind=payload"])]
     records, planned = run_benchmark(parts, [0, 1], tmp_path, progress=False)
     result = family_results(planned, records)[0]
-    assert result["complete"] and [lv["passed"] for lv in result["levels"]] == [True, True, False, True, True, True]
-    assert (result["value"], result["failed_at"]) == (0.1, 0.2)
+    assert result["complete"] and [lv["passed"] for lv in result["levels"]] == [True, True, False, True, False, False]
+    summary = write_reports(records, tmp_path, planned)
+    assert "mismatch payload, cell by cell" in summary and "| stand (blind) | 2/2 | 2/2 | 0/2 | 2/2 | 0/2 | 0/2 |" \
+        in summary  # the grid is read cell by cell: a pass past a failed cell shows
 
 
 def test_family_strings_are_checked():
     assert [s.axis for s in expand_family("push_sweep", QUAD)] == [f"dir={d}" for d in range(0, 360, 45)]
+    assert expand_family("push_sweep", QUAD)[0].values[-1] == 4.0  # up to the stated cap
     assert len(expand_family("terrain_ladder", QUAD)) == 8
+    biped_stairs = next(s for s in expand_family("terrain_ladder", load_robot("biped")) if s.axis == "stairs_up")
+    assert biped_stairs.values[0] == 0.01  # the biped's stairs start at 1 cm
     assert [s.axis for s in expand_family("mismatch", QUAD)] == ["payload", "strength", "latency", "noise",
                                                                   "friction"]
     assert expand_family("speed_sweep:res=0.5", QUAD)[0].values[-1] == 3.0  # up to the forward command limit
@@ -139,6 +163,34 @@ def test_family_strings_are_checked():
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+REPORT_FAMILIES = ["push_sweep:res=0.5,max=2,dirs=4", "speed_sweep:res=0.5,yaw_res=1", "terrain_ladder:type=stairs_up",
+                   "terrain_ladder:type=rough", "mismatch:kind=payload", "flat:vx=0.5"]
+
+
+def _scripted_benchmark(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep, "run_spec", _scripted_episode(lambda d, seed: 1.0 - 0.5 * (seed == 1)))
+    rows = [Row("quadruped", "convex_mpc", "map"), Row("quadruped", "convex_mpc", "blind"),
+            Row("quadruped", "stand", "blind")]
+    return run_benchmark([(r, REPORT_FAMILIES) for r in rows], [0, 1], tmp_path, progress=False)
+
+
+def test_a_row_has_one_colour_in_every_figure(tmp_path, monkeypatch):
+    from locobench.eval import plots
+    from locobench.eval.html_report import report_figures
+    from locobench.eval.report import report_records
+
+    records, planned = _scripted_benchmark(tmp_path, monkeypatch)
+    families = family_results(planned, records)
+    colors = plots.row_colors([*records, *families])
+    figures = [fig for fig, _ in report_figures(report_records(records), families, "quadruped", colors) if fig]
+    assert len(figures) >= 6
+    seen: dict[str, set[str]] = {}
+    for fig in figures:
+        for label, color in plots.figure_colors(fig).items():
+            seen.setdefault(label, set()).add(color)
+    assert set(seen) == {"convex_mpc (map)", "convex_mpc (blind)", "stand (blind)"}
+    assert all(len(c) == 1 for c in seen.values()), seen
+    assert len({next(iter(c)) for c in seen.values()}) == 3  # and three different colours
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no headless Chromium (Debian's `chromium` package; make installs it "
@@ -146,18 +198,14 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shuti
 def test_the_report_renders_every_figure_in_a_headless_browser(tmp_path, monkeypatch, capsys):
     from PIL import Image
 
-    monkeypatch.setattr(sweep, "run_episode", _scripted_episode(lambda d, seed: 1.0))
-    rows = [Row("quadruped", "convex_mpc", "map"), Row("quadruped", "convex_mpc", "blind"),
-            Row("quadruped", "stand", "blind")]
-    families = ["push_sweep:res=0.5,max=2,dirs=4", "speed_sweep:res=0.5,yaw_res=1", "terrain_ladder:type=stairs_up",
-                "terrain_ladder:type=rough", "mismatch:kind=payload", "flat:vx=0.5"]
-    records, planned = run_benchmark([(r, families) for r in rows], [0, 1], tmp_path, progress=False)
+    records, planned = _scripted_benchmark(tmp_path, monkeypatch)
     write_reports(records, tmp_path, planned)
     page = tmp_path / "report.html"
     text = page.read_text()
     assert "http://" not in text and "https://" not in text  # offline: nothing to fetch
+    assert text.index("<table") < text.index("<img")  # tables before figures
     browser = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
-               "--window-size=1280,4000"]
+               "--window-size=1400,4000"]
     dom = subprocess.run([*browser, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120)
     figures = dom.stdout.partition('data-figures-ok="')[2].partition('"')[0]
     assert figures and figures.split("/")[0] == figures.split("/")[1] and int(figures.split("/")[0]) >= 7, figures

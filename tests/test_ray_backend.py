@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from locobench.eval.sweep import Job, run_sweep
+from locobench.eval.episode import EpisodeSpec
+from locobench.eval.sweep import run_sweep
 
 ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'locobench[ray]'; make test installs it)")
 
@@ -15,7 +16,7 @@ def _comparable(record: dict) -> dict:
 
 
 def test_a_sweep_through_ray_gives_the_records_of_local_workers(tmp_path):
-    jobs = [Job("quadruped", "stand", s, seed) for s in ("flat:vx=0,duration=1", "push:dv=0.2,dir=90,vx=0")
+    jobs = [EpisodeSpec("quadruped", "stand", s, seed) for s in ("flat:vx=0,duration=1", "push:dv=0.2,dir=90,vx=0")
             for seed in (0, 1)]
     local = run_sweep(jobs, tmp_path / "local", workers=2, progress=False)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)

@@ -1,0 +1,188 @@
+"""What code made a record: the commit, whether that code was committed, the package version, and
+hashes of the source an episode runs, of the compiled robot model and of the policy file.
+
+The source hash covers every `locobench` module an episode of that controller can load: the
+closure, over `import` statements (those inside functions too), of the episode runner and the
+controller's own factory module, with each package's `__init__`. The controller registry imports
+a controller's module only when one is built, so `ppo`'s closure holds no stepping stack and
+editing `stepping.py` changes the hash (and reruns the episodes) of `convex_mpc`, not of `ppo`.
+A controller given by import path adds its own module's file. A test checks that every module an
+episode really loads is in its closure.
+
+These hashes are in every record's resume key, so a results directory never answers a job with
+an episode run by other code. The commit and `dirty` are recorded beside them to say where the
+code can be found; they are not in the key (a commit that changes only the report reruns nothing).
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib.util
+import inspect
+import subprocess
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from locobench.eval.code_identity import CodeIdentity, package_version
+
+PACKAGE = "locobench"
+EPISODE_ROOTS = ("locobench.eval.runner",)  # what every episode runs besides its controller
+PLUGIN_ROOTS = ("locobench.eval.plugin_host",)  # ... and a plug-in's, run in a process of its own
+DIGITS = 16  # hex digits of sha256 kept: enough to tell versions apart, short enough to read
+
+
+def _module_file(name: str) -> Path | None:
+    try:
+        found = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    if found is None or not found.origin or not found.origin.endswith(".py"):
+        return None
+    return Path(found.origin)
+
+
+def _imports(path: Path, name: str, is_package: bool) -> set[str]:
+    """The locobench modules a module's import statements name (anywhere in it), and the
+    `from X import y` names that are themselves modules."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    out: set[str] = set()
+    package = name if is_package else name.rpartition(".")[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:  # relative: resolved against this module's package
+                parts = package.split(".")
+                base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
+            out.add(base)
+            out |= {f"{base}.{a.name}" for a in node.names}
+    return {m for m in out if m == PACKAGE or m.startswith(PACKAGE + ".")}
+
+
+@cache
+def module_closure(roots: tuple[str, ...]) -> tuple[tuple[str, Path], ...]:
+    """(module name, file) of every locobench module reachable from `roots` by imports, with the
+    `__init__` of every package on the way, sorted by name."""
+    found: dict[str, Path] = {}
+    todo = list(roots)
+    while todo:
+        name = todo.pop()
+        if name in found:
+            continue
+        parents = name.split(".")
+        todo += [".".join(parents[:k]) for k in range(2, len(parents))]  # the packages' __init__s run first
+        path = _module_file(name)
+        if path is None:  # a name imported from a module (not a module), or the namespace package itself
+            continue
+        found[name] = path
+        todo += sorted(_imports(path, name, path.name == "__init__.py") - set(found))
+    return tuple(sorted(found.items()))
+
+
+def episode_modules(controller_module: str | None) -> tuple[tuple[str, Path], ...]:
+    """The locobench modules an episode of a controller defined in `controller_module` can load
+    (None: a plug-in, which runs in the plug-in host)."""
+    roots = EPISODE_ROOTS + ((controller_module,) if controller_module else PLUGIN_ROOTS)
+    return module_closure(tuple(roots))
+
+
+def _digest(paths: list[Path], root: Path | None) -> str:
+    h = hashlib.sha256()
+    for path in paths:
+        label = str(path.relative_to(root)) if root and path.is_relative_to(root) else path.name
+        h.update(label.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:DIGITS]
+
+
+def file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:DIGITS]
+
+
+def plugin_files(path: str) -> list[Path]:
+    """The source files of a `module:Factory` plug-in: its module and, if elsewhere, the factory's own."""
+    module_name, _, attr = path.partition(":")
+    module = importlib.import_module(module_name)
+    sources = {inspect.getsourcefile(module), inspect.getsourcefile(getattr(module, attr))}
+    return sorted(Path(p) for p in sources if p)
+
+
+def mjb_hash(model: Any) -> str:
+    """Hash of a compiled MuJoCo model (its MJB bytes)."""
+    import mujoco
+    import numpy as np
+
+    buffer = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
+    return hashlib.sha256(buffer.tobytes()).hexdigest()[:DIGITS]
+
+
+@cache
+def model_hash(robot: str) -> str:
+    """Hash of the robot's compiled model: an edited MJCF, or a MuJoCo that compiles it differently,
+    is another robot."""
+    from locobench.envs.robots import load_robot
+
+    return mjb_hash(load_robot(robot).model)
+
+
+def package_root() -> Path:
+    """The directory holding the package's folders (envs/, controllers/, ...): the checkout."""
+    return Path(__file__).resolve().parent.parent
+
+
+def _git(*args: str) -> str | None:
+    try:
+        return subprocess.run(["git", "-C", str(package_root()), *args], capture_output=True, text=True,
+                              timeout=20, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def git_commit() -> str:
+    out = _git("rev-parse", "HEAD")
+    return out.strip() if out else "unknown"
+
+
+def uncommitted(paths: list[Path]) -> bool:
+    """Whether any of the files differs from HEAD or is not tracked (True where git cannot tell)."""
+    inside = [str(p) for p in paths if p.is_relative_to(package_root())]
+    if not inside:
+        return False
+    out = _git("status", "--porcelain", "--untracked-files=all", "--", *inside)
+    return True if out is None else bool(out.strip())
+
+
+def code_identity(robot: str, controller: str) -> CodeIdentity:
+    """The identity of the code an episode of `controller` on `robot` runs (see the module docstring).
+    Raises ValueError for a controller that cannot be named (an unknown name, a plug-in that does not
+    import), as make_controller would."""
+    from locobench.controllers.ppo import shipped_policy
+    from locobench.controllers.registry import (
+        CONTROLLERS,
+        factory_module,
+        import_factory,
+        is_import_path,
+        split_controller,
+    )
+    from locobench.envs.robots import load_robot
+
+    name, options = split_controller(controller)
+    extra: list[Path] = []
+    policy = ""
+    if is_import_path(name):
+        import_factory(name)  # a one-line error naming the path if it does not import
+        modules = episode_modules(None)
+        extra = plugin_files(name)
+    elif name in CONTROLLERS:
+        modules = episode_modules(factory_module(name))
+        if name == "ppo":
+            path = Path(str(options["policy"])) if "policy" in options else shipped_policy(load_robot(robot))
+            policy = file_hash(path) if path.is_file() else ""
+    else:
+        raise ValueError(f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}, or package.module:Factory")
+    paths = [p for _, p in modules] + extra
+    return CodeIdentity(commit=git_commit(), dirty=uncommitted(paths), version=package_version(),
+                        source=_digest(paths, package_root()), model=model_hash(robot), policy=policy)

@@ -1,0 +1,138 @@
+"""A threshold is a fitted 80 % crossing with a 95 % interval that covers the truth; a ranking is a
+paired test over seeds, corrected for multiplicity, that five seeds cannot pass."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from locobench.controllers.registry import parse_spec_string
+from locobench.eval import sweep
+from locobench.eval.benchmark import Row, run_benchmark
+from locobench.eval.comparisons import Comparison, compare, compare_all, holm, load_comparisons, parse_row
+from locobench.eval.episode import EpisodeRecord
+from locobench.eval.thresholds import CRITERION, LevelCount, fit_threshold, index_to_value
+
+L = LevelCount
+
+
+def test_a_clean_step_between_two_levels_puts_the_interval_across_that_gap():
+    th = fit_threshold([L(0, 5, 5), L(1, 5, 5), L(2, 5, 5), L(3, 5, 5), L(4, 0, 5)], 8)
+    assert 2.5 < th.low < 3.0 < th.estimate < 4.0 and th.high <= 4.0
+    assert th.straddles(3) and not th.straddles(4) and not th.floor and not th.ceiling
+    more = fit_threshold([L(0, 5, 5), L(1, 5, 5), L(2, 5, 5), L(3, 10, 10), L(4, 0, 5)], 8)
+    assert more.low >= 3.0 - 1e-9 and not more.straddles(3)  # ten of ten settle the level
+
+
+def test_floor_and_ceiling():
+    assert fit_threshold([L(0, 0, 5)], 6).floor
+    top = fit_threshold([L(i, 5, 5) for i in range(6)], 6)
+    assert top.ceiling and top.low > 4.0
+    assert fit_threshold([], 6) is None
+
+
+def test_the_interval_covers_the_true_threshold_about_95_percent_of_the_time():
+    """Simulated ladders of 8 levels from a known logistic curve, five seeds a level (ten at the two
+    around the crossing): the 95 % interval should hold the true crossing in roughly 95 % of them."""
+    rng = np.random.default_rng(0)
+    covered, trials = 0, 200
+    for _ in range(trials):
+        theta, beta = rng.uniform(1.0, 6.0), rng.uniform(1.0, 4.0)
+        p = 1.0 / (1.0 + np.exp(-(math.log(CRITERION / (1 - CRITERION)) + beta * (theta - np.arange(8)))))
+        n = np.full(8, 5)
+        n[int(theta)] = n[min(7, int(theta) + 1)] = 10
+        counts = [L(i, int(rng.binomial(n[i], p[i])), int(n[i])) for i in range(8)]
+        th = fit_threshold(counts, 8)
+        covered += th.low <= theta <= th.high
+    assert covered / trials >= 0.88, covered / trials
+
+
+def test_values_follow_the_ladder_up_or_down():
+    assert index_to_value(1.5, (0.25, 0.5, 0.75)) == pytest.approx(0.625)
+    assert index_to_value(-1.0, (0.25, 0.5, 0.75)) == pytest.approx(0.0)
+    assert index_to_value(2.5, (0.4, 0.3, 0.25)) == pytest.approx(0.225)  # stones: harder is smaller
+
+
+def _scripted(threshold_of):
+    """Push episodes that succeed iff dv <= threshold_of(controller, seed)."""
+    def run(spec):
+        _, p = parse_spec_string(spec.scenario)
+        ok = p["dv"] <= threshold_of(spec.controller, spec.seed)
+        return replace(EpisodeRecord.failed(spec, None), success=ok, fell=not ok, failure=None if ok else "fell",
+                       params=p, error=None)
+    return run
+
+
+def _two_rows(tmp_path, monkeypatch, threshold_of, seeds: int, max_seeds: int = 0):
+    monkeypatch.setattr(sweep, "run_spec", _scripted(threshold_of))
+    from locobench.eval.benchmark import Refinement
+
+    parts = [(Row("quadruped", c, "map"), ["push_sweep:res=0.25,max=2,dirs=2"]) for c in ("stand", "convex_mpc")]
+    return run_benchmark(parts, list(range(seeds)), tmp_path, progress=False, refinement=Refinement(max_seeds))
+
+
+def test_five_seeds_cannot_rank_two_controllers_however_far_apart(tmp_path, monkeypatch):
+    records, planned = _two_rows(tmp_path, monkeypatch, lambda c, s: 1.5 if c == "stand" else 0.5, seeds=5)
+    result = compare(Comparison("quadruped", "push_sweep:res=0.25,max=2,dirs=2", "mean", "stand", "convex_mpc"),
+                     planned, records)
+    assert result["effect"] == pytest.approx(1.0, abs=0.1) and result["low"] > 0.5
+    assert result["p"] == pytest.approx(2 / 32)  # the smallest p five seeds allow (both all-flips count)
+
+
+def test_twelve_seeds_do_and_equal_controllers_tie(tmp_path, monkeypatch):
+    records, planned = _two_rows(tmp_path, monkeypatch, lambda c, s: (1.5 if c == "stand" else 0.5) - 0.25 * (s % 2),
+                                 seeds=12)
+    family = "push_sweep:res=0.25,max=2,dirs=2"
+    apart = compare(Comparison("quadruped", family, "dir=0", "stand", "convex_mpc"), planned, records)
+    assert apart["p"] < 0.01 and apart["effect"] > 0.8
+    records, planned = _two_rows(tmp_path / "tie", monkeypatch, lambda c, s: 1.0 - 0.25 * (s % 3 == 0), seeds=12)
+    tie = compare(Comparison("quadruped", family, "mean", "stand", "convex_mpc"), planned, records)
+    assert tie["effect"] == pytest.approx(0.0, abs=1e-9) and tie["p"] == pytest.approx(1.0)
+    (a, t) = holm([apart, tie], alpha=0.05)
+    assert a["passes"] and a["verdict"] == "stand higher" and not t["passes"] and t["verdict"] == "tie"
+
+
+def test_holm_corrects_over_the_whole_list():
+    results = [{"p": p, "a": "x", "b": "y", "better": 1.0} for p in (0.01, 0.02, 0.03, 0.5)]
+    adjusted = [r["p_holm"] for r in holm(results, 0.05)]
+    assert adjusted == pytest.approx([0.04, 0.06, 0.06, 0.5])  # 4 x 0.01, max(3 x 0.02, ...), ...
+    assert [r["passes"] for r in holm(results, 0.05)] == [True, False, False, False]
+
+
+def test_the_registered_list_reads_and_names_rows_as_the_report_does():
+    comparisons, alpha = load_comparisons()
+    assert alpha == 0.05 and len(comparisons) >= 10
+    assert parse_row("nmpc (map) [realtime]") == ("nmpc", "map", "realtime")
+    assert parse_row("ppo") == ("ppo", None, "sync")
+    with pytest.raises(ValueError, match="cannot read row"):
+        parse_row("nmpc (sideways)")
+
+
+def test_added_seeds_are_paired_for_compared_rows(tmp_path, monkeypatch):
+    """Refinement gives a compared row the batch its partner got at a level both ran."""
+    from locobench.eval.benchmark import Refinement, refinement_wants
+    from locobench.eval.comparisons import pairs_of
+
+    monkeypatch.setattr(sweep, "run_spec", _scripted(lambda c, s: 1.5 if c == "stand" else 1.0))
+    parts = [(Row("quadruped", c, "map"), ["push_sweep:res=0.25,max=2,dirs=1"]) for c in ("stand", "convex_mpc")]
+    records, planned = run_benchmark(parts, [0, 1, 2, 3, 4], tmp_path, progress=False)
+    family = "push_sweep:res=0.25,max=2,dirs=1"
+    planned = [replace(p, max_seeds=20) for p in planned]
+    alone = refinement_wants(planned, records)
+    pairs = pairs_of([Comparison("quadruped", family, "dir=0", "stand", "convex_mpc")], planned)
+    paired = refinement_wants(planned, records, pairs)
+    def wanted(wants, controller):
+        return {(s.scenario, s.seed) for _, s in wants if s.controller == controller}
+
+    # each row's last passed level is uncertain with five seeds: stand's 1.5 m/s, convex_mpc's 1.0
+    assert {sc for sc, _ in wanted(alone, "stand")} == {"push:dv=1.5,dir=0"}
+    assert {sc for sc, _ in wanted(alone, "convex_mpc")} == {"push:dv=1,dir=0"}
+    # compared, stand also gets convex_mpc's batch at 1.0 m/s (which it ran), with the same seeds
+    at_1 = {x for x in wanted(paired, "stand") if x[0] == "push:dv=1,dir=0"}
+    assert at_1 and at_1 == wanted(paired, "convex_mpc") and {s for _, s in at_1} == set(range(5, 10))
+    results = compare_all([Comparison("quadruped", family, "dir=0", "stand", "convex_mpc")], 0.05,
+                          [replace(p, max_seeds=0) for p in planned], records)
+    assert results[0]["seeds"] == 5 and "p_holm" in results[0]
+    assert Refinement(20).max_seeds == 20
