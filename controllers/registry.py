@@ -12,6 +12,7 @@ import importlib
 import inspect
 import numbers
 import re
+import types
 import typing
 from collections.abc import Callable
 from typing import Any
@@ -111,6 +112,9 @@ def typed_options(factory: Callable[..., Controller], options: dict[str, Any], p
     for key, value in options.items():
         param = params.get(key)
         hint = hints.get(key)
+        if typing.get_origin(hint) in (typing.Union, types.UnionType):  # int | None, Optional[int]
+            kinds = set(typing.get_args(hint)) - {type(None)}
+            hint = kinds.pop() if len(kinds) == 1 else None
         wants_int = hint is int or (hint is None and param is not None and type(param.default) is int)
         if wants_int and isinstance(value, float):
             if not value.is_integer():

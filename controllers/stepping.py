@@ -342,7 +342,8 @@ class SteppingStack:
         v_heading = np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
         err = np.array([command.vx, command.vy]) - v_heading
         speed = float(np.hypot(command.vx, command.vy))
-        limit = cfg.velocity_integral_max if speed > self._quick_above else cfg.slow_integral_fraction * speed
+        limit = cfg.velocity_integral_max if speed > self._quick_above else \
+            min(cfg.velocity_integral_max, cfg.slow_integral_fraction * speed)
         self._v_integral = np.clip(self._v_integral + self._velocity_ki * self.planner.period * err, -limit, limit)
 
     def _footholds(self, state: RobotState, command: Command, stance: np.ndarray,

@@ -57,10 +57,10 @@ class Push:
     heading frame at push start (0 = forward, 90 = left), from `start_s` for `duration_s`.
 
     With `jitter_s` > 0 the start is drawn per episode, uniform in [start_s, start_s + jitter_s], so
-    a controller cannot know when it comes. With `cycle_s` > 0 and `strata` > 1 the draw keeps to
-    phase stratum `stratum` of a cycle of that length: uniform over the window's cycles, and within
-    a cycle uniform over [stratum, stratum + 1) / strata of it. A benchmark gives seed k stratum
-    k mod strata of the gait cycle, so that any `strata` consecutive seeds push at every phase."""
+    a controller cannot know when it comes. With `cycle_s` > 0 and `strata` > 1 (the window then a
+    whole number of cycles) the draw keeps to phase stratum `stratum` of a cycle of that length:
+    uniform over the window's cycles, and within a cycle uniform over [stratum, stratum + 1) / strata
+    of it (a benchmark gives each seed its stratum, eval/scenarios.py)."""
 
     dv: float
     dir_deg: float = 0.0
@@ -80,6 +80,11 @@ class Push:
         if not (isinstance(self.strata, int) and self.strata >= 1 and 0 <= self.stratum < self.strata):
             raise ValueError(f"Push: need whole strata >= 1 and 0 <= stratum < strata, got {self.strata}, "
                              f"{self.stratum}")
+        cycles = self.jitter_s / self.cycle_s if self.cycle_s > 0 else 0.0
+        if self.strata > 1 and self.jitter_s > 0 and (self.cycle_s <= 0 or abs(cycles - round(cycles)) > 1e-9
+                                                      or round(cycles) < 1):
+            raise ValueError(f"Push: a stratified push needs jitter_s a whole number of cycles of cycle_s > 0, "
+                             f"got jitter_s={self.jitter_s}, cycle_s={self.cycle_s}")
 
     def draw_start(self, rng: np.random.Generator) -> float:
         """This episode's start time (s)."""
@@ -87,7 +92,7 @@ class Push:
             return self.start_s
         if self.cycle_s <= 0 or self.strata == 1:
             return self.start_s + rng.uniform(0.0, self.jitter_s)
-        cycles = max(1, int(self.jitter_s / self.cycle_s + 1e-9))
+        cycles = round(self.jitter_s / self.cycle_s)
         phase = (self.stratum + rng.uniform()) / self.strata
         return self.start_s + self.cycle_s * (int(rng.integers(cycles)) + phase)
 

@@ -37,7 +37,7 @@ TERRAIN_KEYS: dict[str, str] = {
     "rough": "amp",
     "hidden_step": "height",
     "gaps": "width",
-    "stepping_stones": "size",
+    "stepping_stones": "gap",
     "low_friction": "mu",
 }
 _STAIR_RISES = (0.03, 0.05, 0.08, 0.10, 0.12, 0.15)
@@ -48,7 +48,9 @@ TERRAIN_LADDERS: dict[str, tuple[float, ...]] = {
     "rough": (0.01, 0.02, 0.03, 0.04, 0.06, 0.08),
     "hidden_step": (0.03, 0.05, 0.08, 0.10, 0.12),
     "gaps": (0.05, 0.10, 0.15, 0.20, 0.25),
-    "stepping_stones": (0.40, 0.30, 0.25, 0.20, 0.15),
+    # the gap between 0.40 m stones: with 10 cm gaps (and 0.15-0.40 m stones) no controller crossed
+    # the first level; at 2 cm the learned and the LIP/ZMP quadrupeds do in 2 of 3 seeds, at 4 cm none did
+    "stepping_stones": (0.01, 0.02, 0.03, 0.04, 0.05, 0.07, 0.10),
     "low_friction": (0.6, 0.4, 0.3, 0.2, 0.1),
 }
 
@@ -56,7 +58,7 @@ _MIN_PATCH_LENGTH = 3.0  # m, the benchmark spec's shortest obstacle patch
 _ZERO_ALLOWED = ("patch_start", "stone_jitter")  # every other number must be > 0
 _RAMP_THICKNESS = 0.2  # m; ramps are boxes and only their top face matters
 _HFIELD_BASE = 0.1  # m of solid heightfield below its lowest sample
-_JITTER_GAP_FRACTION = 0.4  # stones move at most this fraction of stone_gap, so they never touch
+_JITTER_GAP_FRACTION = 0.4  # stones move at most this fraction of their gap, so they never touch
 _TORSION_ROLLING = (0.005, 0.0001)
 _OBSTACLE_RGBA = (0.62, 0.60, 0.56, 1.0)
 
@@ -76,7 +78,7 @@ class TerrainConfig:
     width: float = 4.0
     tread: float = 0.30
     plank_length: float = 0.5
-    stone_gap: float = 0.10
+    stone_size: float = 0.40
     stone_jitter: float = 0.02
     stones_width: float = 1.6
     rough_cell: float = 0.10
@@ -418,8 +420,9 @@ def _gaps(c: TerrainConfig, rng: np.random.Generator) -> Terrain:
 
 
 def _stepping_stones(c: TerrainConfig, rng: np.random.Generator) -> Terrain:
-    """Jittered grid of square stones over a pit, stone_gap apart and from the ground."""
-    size, gap = c.value(), c.stone_gap
+    """Jittered grid of square stones of stone_size over a pit, the ladder's gap apart and from the
+    ground."""
+    size, gap = c.stone_size, c.value()
     pitch = size + gap
     nx = max(1, round((c.patch_length - gap) / pitch))
     ny = max(1, math.floor((c.stones_width + gap) / pitch + 1e-9))

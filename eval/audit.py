@@ -38,6 +38,14 @@ def audit(records: list[dict[str, Any]], planned: list[Planned],
             unnamed += 1
             continue
         rows[(r["robot"], r["controller"], r.get("terrain_offered", "map"), r.get("timing", "sync"))].append(code)
+    machines: dict[tuple[str, str, str], set[str]] = defaultdict(set)
+    for r in used:
+        if r.get("timing") == "realtime":
+            machines[(r["robot"], r["controller"], r.get("terrain_offered", "map"))].add(r.get("machine") or "unknown")
+    for (robot, controller, info), names in machines.items():
+        if len(names) > 1:
+            problems.append(f"{robot} {controller} ({info}) [realtime] was timed on {len(names)} machines "
+                            f"({'; '.join(sorted(names))}): its delays are not one machine's")
     if unnamed:
         problems.append(f"{unnamed} record(s) name no code (written before records carried it, or by a checkout "
                         f"git could not read): rerun them")

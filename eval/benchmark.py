@@ -168,28 +168,28 @@ def _base_wants(planned: list[Planned], records: list[dict[str, Any]]) -> list[E
     return todo
 
 
+def _next_batch(p: Planned, level: int, by_key: dict[tuple, dict[str, Any]]) -> tuple[int, ...]:
+    """The seeds of the first batch not yet complete at this level (empty: every batch ran)."""
+    present = {int(r["seed"]) for r in level_records(p, level, by_key)}
+    for batch in p.batches()[1:]:
+        if not set(batch) <= present:
+            return tuple(s for s in batch if s not in present)
+    return ()
+
+
 def refinement_wants(planned: list[Planned], records: list[dict[str, Any]],
-                     pairs: frozenset = frozenset()) -> list[tuple[float, EpisodeSpec]]:
-    """(priority, episode) of the next round of added seeds: for each finished search whose
-    threshold interval holds a level it ran, that level's next batch, for it and for the rows it is
-    compared with there. Wider intervals first."""
+                     pairs: frozenset = frozenset()) -> list[tuple[float, list[EpisodeSpec]]]:
+    """The next round of added seeds, as whole units (priority, episodes): for each finished search
+    whose threshold interval holds a level it ran, that level's next batch, together with the same
+    seeds at that level for the rows it is compared with there (where they ran it). Wider intervals
+    first; a budget takes whole units, so a batch and its pair are never split."""
     by_key = _by_key(records)
     outcome = outcome_lookup(records)
     by_cell: dict[tuple, list[Planned]] = {}
     for p in planned:
         by_cell.setdefault(p.cell, []).append(p)
-    wants: dict[EpisodeSpec, float] = {}
-
-    def add(p: Planned, level: int, priority: float) -> None:
-        present = {int(r["seed"]) for r in level_records(p, level, by_key)}
-        for batch in p.batches()[1:]:
-            if not set(batch) <= present:
-                for seed in batch:
-                    spec = p.row.spec(p.search.scenarios[level], seed)
-                    if seed not in present:
-                        wants[spec] = max(wants.get(spec, 0.0), priority)
-                return
-
+    units: list[tuple[float, list[EpisodeSpec]]] = []
+    taken: set[EpisodeSpec] = set()
     for p in planned:
         if p.max_seeds <= len(p.seeds) or search_state(p.search, lambda s, p=p: outcome(p, s)).next_level is not None:
             continue
@@ -198,15 +198,20 @@ def refinement_wants(planned: list[Planned], records: list[dict[str, Any]],
         if th is None:
             continue
         for c in counts:
-            if not th.straddles(c.index):
+            batch = _next_batch(p, c.index, by_key) if th.straddles(c.index) else ()
+            if not batch:
                 continue
-            width = th.high - th.low
-            add(p, c.index, width)
+            scenario = p.search.scenarios[c.index]
+            unit = [p.row.spec(scenario, seed) for seed in batch]
             for q in by_cell[p.cell]:  # the rows it is compared with here, where they ran this level too
-                if q is not p and (p.cell, p.row.label, q.row.label) in pairs and any(
-                        d.index == c.index for d in level_counts(q, by_key)):
-                    add(q, c.index, width)
-    return sorted(((w, s) for s, w in wants.items()), key=lambda x: -x[0])
+                if q is not p and (p.cell, p.row.label, q.row.label) in pairs and level_records(q, c.index, by_key):
+                    have = {int(r["seed"]) for r in level_records(q, c.index, by_key)}
+                    unit += [q.row.spec(scenario, seed) for seed in batch if seed not in have]
+            unit = [s for s in dict.fromkeys(unit) if s not in taken]
+            taken |= set(unit)
+            if unit:
+                units.append((th.high - th.low, unit))
+    return sorted(units, key=lambda u: -u[0])
 
 
 def run_benchmark(parts: list[Part], seeds: list[int], out_dir: Path, workers: int = 1, backend: str = "local",
@@ -225,10 +230,15 @@ def run_benchmark(parts: list[Part], seeds: list[int], out_dir: Path, workers: i
             tried |= {j.key for j in todo}
             records = run_sweep(todo, out_dir, workers=workers, backend=backend, progress=progress)
         while True:
-            wanted = [s for _, s in refinement_wants(planned, records, refine.pairs) if s.key not in tried]
-            if refine.budget is not None:
-                used = len(_wanted_keys(jobs, planned) & {record_key(r) for r in records})
-                wanted = wanted[: max(0, refine.budget - used)]
+            units = [[s for s in unit if s.key not in tried] for _, unit in
+                     refinement_wants(planned, records, refine.pairs)]
+            left = None if refine.budget is None else \
+                refine.budget - len(_wanted_keys(jobs, planned) & {record_key(r) for r in records})
+            wanted: list[EpisodeSpec] = []
+            for unit in filter(None, units):
+                if left is not None and len(wanted) + len(unit) > left:
+                    break  # whole units only: a batch and its pair stay together
+                wanted += unit
             if not wanted:
                 break
             tried |= {s.key for s in wanted}

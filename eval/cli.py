@@ -142,7 +142,7 @@ def _eval(args: argparse.Namespace) -> int:
     if errored:
         print(f"locobench eval: {len(errored)} of {len(records)} episodes ended in an error (a controller that "
               f"raised is scored as a failure; an episode lost to a dying worker is not scored; a rerun with the "
-              f"same --out runs them all again):", file=sys.stderr)
+              f"same --out runs the lost ones and the plain scenarios' errored ones again):", file=sys.stderr)
         for r in errored[:MAX_ERRORS_LISTED]:
             print(f"  {r['robot']} {r['controller']} {r['scenario']} seed {r['seed']}: {r['error']}", file=sys.stderr)
         if len(errored) > MAX_ERRORS_LISTED:
@@ -185,11 +185,18 @@ def _current_records(out: Path) -> list[dict]:
 
 def _report(args: argparse.Namespace) -> int:
     from locobench.eval.benchmark import read_families
-    from locobench.eval.report import write_reports
+    from locobench.eval.output_lock import output_lock
 
     out = Path(args.dir)
     records = _current_records(out)
     planned = read_families(out)
+    with output_lock(out):
+        return _write_report(args, out, records, planned)
+
+
+def _write_report(args: argparse.Namespace, out: Path, records: list[dict], planned: list) -> int:
+    from locobench.eval.report import write_reports
+
     if args.strict:
         from functools import cache
 
@@ -225,8 +232,11 @@ def _compare(args: argparse.Namespace) -> int:
     results = compare_all(comparisons, alpha, planned, report_records(records))
     print(markdown(results))
     if not args.pair:  # the registered list's results go into the report
-        (out / COMPARISONS_FILE).write_text(json.dumps(results, indent=1) + "\n")
-        write_reports(records, out, planned, comparisons=results)
+        from locobench.eval.output_lock import output_lock
+
+        with output_lock(out):
+            (out / COMPARISONS_FILE).write_text(json.dumps(results, indent=1) + "\n")
+            write_reports(records, out, planned, comparisons=results)
         print(f"wrote {out / COMPARISONS_FILE} and the report with it")
     return 0
 

@@ -110,6 +110,7 @@ class EpisodeRecord:
     act_ms_quantiles: list[float] | None = None
     solve_ms_quantiles: list[float] | None = None
     act_in: str = "runner"  # where act() was timed: "runner" (in-process) or "plugin" (its own process)
+    machine: str | None = None  # realtime: the CPU its act() times were measured on
     command_delay_ms_mean: float = 0.0
     command_delay_ms_max: float = 0.0
     ticks_held: int = 0  # realtime: control ticks skipped because act() was still running

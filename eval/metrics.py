@@ -140,6 +140,9 @@ class TrackingRule:
         speed, yaw_rate = trace.peak_command()
         linear, yaw = trace.progress(ramp_end_s)
         vel_rmse, yaw_rmse = trace.cycle_rmse(cycle_s, ramp_end_s)
+        commanded = speed * cycle_s > MIN_COMMANDED or yaw_rate * cycle_s > MIN_COMMANDED
+        if commanded and (vel_rmse is None or (linear is None and yaw is None)):
+            return "too short to judge: no whole gait cycle after the command's ramp"
         if linear is not None and linear < self.min_progress:
             return f"progress {linear:.2f} of the commanded distance < {self.min_progress:g}"
         if yaw is not None and yaw < self.min_progress:
@@ -155,7 +158,7 @@ class TrackingRule:
         if len(trace.t) < 2:
             return None
         t, mean = trace.cycle_means(cycle_s)
-        last = mean[t >= trace.t[-1] - self.resume_cycles * cycle_s + 1e-9]
+        last = mean[t >= trace.t[-1] - (self.resume_cycles - 1) * cycle_s - 1e-9]  # windows inside the last cycles
         return float(np.sqrt(np.mean(last[:, 0] ** 2 + last[:, 1] ** 2))) if len(last) else None
 
     def resume_failure(self, trace: EpisodeTrace, cycle_s: float) -> str | None:

@@ -56,23 +56,37 @@ class PluginController:
                                          pass_fds=(child.fileno(),), env=env)
         child.close()
         self._conn = Connection(parent.detach())
-        self._map: Any = None
+        self._dead: str | None = None  # why the process cannot answer any more
         self._act_ms: list[float] = []
         self.last_act_s = 0.0
-        info = self._ask(("build", text, spec.name), START_TIMEOUT_S)
+        try:
+            info = self._ask(("build", text, spec.name), START_TIMEOUT_S)
+        except BaseException:
+            self.close()
+            raise
         self.name: str = info["name"]
         self.control_dt: float = info["control_dt"]
         self.uses_terrain_map: bool = info["uses_terrain_map"]
 
     def _ask(self, message: tuple, timeout_s: float = ANSWER_TIMEOUT_S) -> Any:
+        """Send a request and wait for its answer; a process that hangs is killed, and one that ended
+        (or was killed) answers nothing again."""
+        if self._dead:
+            raise PluginError(self._dead)
         try:
             self._conn.send(message)
             if not self._conn.poll(timeout_s):
-                raise PluginError(f"the plug-in did not answer {message[0]!r} within {timeout_s:g} s")
-            status, payload = self._conn.recv()
+                self._process.kill()
+                self._dead = f"the plug-in did not answer {message[0]!r} within {timeout_s:g} s (killed)"
+                raise PluginError(self._dead)
+            answer = self._conn.recv()
         except (EOFError, OSError) as exc:
-            code = self._process.poll()
-            raise PluginError(f"the plug-in's process ended (exit code {code}) during {message[0]!r}") from exc
+            self._dead = f"the plug-in's process ended (exit code {self._process.poll()}) during {message[0]!r}"
+            raise PluginError(self._dead) from exc
+        if not (isinstance(answer, tuple) and len(answer) == 2 and answer[0] in ("ok", "error")):
+            self._dead = f"the plug-in's process answered {message[0]!r} with something else"
+            raise PluginError(self._dead)
+        status, payload = answer
         if status == "error":
             raise PluginError(payload)
         return payload
@@ -94,13 +108,14 @@ class PluginController:
             theirs = self._ask(("stats",))
         except PluginError:
             theirs = {}
-        return {**theirs, "act_ms": list(self._act_ms)}
+        return {**(theirs if isinstance(theirs, dict) else {}), "act_ms": list(self._act_ms)}
 
     def close(self) -> None:
-        try:
-            self._conn.send(("close",))
-        except OSError:
-            pass
+        if not self._dead:
+            try:
+                self._conn.send(("close",))
+            except OSError:
+                pass
         try:
             self._process.wait(timeout=10)
         except subprocess.TimeoutExpired:

@@ -82,10 +82,10 @@ def module_closure(roots: tuple[str, ...]) -> tuple[tuple[str, Path], ...]:
     return tuple(sorted(found.items()))
 
 
-def episode_modules(controller_module: str | None) -> tuple[tuple[str, Path], ...]:
-    """The locobench modules an episode of a controller defined in `controller_module` can load
-    (None: a plug-in, which runs in the plug-in host)."""
-    roots = EPISODE_ROOTS + ((controller_module,) if controller_module else PLUGIN_ROOTS)
+def episode_modules(controller_module: str, plugin: bool = False) -> tuple[tuple[str, Path], ...]:
+    """The locobench modules an episode of a controller defined in `controller_module` can load: a
+    built-in's, or a plug-in's (run in the plug-in host, with the locobench code it imports)."""
+    roots = EPISODE_ROOTS + (PLUGIN_ROOTS if plugin else ()) + (controller_module,)
     return module_closure(tuple(roots))
 
 
@@ -102,10 +102,16 @@ def file_hash(path: Path) -> str:
 
 
 def plugin_files(path: str) -> list[Path]:
-    """The source files of a `module:Factory` plug-in: its module and, if elsewhere, the factory's own."""
+    """The source files of a `module:Factory` plug-in: its module and, if elsewhere, the factory's own
+    (a factory with no source file of its own, a functools.partial say, adds none). Data files it
+    loads are not seen: name their version in its options."""
     module_name, _, attr = path.partition(":")
     module = importlib.import_module(module_name)
-    sources = {inspect.getsourcefile(module), inspect.getsourcefile(getattr(module, attr))}
+    sources = {inspect.getsourcefile(module)}
+    try:
+        sources.add(inspect.getsourcefile(getattr(module, attr)))
+    except TypeError:
+        pass
     return sorted(Path(p) for p in sources if p)
 
 
@@ -155,10 +161,8 @@ def uncommitted(paths: list[Path]) -> bool:
     return True if out is None else bool(out.strip())
 
 
-def code_identity(robot: str, controller: str) -> CodeIdentity:
-    """The identity of the code an episode of `controller` on `robot` runs (see the module docstring).
-    Raises ValueError for a controller that cannot be named (an unknown name, a plug-in that does not
-    import), as make_controller would."""
+def _sources(robot: str, controller: str) -> tuple[list[Path], list[Path], str]:
+    """(source files an episode runs, other files it reads (MJCF, policy), the policy's hash)."""
     from locobench.controllers.ppo import shipped_policy
     from locobench.controllers.registry import (
         CONTROLLERS,
@@ -170,19 +174,32 @@ def code_identity(robot: str, controller: str) -> CodeIdentity:
     from locobench.envs.robots import load_robot
 
     name, options = split_controller(controller)
-    extra: list[Path] = []
+    data = [Path(load_robot(robot).mjcf)]
     policy = ""
     if is_import_path(name):
         import_factory(name)  # a one-line error naming the path if it does not import
-        modules = episode_modules(None)
-        extra = plugin_files(name)
+        module = name.partition(":")[0]
+        paths = [p for _, p in episode_modules(module, plugin=True)] + plugin_files(name)
     elif name in CONTROLLERS:
-        modules = episode_modules(factory_module(name))
+        paths = [p for _, p in episode_modules(factory_module(name))]
         if name == "ppo":
             path = Path(str(options["policy"])) if "policy" in options else shipped_policy(load_robot(robot))
             policy = file_hash(path) if path.is_file() else ""
+            data.append(path)
     else:
         raise ValueError(f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}, or package.module:Factory")
-    paths = [p for _, p in modules] + extra
-    return CodeIdentity(commit=git_commit(), dirty=uncommitted(paths), version=package_version(),
+    return sorted(set(paths)), data, policy
+
+
+def source_hash(robot: str, controller: str) -> str:
+    """The `source` hash of an episode, from the files as they are now."""
+    return _digest(_sources(robot, controller)[0], package_root())
+
+
+def code_identity(robot: str, controller: str) -> CodeIdentity:
+    """The identity of the code an episode of `controller` on `robot` runs (see the module docstring).
+    Raises ValueError for a controller that cannot be named (an unknown name, a plug-in that does not
+    import), as make_controller would."""
+    paths, data, policy = _sources(robot, controller)
+    return CodeIdentity(commit=git_commit(), dirty=uncommitted(paths + data), version=package_version(),
                         source=_digest(paths, package_root()), model=model_hash(robot), policy=policy)

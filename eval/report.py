@@ -37,9 +37,12 @@ def _mean(values: list[Any]) -> float | None:
 
 def report_records(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One record per episode whatever code ran it: the latest (a rerun after a code change replaces
-    the older record in the tables; `report --strict` refuses a directory where that happened)."""
+    the older record in the tables; `report --strict` refuses a directory where that happened).
+    Lost episodes (a worker died) are left out: they are not scored."""
     latest: dict[tuple, dict[str, Any]] = {}
     for r in records:
+        if r.get("lost"):  # the machine lost it: it says nothing about the controller
+            continue
         key = record_key(r)
         latest.pop(key[:8], None)
         latest[key[:8]] = r  # without the code hashes

@@ -9,8 +9,11 @@ the RobotState and command, so a plug-in cannot read the simulator.
 
 from __future__ import annotations
 
+import os
+import platform
 import time
 import traceback
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -41,6 +44,20 @@ def terrain_label(controller: object, terrain_info: str) -> str:
     """What the controller read of the terrain: "map" only if it was given the map and uses one
     (a controller says so with `uses_terrain_map`; one that does not say is taken to use it)."""
     return "map" if terrain_info == "map" and getattr(controller, "uses_terrain_map", True) else "blind"
+
+
+@cache
+def cpu_model() -> str:
+    """This machine's CPU and core count (realtime records depend on them)."""
+    name = platform.processor() or "unknown CPU"
+    try:
+        for line in open("/proc/cpuinfo").read().splitlines():
+            if line.startswith("model name"):
+                name = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{name}, {os.cpu_count()} cores"
 
 
 def build_controller(text: str, spec: RobotSpec) -> Controller:
@@ -95,6 +112,15 @@ def _run(robot: RobotSpec, controller: str | Controller, scen: Scenario, spec: E
     check_run_labels(spec.terrain_info, spec.timing)
     wall0 = time.perf_counter()
     ctrl = build_controller(controller, robot) if isinstance(controller, str) else controller
+    try:
+        return _episode(robot, ctrl, controller, scen, spec, render_mode, frames, frame_dt, wall0)
+    finally:
+        if isinstance(controller, str) and hasattr(ctrl, "close"):  # built here: a plug-in's process
+            ctrl.close()
+
+
+def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, scen: Scenario, spec: EpisodeSpec,
+             render_mode: str | None, frames: list | None, frame_dt: float, wall0: float) -> EpisodeRecord:
     options = split_controller(controller)[1] if isinstance(controller, str) else {}
     info = terrain_label(ctrl, spec.terrain_info)
     env = LocomotionEnv(robot=robot, action_mode="motor", control_dt=ctrl.control_dt, measure_energy=True,
@@ -151,8 +177,6 @@ def _run(robot: RobotSpec, controller: str | Controller, scen: Scenario, spec: E
         contact = env.contact_metrics()
         env.close()
     stats = summarise_stats(ctrl.stats)
-    if hasattr(ctrl, "close"):
-        ctrl.close()
     end = EpisodeEnd(trace, fell, error, reached, float(draws["command_start_s"]), tuple(draws["push_start_s"]))
     failure = scen.failure(end)
     ramp_end = scen.ramp_end_s(end.command_start_s)
@@ -181,7 +205,7 @@ def _run(robot: RobotSpec, controller: str | Controller, scen: Scenario, spec: E
         slip_speed_median=contact.slip_speed_median, slip_speed_p95=contact.slip_speed_p95,
         slip_events=contact.slip_events, envelope_frac=contact.envelope_frac,
         **stats,
-        act_in="plugin" if hasattr(ctrl, "last_act_s") else "runner",
+        act_in="plugin" if hasattr(ctrl, "last_act_s") else "runner", machine=cpu_model() if realtime else None,
         command_delay_ms_mean=(1e3 * env.physics_dt * float(np.mean(delays))) if delays else 0.0,
         command_delay_ms_max=(1e3 * env.physics_dt * max(delays)) if delays else 0.0,
         ticks_held=held, friction=draws["friction"], push_start_s=list(draws["push_start_s"]),

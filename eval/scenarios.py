@@ -26,11 +26,11 @@ PROTOCOL_VERSION = 3
 
 PUSH_WINDOW_S = 4.0  # a push is survived when there is no fall in the 4 s after it (the episode then ends)
 PUSH_CYCLES = 4  # the push comes anywhere in this many gait cycles after `t`: a controller cannot time it
-PUSH_STRATA = 8  # seed k pushes in phase stratum k mod 8 of the gait cycle
+PUSH_STRATA = 8  # the gait cycle's phase strata: seed k pushes in stratum push_stratum(k)
 FLAT_RAMP_S = 0.5  # commands ramp up from standing, so a 1 m/s step is not an impulse
 
 # What a seed varies, as a real trial would (`vary=0` in a scenario turns it off): the push time
-# (over PUSH_CYCLES gait cycles, its phase stratified by seed) and the command's start (uniform over
+# (over PUSH_CYCLES gait cycles, its phase stratum by seed: push_stratum) and the command's start (uniform over
 # one gait cycle), the home joint angles by up to INIT_JOINT_NOISE_RAD, and the ground's friction by
 # up to FRICTION_JITTER (relative) where the scenario does not fix it.
 INIT_JOINT_NOISE_RAD = 0.02
@@ -45,6 +45,14 @@ ROBOT_LADDERS: dict[int, dict[str, tuple[float, ...]]] = {2: {"stairs_up": _BIPE
                                                               "stairs_down": _BIPED_STAIRS}}
 
 
+def push_stratum(seed: int) -> int:
+    """The phase stratum of seed k: k mod 8 with its three bits reversed (0, 4, 2, 6, 1, 5, 3, 7), so
+    that every eight consecutive seeds cover the gait cycle once and the first few spread over it
+    (seeds 0-4: eighths 0, 4, 2, 6 and 1, no gap wider than a quarter cycle)."""
+    k = seed % PUSH_STRATA
+    return int(f"{k:03b}"[::-1], 2)
+
+
 def terrain_ladder(ttype: str, spec: RobotSpec) -> tuple[float, ...]:
     """The sizes of a terrain type's ladder for this robot, easiest first."""
     return tuple(float(v) for v in ROBOT_LADDERS.get(spec.n_legs, {}).get(ttype, TERRAIN_LADDERS[ttype]))
@@ -57,17 +65,17 @@ MAX_PUSH_DURATION_S = 1.0  # a push, not a steady wind
 # excluded, highest for the quadruped, highest for the biped). A Go1-class robot's legs are ~0.42 m
 # and a G1-class biped's ~0.8 m: stairs or a hidden step beyond ~60 % (quadruped) or ~40 % (biped) of
 # the leg are a climb, not a step; rough ground beyond 0.15 m is rubble; a gap beyond about a body
-# length cannot be stepped over; stones smaller than a foot cannot be stood on.
+# length cannot be stepped over (gaps, and the gaps between stepping stones).
 TERRAIN_SIZE_LIMITS: dict[str, tuple[float, bool, float, float]] = {
     "deg": (0.0, True, 45.0, 45.0),
     "rise": (0.0, True, 0.25, 0.30),
     "amp": (0.0, True, 0.15, 0.15),
     "height": (0.0, True, 0.25, 0.30),
     "width": (0.0, True, 0.8, 1.0),
-    "size": (0.05, False, 2.0, 2.0),
+    "gap": (0.0, True, 0.8, 1.0),
     "mu": (0.0, True, 2.0, 2.0),
 }
-TERRAIN_UNITS = {"deg": "deg", "rise": "m", "amp": "m", "height": "m", "width": "m", "size": "m", "mu": ""}
+TERRAIN_UNITS = {"deg": "deg", "rise": "m", "amp": "m", "height": "m", "width": "m", "gap": "m", "mu": ""}
 
 
 def _is_biped(spec: RobotSpec) -> bool:
@@ -170,7 +178,7 @@ class PushScenario(Scenario):
         (push,) = push_config.pushes
         if push.strata == 1:
             return self.env_kwargs
-        return {**self.env_kwargs, "push": replace(push_config, pushes=(replace(push, stratum=seed % push.strata),))}
+        return {**self.env_kwargs, "push": replace(push_config, pushes=(replace(push, stratum=push_stratum(seed)),))}
 
     def end_s(self, push_start_s: tuple[float, ...]) -> float:
         return min(self.duration_s, max(push_start_s, default=0.0) + self.params["dur"] + PUSH_WINDOW_S)

@@ -20,10 +20,11 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
+from locobench.controllers.registry import is_import_path, split_controller
 from locobench.eval.code_identity import CodeIdentity
 from locobench.eval.episode import EpisodeSpec, record_key
 from locobench.eval.output_lock import output_lock
-from locobench.eval.provenance import code_identity
+from locobench.eval.provenance import code_identity, source_hash
 from locobench.eval.runner import failed_record, run
 from tqdm import tqdm
 
@@ -87,14 +88,37 @@ def _end_with_newline(path: Path) -> None:
                 f.write(b"\n")
 
 
+CODE_CHANGED = "CodeChanged"
+_seen_source: dict[tuple[str, str], str] = {}  # (robot, controller) -> source hash of what this process loaded
+
+
+def _code_changed(spec: EpisodeSpec) -> str | None:
+    """Why the code this process ran is not the code the spec names, or None. The files are hashed
+    once the controller's modules are loaded (after its first episode here; a plug-in imports afresh
+    each episode, so its files every time): an edit of the checkout during a long run would otherwise
+    run new code under the old code's key."""
+    if not spec.code.source:
+        return None
+    key = (spec.robot, spec.controller)
+    if key not in _seen_source or is_import_path(split_controller(spec.controller)[0]):
+        _seen_source[key] = source_hash(spec.robot, spec.controller)
+    if _seen_source[key] == spec.code.source:
+        return None
+    return (f"{CODE_CHANGED}: the checkout's code for {spec.controller} changed during the run (source "
+            f"{_seen_source[key]}, planned with {spec.code.source}); start the eval again")
+
+
 def _run(spec: EpisodeSpec) -> dict[str, Any]:
     """One episode; an exception outside the episode loop (e.g. building the controller) becomes a
-    failed record too, so one bad case never costs the sweep its other episodes."""
+    failed record too, so one bad case never costs the sweep its other episodes. An episode run by
+    other code than its spec names is lost (not scored), and the sweep stops after its round."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
-        return run_spec(spec).as_dict()
+        record = run_spec(spec).as_dict()
     except Exception as exc:
-        return failed_record(spec, f"{type(exc).__name__}: {exc}")
+        record = failed_record(spec, f"{type(exc).__name__}: {exc}")
+    changed = _code_changed(spec)
+    return failed_record(spec, changed, lost=True) if changed else record
 
 
 def _errored(spec: EpisodeSpec, error: str, lost: bool = False) -> dict[str, Any]:
@@ -243,7 +267,7 @@ def identified(specs: Iterable[EpisodeSpec]) -> list[EpisodeSpec]:
             if key not in cache:
                 try:
                     cache[key] = code_identity(s.robot, s.controller)
-                except (ValueError, ImportError):
+                except (ValueError, ImportError, TypeError):
                     cache[key] = CodeIdentity()
             s = replace(s, code=cache[key])
         out.append(s)
@@ -270,12 +294,18 @@ def run_sweep(jobs: Iterable[EpisodeSpec], out_dir: Path, workers: int = 1, back
         todo = list(dict.fromkeys(j for j in jobs if j.key not in done))
         bar = tqdm(total=len(todo), desc="episodes", unit="ep", disable=not progress)
         _end_with_newline(path)  # a line cut short by an interruption must not swallow the next record
+        changed = []
         with path.open("a") as f:
             for record in _results(todo, workers, backend):
+                if (record.get("error") or "").startswith(CODE_CHANGED):
+                    changed.append(record["error"])
                 f.write(json.dumps(record) + "\n")
                 f.flush()
                 bar.set_postfix_str(f"{record['robot']}/{record['controller']}/{record['scenario']}: "
                                     f"{'ok' if record['success'] else 'FAIL'}")
                 bar.update()
         bar.close()
-        return latest_records(load_results(path, warn=False))
+        records = latest_records(load_results(path, warn=False))
+    if changed:
+        raise RuntimeError(changed[0])
+    return records

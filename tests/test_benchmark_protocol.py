@@ -30,8 +30,11 @@ def test_seeds_push_at_different_times_and_a_repeated_seed_repeats():
     records = [run_episode("quadruped", "stand", scenario, seed=s) for s in (0, 1, 2)]
     starts = [r["push_start_s"][0] for r in records]
     assert len(set(starts)) == 3 and all(2.0 <= t <= 4.0 for t in starts)  # within four trot cycles after 2 s
-    phases = [((t - 2.0) % 0.5) / 0.5 for t in starts]  # seed k: stratum k of the trot cycle's 8
-    assert all(k / 8 <= phase < (k + 1) / 8 for k, phase in enumerate(phases)), phases
+    phases = [((t - 2.0) % 0.5) / 0.5 for t in starts]  # seeds 0, 1, 2: strata 0, 4, 2 of the cycle's eight
+    assert all(k / 8 <= phase < (k + 1) / 8 for k, phase in zip((0, 4, 2), phases, strict=True)), phases
+    from locobench.eval.scenarios import push_stratum
+
+    assert sorted(push_stratum(k) for k in range(8)) == list(range(8))  # eight seeds: every eighth once
     assert len({r["friction"] for r in records}) == 3 and len({r["command_start_s"] for r in records}) == 3
     assert len({round(r["distance_m"], 9) for r in records}) == 3  # three different episodes
     again = run_episode("quadruped", "stand", scenario, seed=1)

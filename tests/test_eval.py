@@ -222,3 +222,19 @@ def test_report_leaves_out_records_of_another_protocol(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 0
     assert "left out 1 record" in capsys.readouterr().err
     assert "| stand (map) | 0 [0–79] n=1" in (tmp_path / "summary.md").read_text()
+
+
+def test_a_walking_case_too_short_to_judge_fails_and_a_push_is_judged_on_its_last_two_cycles():
+    r = run_episode("quadruped", "stand", "flat:vx=1.0,duration=0.8", seed=0)
+    assert not r["success"] and r["failure"].startswith("too short to judge")
+    from locobench.eval.metrics import EpisodeTrace, TrackingRule
+
+    trace, cycle = EpisodeTrace(), 0.5
+    for k in range(300):  # 6 s at 50 Hz, walking at the command, but 0.4 m/s off in the third-to-last cycle
+        t = 0.02 * (k + 1)
+        off = 0.4 if 6.0 - 3 * cycle < t <= 6.0 - 2 * cycle else 0.0
+        trace.add(t, np.array([0.3, 0.0, 0.0]), np.array([0.3 + off, 0.0]), 0.0)
+    assert TrackingRule().resume_error(trace, cycle) == pytest.approx(0.0, abs=1e-9)
+    assert TrackingRule().resume_failure(trace, cycle) is None
+    # within the bound again once the trailing cycle holds less than a quarter of the bad one: 5.375 s
+    assert trace.recovery_time(4.0, cycle, 0.1) == pytest.approx(5.38 - 4.0)

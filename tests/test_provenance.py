@@ -18,7 +18,8 @@ from locobench.eval.audit import audit
 from locobench.eval.cli import main
 from locobench.eval.episode import EpisodeSpec
 from locobench.eval.provenance import code_identity, episode_modules
-from locobench.eval.sweep import run_sweep
+from locobench.eval import sweep
+from locobench.eval.sweep import identified, run_sweep
 
 LOADED = """
 import sys
@@ -48,13 +49,35 @@ def test_a_controllers_closure_holds_its_own_code_and_not_the_others():
 
 def _edit(monkeypatch, tmp_path: Path, module: str) -> None:
     """The checkout as if `module`'s source had been edited (a comment appended): the closure reads
-    the copy."""
+    the copy, and this process counts as one that loaded it (workers=1 runs episodes here)."""
     real = provenance._module_file
     path = real(module)
     copy = tmp_path / path.name
     copy.write_text(path.read_text() + "\n# edited\n")
     monkeypatch.setattr(provenance, "_module_file", lambda name: copy if name == module else real(name))
     provenance.module_closure.cache_clear()
+    monkeypatch.setattr(sweep, "_seen_source", {})
+
+
+def test_an_edit_during_a_run_stops_it_instead_of_recording_new_code_under_the_old_key(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    run_sweep([_spec("stand")], out, progress=False)  # this process has loaded stand's code
+    real = provenance._module_file
+    path = real("locobench.controllers.stand")
+    copy = tmp_path / path.name
+    copy.write_text(path.read_text() + "\n# edited on disk, after the modules were loaded\n")
+    spec = identified([_spec("stand", 1)])[0]  # planned before the edit
+    monkeypatch.setattr(provenance, "_module_file",
+                        lambda name: copy if name == "locobench.controllers.stand" else real(name))
+    provenance.module_closure.cache_clear()
+    monkeypatch.setattr(sweep, "_seen_source", {})  # a process that loads the code only now: the edited files
+    try:
+        with pytest.raises(RuntimeError, match="CodeChanged: the checkout's code for stand changed"):
+            run_sweep([spec], out, progress=False)
+        lost = json.loads((out / "results.jsonl").read_text().splitlines()[-1])
+        assert lost["lost"] and lost["seed"] == 1  # not scored, and run again next time
+    finally:
+        provenance.module_closure.cache_clear()
 
 
 def _spec(controller: str, seed: int = 0) -> EpisodeSpec:

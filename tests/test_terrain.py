@@ -150,9 +150,9 @@ def test_hidden_step_height_is_real_but_not_reported() -> None:
     np.testing.assert_allclose(t.height(x, y, include_hidden=True), 0.12)
 
 
-@pytest.mark.parametrize("size", [0.40, 0.15])
-def test_stepping_stones_sizes_and_no_overlap(size: float) -> None:
-    s = scene("stepping_stones", seed=7, size=size)
+@pytest.mark.parametrize("size,gap", [(0.40, 0.01), (0.40, 0.10), (0.15, 0.10)])
+def test_stepping_stones_sizes_and_no_overlap(size: float, gap: float) -> None:
+    s = scene("stepping_stones", seed=7, size=gap, stone_size=size)
     c, t = s.terrain.config, s.terrain
     pit = -c.pit_depth / 2
     outside = c.stones_width / 2 + 0.2  # only ground and pit out here
@@ -164,7 +164,7 @@ def test_stepping_stones_sizes_and_no_overlap(size: float) -> None:
     rects = []
     for cx, cy in zip(boxes[:, :2].mean(1), boxes[:, 2:4].mean(1), strict=True):
         assert s.z(cx, cy) == pytest.approx(0.0, abs=1e-9)
-        far = size + c.stone_gap / 2
+        far = size + gap / 2
         xmin, xmax = (s.edge([cx, cy], [cx + d * far, cy])[0] for d in (-1, 1))
         ymin, ymax = (s.edge([cx, cy], [cx, cy + d * far])[1] for d in (-1, 1))
         beyond = [s.z(xmin - MM, cy), s.z(xmax + MM, cy), s.z(cx, ymin - MM), s.z(cx, ymax + MM)]

@@ -123,15 +123,17 @@ def test_added_seeds_are_paired_for_compared_rows(tmp_path, monkeypatch):
     alone = refinement_wants(planned, records)
     pairs = pairs_of([Comparison("quadruped", family, "dir=0", "stand", "convex_mpc")], planned)
     paired = refinement_wants(planned, records, pairs)
-    def wanted(wants, controller):
-        return {(s.scenario, s.seed) for _, s in wants if s.controller == controller}
+    def wanted(units, controller):
+        return {(s.scenario, s.seed) for _, unit in units for s in unit if s.controller == controller}
 
     # each row's last passed level is uncertain with five seeds: stand's 1.5 m/s, convex_mpc's 1.0
     assert {sc for sc, _ in wanted(alone, "stand")} == {"push:dv=1.5,dir=0"}
     assert {sc for sc, _ in wanted(alone, "convex_mpc")} == {"push:dv=1,dir=0"}
-    # compared, stand also gets convex_mpc's batch at 1.0 m/s (which it ran), with the same seeds
+    # compared, stand also gets convex_mpc's batch at 1.0 m/s (which it ran), with the same seeds, in one unit
     at_1 = {x for x in wanted(paired, "stand") if x[0] == "push:dv=1,dir=0"}
     assert at_1 and at_1 == wanted(paired, "convex_mpc") and {s for _, s in at_1} == set(range(5, 10))
+    unit = next(u for _, u in paired if any(s.controller == "convex_mpc" for s in u))
+    assert {s.controller for s in unit} == {"convex_mpc", "stand"} and len(unit) == 10
     results = compare_all([Comparison("quadruped", family, "dir=0", "stand", "convex_mpc")], 0.05,
                           [replace(p, max_seeds=0) for p in planned], records)
     assert results[0]["seeds"] == 5 and "p_holm" in results[0]
