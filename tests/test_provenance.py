@@ -13,12 +13,11 @@ from pathlib import Path
 import mujoco
 import pytest
 from locobench.controllers.registry import factory_module
-from locobench.eval import provenance
+from locobench.eval import provenance, sweep
 from locobench.eval.audit import audit
 from locobench.eval.cli import main
 from locobench.eval.episode import EpisodeSpec
 from locobench.eval.provenance import code_identity, episode_modules
-from locobench.eval import sweep
 from locobench.eval.sweep import identified, run_sweep
 
 LOADED = """
