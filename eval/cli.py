@@ -289,6 +289,7 @@ def _bench(args: argparse.Namespace) -> int:
     text = "\n\n".join(parts)
     print(text)
     if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text + "\n")
     return 0
 
