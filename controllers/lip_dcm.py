@@ -18,7 +18,7 @@ after a short double support. Every tick:
 Over 10 seeds of each of the LIP/DCM issue's seven biped cases, 56/70 episodes succeed against the
 previous commit's 22/70 (dab5eb3: the wrench QP for the soles, a Cartesian J^T PD for the swing
 sole, home height, 0.14 m steps); that older torque layer on these footsteps and height gave 49/70
-(measured before it was removed). BENCHMARKS.md "Biped LIP/DCM on the whole-body QP".
+(measured before it was removed). CHANGELOG.md "Biped LIP/DCM on the whole-body QP".
 
 The quadruped's `lip_dcm` is the two-stage scheme of controllers/lip_zmp.py; `make_lip_dcm` picks
 by the number of legs.

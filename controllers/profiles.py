@@ -62,7 +62,8 @@ class ControllerProfile:
 # 0.35 s at 1 m/s) and integral action on velocity (1 m/s: vel RMSE 0.156 -> 0.09 m/s); below, the
 # 0.5 s cycle and the integral clamped to a quarter of the command (SteppingConfig
 # .slow_integral_fraction; without it nmpc walked 0.45 m/s at 0.5, with the full clamp the stairs
-# climb at 0.4 m/s lost its balance). MPC weights: the Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5
+# climb at 0.4 m/s lost its balance). Every gait has that integral action: without it the bound,
+# the pronk and the walk trailed 0.5 m/s by 11 %, 11 % and 3 % (1 m/s: 10 % for the walk). MPC weights: the Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5
 # (measured mean speed at 1 m/s 0.83 -> 0.89 m/s; r weights the deviation from the shared weight).
 # NMPC: roll and pitch 0.25 -> 1. With 0.25 its (converged, SQP too) plan let the pitch grow to
 # 0.35 rad while accelerating to 1 m/s and it fell at 0.9 s; at 1: vel RMSE 0.060 at 1 m/s, 0.072
@@ -72,10 +73,11 @@ QUADRUPED = ControllerProfile(
     default_gait="trot",
     gaits={
         "trot": {"feedback_gain": 0.03, "period_per_speed": 0.3, "velocity_ki": 1.0},
-        "walk": {"feedback_gain": 0.03},
-        "pace": {"period": 0.3, "stance_width": 0.3, "feedback_gain": 0.03},
-        "bound": {"period": 0.3, "duty": 0.5, "feedback_gain": 0.03},
-        "pronk": {"period": 0.3, "duty": 0.6, "feedback_gain": 0.03},  # 0.4 duty (flights of 0.24 s) fell
+        "walk": {"feedback_gain": 0.03, "velocity_ki": 1.0},
+        "pace": {"period": 0.3, "stance_width": 0.3, "feedback_gain": 0.03, "velocity_ki": 1.0},
+        "bound": {"period": 0.3, "duty": 0.5, "feedback_gain": 0.03, "velocity_ki": 1.0},
+        # 0.4 duty (flights of 0.24 s) fell
+        "pronk": {"period": 0.3, "duty": 0.6, "feedback_gain": 0.03, "velocity_ki": 1.0},
     },
     state_weights={"convex_mpc": (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
                    **dict.fromkeys(("nmpc", "ilqg"), (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1))},
