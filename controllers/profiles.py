@@ -63,8 +63,9 @@ class ControllerProfile:
 # 0.5 s cycle and the integral clamped to a quarter of the command (SteppingConfig
 # .slow_integral_fraction; without it nmpc walked 0.45 m/s at 0.5, with the full clamp the stairs
 # climb at 0.4 m/s lost its balance). Every gait has that integral action: without it the bound,
-# the pronk and the walk trailed 0.5 m/s by 11 %, 11 % and 3 % (1 m/s: 10 % for the walk). MPC weights: the Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5
-# (measured mean speed at 1 m/s 0.83 -> 0.89 m/s; r weights the deviation from the shared weight).
+# the pronk and the walk trailed 0.5 m/s by 11 %, 11 % and 3 % (1 m/s: 10 % for the walk). MPC
+# weights: the Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5 (measured mean speed at
+# 1 m/s 0.83 -> 0.89 m/s; r weights the deviation from the shared weight).
 # NMPC: roll and pitch 0.25 -> 1. With 0.25 its (converged, SQP too) plan let the pitch grow to
 # 0.35 rad while accelerating to 1 m/s and it fell at 0.9 s; at 1: vel RMSE 0.060 at 1 m/s, 0.072
 # at 0.5 m/s (0.053 with 0.25), seed 0, 6 s. ilqg plans the same problem in other coordinates and

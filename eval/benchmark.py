@@ -17,6 +17,7 @@ episodes in all. Those decisions too are a function of the records.
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -180,9 +181,12 @@ def _next_batch(p: Planned, level: int, by_key: dict[tuple, dict[str, Any]]) -> 
 def refinement_wants(planned: list[Planned], records: list[dict[str, Any]],
                      pairs: frozenset = frozenset()) -> list[tuple[float, list[EpisodeSpec]]]:
     """The next round of added seeds, as whole units (priority, episodes): for each finished search
-    whose threshold interval holds a level it ran, that level's next batch, together with the same
-    seeds at that level for the rows it is compared with there (where they ran it). Wider intervals
-    first; a budget takes whole units, so a batch and its pair are never split."""
+    whose threshold interval holds a level it ran, that level's next batch; for a level inside it
+    that it never ran (added seeds can turn the level a ladder stopped at into a pass), its base
+    seeds; each together with the same seeds at that level for the rows it is compared with there
+    (where they ran it). Before any of it, rows compared on the registered list run every level and
+    seed the other ran, so that each (level, seed) of the pair has both rows' records. Pairs first,
+    then wider intervals; a budget takes whole units, so a batch and its pair are never split."""
     by_key = _by_key(records)
     outcome = outcome_lookup(records)
     by_cell: dict[tuple, list[Planned]] = {}
@@ -190,22 +194,47 @@ def refinement_wants(planned: list[Planned], records: list[dict[str, Any]],
         by_cell.setdefault(p.cell, []).append(p)
     units: list[tuple[float, list[EpisodeSpec]]] = []
     taken: set[EpisodeSpec] = set()
+
+    def finished(p: Planned) -> bool:
+        return search_state(p.search, lambda s, p=p: outcome(p, s)).next_level is None
+
+    for p in planned:  # first, compared rows run each other's levels, so every cell of the pair is paired
+        if not finished(p):
+            continue
+        for q in by_cell[p.cell]:
+            if q is p or (p.cell, p.row.label, q.row.label) not in pairs or not finished(q):
+                continue
+            for c in level_counts(p, by_key):
+                have = {int(r["seed"]) for r in level_records(q, c.index, by_key)}
+                seeds = [int(r["seed"]) for r in level_records(p, c.index, by_key) if int(r["seed"]) not in have]
+                unit = [s for s in (q.row.spec(p.search.scenarios[c.index], seed) for seed in seeds) if s not in taken]
+                taken |= set(unit)
+                if unit:
+                    units.append((float("inf"), unit))
     for p in planned:
-        if p.max_seeds <= len(p.seeds) or search_state(p.search, lambda s, p=p: outcome(p, s)).next_level is not None:
+        if p.max_seeds <= len(p.seeds) or not finished(p):
             continue
         counts = level_counts(p, by_key)
         th = fit_threshold(counts, len(p.search.scenarios))
         if th is None:
             continue
-        for c in counts:
-            batch = _next_batch(p, c.index, by_key) if th.straddles(c.index) else ()
+        run = {c.index for c in counts}
+        for level in range(len(p.search.scenarios)):
+            if not th.straddles(level):
+                continue
+            if level in run:
+                batch = _next_batch(p, level, by_key)
+            elif level - 1 in run or level + 1 in run:  # next to what ran, never run itself: its base seeds
+                batch = p.seeds
+            else:
+                continue
             if not batch:
                 continue
-            scenario = p.search.scenarios[c.index]
+            scenario = p.search.scenarios[level]
             unit = [p.row.spec(scenario, seed) for seed in batch]
             for q in by_cell[p.cell]:  # the rows it is compared with here, where they ran this level too
-                if q is not p and (p.cell, p.row.label, q.row.label) in pairs and level_records(q, c.index, by_key):
-                    have = {int(r["seed"]) for r in level_records(q, c.index, by_key)}
+                if q is not p and (p.cell, p.row.label, q.row.label) in pairs and level_records(q, level, by_key):
+                    have = {int(r["seed"]) for r in level_records(q, level, by_key)}
                     unit += [q.row.spec(scenario, seed) for seed in batch if seed not in have]
             unit = [s for s in dict.fromkeys(unit) if s not in taken]
             taken |= set(unit)
@@ -229,22 +258,34 @@ def run_benchmark(parts: list[Part], seeds: list[int], out_dir: Path, workers: i
         while todo := [j for j in dict.fromkeys(_base_wants(planned, records)) if j.key not in tried]:
             tried |= {j.key for j in todo}
             records = run_sweep(todo, out_dir, workers=workers, backend=backend, progress=progress)
+        base = _scored(jobs, planned, records)
+        starved = False
         while True:
             units = [[s for s in unit if s.key not in tried] for _, unit in
                      refinement_wants(planned, records, refine.pairs)]
-            left = None if refine.budget is None else \
-                refine.budget - len(_wanted_keys(jobs, planned) & {record_key(r) for r in records})
+            left = None if refine.budget is None else refine.budget - _scored(jobs, planned, records)
             wanted: list[EpisodeSpec] = []
             for unit in filter(None, units):
                 if left is not None and len(wanted) + len(unit) > left:
+                    starved = True
                     break  # whole units only: a batch and its pair stay together
                 wanted += unit
             if not wanted:
                 break
             tried |= {s.key for s in wanted}
             records = run_sweep(wanted, out_dir, workers=workers, backend=backend, progress=progress)
+        if refine.max_seeds:
+            total = _scored(jobs, planned, records)
+            print(f"sequential seeds: {base} episodes before, {total - base} added, {total} in all"
+                  + (f"; the budget of {refine.budget} stopped them" if starved else ""), file=sys.stderr)
     keys = _wanted_keys(jobs, planned)
     return [r for r in records if record_key(r) in keys], planned
+
+
+def _scored(jobs: list[EpisodeSpec], planned: list[Planned], records: list[dict[str, Any]]) -> int:
+    """Episodes of this benchmark that count (lost ones say nothing and run again)."""
+    keys = _wanted_keys(jobs, planned)
+    return sum(1 for r in records if not r.get("lost") and record_key(r) in keys)
 
 
 def _wanted_keys(jobs: list[EpisodeSpec], planned: list[Planned]) -> set[tuple]:
@@ -258,14 +299,14 @@ def _entry(p: Planned) -> dict[str, Any]:
 
 
 def _entry_id(e: dict[str, Any]) -> str:
-    """What makes two families.json entries the same search: the row without its code, the search."""
-    row = {k: v for k, v in e["row"].items() if k != "code"}
-    return json.dumps({"row": row, "search": e["search"]}, sort_keys=True)
+    """What makes two families.json entries the same search: the row (its code included) and the search."""
+    return json.dumps({"row": e["row"], "search": e["search"]}, sort_keys=True)
 
 
 def write_families(out_dir: Path, planned: list[Planned]) -> None:
     """families.json: every search of this run, merged with those of earlier runs into the same dir
-    (a search run again, with other seeds or other code, replaces its entry)."""
+    (the same search run again, with other seeds, replaces its entry; with other code it is another
+    entry, so a run interrupted after a code change leaves the older, finished one in place)."""
     path = out_dir / FAMILIES_FILE
     entries = {_entry_id(e): e for e in read_families_raw(path) if isinstance(e, dict) and "row" in e}
     for p in planned:  # this run's searches last, so that they are the latest (read_families)
@@ -289,8 +330,15 @@ def read_families_raw(path: Path) -> list[dict[str, Any]]:
     return data
 
 
-def read_families(out_dir: Path) -> list[Planned]:
-    """The searches of families.json, the latest entry per row and search."""
+def read_families(out_dir: Path, records: list[dict[str, Any]] | None = None) -> list[Planned]:
+    """The searches of families.json, one per row and search: with `records`, the entry whose code ran
+    the most of them (the latest on a tie), else the latest."""
+    ran: dict[tuple, int] = {}
+    for r in records or []:
+        code = CodeIdentity.from_dict(r.get("code")) or CodeIdentity()
+        key = (r["robot"], r["controller"], r.get("terrain_offered", "map"), r.get("timing", "sync"), code.source,
+               code.model, code.policy)
+        ran[key] = ran.get(key, 0) + 1
     planned: dict[tuple, Planned] = {}
     for e in read_families_raw(out_dir / FAMILIES_FILE):
         try:
@@ -304,6 +352,11 @@ def read_families(out_dir: Path) -> list[Planned]:
         except (KeyError, TypeError) as exc:
             raise ValueError(f"{out_dir / FAMILIES_FILE}: an entry is not a search ({exc})") from exc
         key = (p.row.label, p.row.quick, search.family, search.axis)
+        if key in planned and records is not None:
+            def count(q: Planned) -> int:
+                return ran.get((*q.row.label, q.row.code.source, q.row.code.model, q.row.code.policy), 0)
+            if count(p) < count(planned[key]):
+                continue
         planned.pop(key, None)  # re-inserted last: the latest run's order
         planned[key] = p
     return list(planned.values())
@@ -364,7 +417,7 @@ def _threshold_fields(th: Threshold | None, values: tuple[float, ...], levels: l
         return {"value": None, "low": None, "high": None, "floor": False, "ceiling": False, "achieved": None,
                 "index": None}
     passed = [lv for lv in levels if lv["passed"] and lv["level"] <= th.estimate + 1e-9]
-    return {"value": index_to_value(th.estimate, values), "low": index_to_value(th.low, values),
-            "high": index_to_value(th.high, values), "floor": th.floor, "ceiling": th.ceiling, "index": th.estimate,
-            "index_low": th.low, "index_high": th.high,
+    low, high = sorted((index_to_value(th.low, values), index_to_value(th.high, values)))  # in the ladder's units
+    return {"value": index_to_value(th.estimate, values), "low": low, "high": high, "floor": th.floor,
+            "ceiling": th.ceiling, "index": th.estimate, "index_low": th.low, "index_high": th.high,
             "achieved": passed[-1]["achieved"] if passed else None}

@@ -85,6 +85,8 @@ def _eval(args: argparse.Namespace) -> int:
         raise ValueError(f"--max-seeds must be >= --episodes ({preset.episodes}), got {args.max_seeds}")
     if preset.budget is not None and preset.budget < 1:
         raise ValueError(f"--budget must be >= 1 episode, got {preset.budget}")
+    if args.budget is not None and not args.max_seeds:
+        raise ValueError("--budget caps the seeds --max-seeds adds; give --max-seeds too")
     if not args.out.strip():
         raise ValueError("--out must name a directory (it is empty)")
     out = Path(args.out)
@@ -135,7 +137,7 @@ def _eval(args: argparse.Namespace) -> int:
         finally:
             signal.signal(signal.SIGTERM, previous)
         finish_run(out, entry, "errors" if any(r.get("error") for r in records) else "finished")
-        print(write_reports(records, out, planned, comparisons=_saved_comparisons(out)))
+        print(write_reports(records, out, planned, comparisons=_saved_comparisons(out, planned, records)))
     print(f"results: {out / 'results.jsonl'}  summary: {out / 'summary.md'}, {out / 'summary.csv'}  "
           f"report: {out / 'report.html'}")
     errored = [r for r in records if r.get("error")]
@@ -155,8 +157,12 @@ def _eval(args: argparse.Namespace) -> int:
 COMPARISONS_FILE = "comparisons.json"
 
 
-def _saved_comparisons(out: Path) -> list[dict] | None:
-    """The comparisons `locobench compare` last wrote into the directory, for the report."""
+def _saved_comparisons(out: Path, planned: list, records: list[dict]) -> list[dict] | None:
+    """The comparisons `locobench compare` last wrote into the directory, for the report, if they were
+    computed from these records (else a warning: they would describe other results)."""
+    from locobench.eval.comparisons import records_digest
+    from locobench.eval.report import report_records
+
     path = out / COMPARISONS_FILE
     if not path.is_file():
         return None
@@ -164,7 +170,11 @@ def _saved_comparisons(out: Path) -> list[dict] | None:
         data = json.loads(path.read_text())
     except json.JSONDecodeError:
         return None
-    return data if isinstance(data, list) else None
+    if not isinstance(data, dict) or data.get("digest") != records_digest(planned, report_records(records)):
+        print(f"warning: {path} was computed from other records; the report leaves it out (run `locobench "
+              f"compare {out}` again)", file=sys.stderr)
+        return None
+    return data.get("results")
 
 
 def _current_records(out: Path) -> list[dict]:
@@ -189,7 +199,7 @@ def _report(args: argparse.Namespace) -> int:
 
     out = Path(args.dir)
     records = _current_records(out)
-    planned = read_families(out)
+    planned = read_families(out, records)
     with output_lock(out):
         return _write_report(args, out, records, planned)
 
@@ -209,7 +219,7 @@ def _write_report(args: argparse.Namespace, out: Path, records: list[dict], plan
             for line in problems:
                 print(f"  {line}", file=sys.stderr)
             return 1
-    write_reports(records, out, planned, comparisons=_saved_comparisons(out))
+    write_reports(records, out, planned, comparisons=_saved_comparisons(out, planned, records))
     print(f"wrote {out / 'summary.md'}, {out / 'summary.csv'}, {out / 'report.html'} from {len(records)} records"
           + (" (--strict: every row traces to the checkout's code)" if args.strict else ""))
     return 0
@@ -217,16 +227,20 @@ def _write_report(args: argparse.Namespace, out: Path, records: list[dict], plan
 
 def _compare(args: argparse.Namespace) -> int:
     from locobench.eval.benchmark import read_families
-    from locobench.eval.comparisons import Comparison, compare_all, load_comparisons, markdown
+    from locobench.eval.comparisons import Comparison, compare_all, load_comparisons, markdown, records_digest
     from locobench.eval.report import report_records, write_reports
 
     out = Path(args.dir)
     records = _current_records(out)
-    planned = read_families(out)
+    planned = read_families(out, records)
     if args.pair:
         if not (args.robot and args.family and args.axis):
             raise ValueError("--pair A B needs --robot, --family and --axis (an axis of the family, or mean)")
+        if args.list:
+            raise ValueError("give --pair or --list, not both")
         comparisons, alpha = [Comparison(args.robot, args.family, args.axis, *args.pair)], 0.05
+    elif args.robot or args.family or args.axis:
+        raise ValueError("--robot, --family and --axis name the cell of a --pair; without --pair the list says them")
     else:
         comparisons, alpha = load_comparisons(Path(args.list) if args.list else None)
     results = compare_all(comparisons, alpha, planned, report_records(records))
@@ -235,7 +249,8 @@ def _compare(args: argparse.Namespace) -> int:
         from locobench.eval.output_lock import output_lock
 
         with output_lock(out):
-            (out / COMPARISONS_FILE).write_text(json.dumps(results, indent=1) + "\n")
+            digest = records_digest(planned, report_records(records))
+            (out / COMPARISONS_FILE).write_text(json.dumps({"digest": digest, "results": results}, indent=1) + "\n")
             write_reports(records, out, planned, comparisons=results)
         print(f"wrote {out / COMPARISONS_FILE} and the report with it")
     return 0

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from locobench.eval.benchmark import Planned, _by_key, level_records
+from locobench.eval.benchmark import Planned, _by_key, level_counts, level_records
 from locobench.eval.thresholds import estimates, index_to_value
 
 ALPHA = 0.05
@@ -74,10 +74,14 @@ def load_comparisons(path: Path | None = None) -> tuple[list[Comparison], float]
         data = json.loads(Path(path).read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"cannot read the comparison list {path}: {exc}") from exc
+    if not isinstance(data, dict) or not isinstance(data.get("comparisons"), list):
+        raise ValueError(f"{path} is not a comparison list: expected {{\"alpha\": 0.05, \"comparisons\": [...]}}")
     out = []
-    for k, entry in enumerate(data.get("comparisons", [])):
+    for k, entry in enumerate(data["comparisons"]):
         try:
             c = Comparison(**entry)
+            if not all(isinstance(getattr(c, f), str) for f in ("robot", "family", "axis", "a", "b")):
+                raise TypeError("robot, family, axis, a and b must be strings")
         except TypeError as exc:
             raise ValueError(f"{path}: comparison {k} is not robot/family/axis/a/b[/claim]: {exc}") from exc
         parse_row(c.a), parse_row(c.b)
@@ -89,9 +93,16 @@ def _match(planned: list[Planned], robot: str, family: str, label: str) -> list[
     controller, terrain, timing = parse_row(label)
     rows = [p for p in planned if p.row.robot == robot and p.search.family == family
             and p.row.controller == controller and p.row.timing == timing]
+    if any(not p.row.quick for p in rows):  # a directory with quick and full searches of a row: the full
+        rows = [p for p in rows if not p.row.quick]
     offers = {p.row.terrain_info for p in rows}
     want = terrain or ("map" if "map" in offers else "blind")
     return [p for p in rows if p.row.terrain_info == want]
+
+
+def _direction(values: tuple[float, ...]) -> float:
+    """+1 where harder levels are larger numbers, -1 where smaller (friction, motor strength)."""
+    return 1.0 if values[-1] >= values[0] else -1.0
 
 
 def _axes(c: Comparison, a: list[Planned], b: list[Planned]) -> list[str]:
@@ -132,19 +143,33 @@ def _values(index: np.ndarray, values: tuple[float, ...]) -> np.ndarray:
 
 
 def compare(c: Comparison, planned: list[Planned], records: list[dict[str, Any]], seed: int = 0) -> dict[str, Any]:
-    """Effect (A - B), its 95 % interval, and the permutation p of one comparison."""
+    """Effect (A - B), its 95 % interval, and the permutation p of one comparison.
+
+    The permutation swaps, seed by seed, only the records both rows have at the same level and seed
+    (the paired cells); records only one row has stay with it. The effect is the difference of the
+    thresholds the tables print (the fine fit); the test statistic is the same difference on the
+    resampling grid, for the observed data and every swap alike."""
     a, b = _match(planned, c.robot, c.family, c.a), _match(planned, c.robot, c.family, c.b)
-    axes = _axes(c, a, b)
     base = {"comparison": c.describe(), "robot": c.robot, "family": c.family, "axis": c.axis, "a": c.a, "b": c.b,
-            "claim": c.claim}
-    if not axes:
-        return {**base, "effect": None, "low": None, "high": None, "p": None, "seeds": 0,
-                "note": "no results for both rows in this cell"}
+            "claim": c.claim, "effect": None, "low": None, "high": None, "p": None, "seeds": 0, "paired_seeds": 0}
     by_key = _by_key(records)
-    cells = [(next(p for p in a if p.search.axis == x), next(p for p in b if p.search.axis == x)) for x in axes]
+    cells = []
+    for x in _axes(c, a, b):
+        pa, pb = next(p for p in a if p.search.axis == x), next(p for p in b if p.search.axis == x)
+        if level_counts(pa, by_key) and level_counts(pb, by_key):  # an axis one row has no episode on says nothing
+            cells.append((pa, pb))
+    if not cells:
+        return {**base, "note": "no results for both rows in this cell"}
+    if len({(pa.search.unit, _direction(pa.search.values)) for pa, _ in cells}) > 1:
+        return {**base, "note": "a mean needs axes of one unit and direction"}
     seeds = sorted({int(r["seed"]) for pa, pb in cells for p in (pa, pb) for lv in range(len(p.search.scenarios))
                     for r in level_records(p, lv, by_key)})
-    mats = [(_matrices(pa, seeds, by_key), _matrices(pb, seeds, by_key), pa.search.values) for pa, pb in cells]
+    mats = []
+    for pa, pb in cells:
+        (ka, na), (kb, nb) = _matrices(pa, seeds, by_key), _matrices(pb, seeds, by_key)
+        shared = (na > 0) & (nb > 0)  # (seed, level) cells both rows ran: what a swap may exchange
+        mats.append((ka, na, kb, nb, shared.astype(np.float64), pa.search.values))
+    paired = int(sum(m[4].any(axis=1) for m in mats).astype(bool).sum())
     rng = np.random.default_rng(seed)
     n_seeds = len(seeds)
     if n_seeds <= EXACT_UP_TO:
@@ -153,35 +178,79 @@ def compare(c: Comparison, planned: list[Planned], records: list[dict[str, Any]]
         flips = np.vstack([np.zeros(n_seeds), rng.integers(0, 2, size=(PERMUTATIONS, n_seeds))]).astype(np.float64)
     weights = rng.multinomial(n_seeds, np.full(n_seeds, 1.0 / n_seeds), size=BOOTSTRAPS).astype(np.float64)
 
-    def effect(wa: np.ndarray, wb: np.ndarray, mix: np.ndarray | None) -> np.ndarray:
-        """Mean over axes of thresholds(A) - thresholds(B); rows of wa/wb weight each seed; with `mix`,
-        seed i's records are swapped between A and B where mix[r, i] = 1."""
+    def statistic(w: np.ndarray, swap: np.ndarray | None) -> np.ndarray:
+        """Mean over axes of threshold(A) - threshold(B) on the resampling grid; rows of w weight each
+        seed; with `swap`, seed i's paired cells change rows where swap[r, i] = 1."""
         total = []
-        for (ka, na), (kb, nb), values in mats:
-            if mix is None:
-                ea, eb = estimates(wa @ ka, wa @ na), estimates(wb @ kb, wb @ nb)
+        for ka, na, kb, nb, shared, values in mats:
+            if swap is None:
+                ea, eb = estimates(w @ ka, w @ na), estimates(w @ kb, w @ nb)
             else:
-                keep = 1.0 - mix
-                ea = estimates(keep @ ka + mix @ kb, keep @ na + mix @ nb)
-                eb = estimates(keep @ kb + mix @ ka, keep @ nb + mix @ na)
+                ea = estimates(_swapped(ka, kb, shared, swap), _swapped(na, nb, shared, swap))
+                eb = estimates(_swapped(kb, ka, shared, swap), _swapped(nb, na, shared, swap))
             total.append(_values(ea, values) - _values(eb, values))
         return np.nanmean(np.vstack(total), axis=0)
 
     ones = np.ones((1, n_seeds))
-    observed = float(effect(ones, ones, None)[0])
-    permuted = effect(ones, ones, flips)
-    p = float(np.mean(np.abs(permuted) >= abs(observed) - 1e-9))
-    boot = effect(weights, weights, None)
+    observed = float(statistic(ones, None)[0])
+    if not np.isfinite(observed):
+        return {**base, "seeds": n_seeds, "note": "no threshold for one of the rows"}
+    permuted = statistic(ones, flips)
+    p = float(np.mean(~(np.abs(permuted) < abs(observed) - 1e-9)))  # a swap with no threshold counts as extreme
+    boot = statistic(weights, None)
     low, high = (float(x) for x in np.nanpercentile(boot, [2.5, 97.5]))
-    direction = 1.0 if cells[0][0].search.values[-1] >= cells[0][0].search.values[0] else -1.0
-    return {**base, "effect": observed, "low": low, "high": high, "p": p, "seeds": n_seeds,
-            "unit": cells[0][0].search.unit, "axes": axes, "better": direction * observed}
+    fine = [_fine(pa, by_key) - _fine(pb, by_key) for pa, pb in cells]
+    censored = [f"{pp.row.controller}: {f['axis']}" for pa, pb in cells for pp in (pa, pb)
+                for f in [_censoring(pp, by_key)] if f]
+    effect = float(np.mean(fine))
+    direction = _direction(cells[0][0].search.values)
+    return {**base, "effect": effect, "low": min(low, effect), "high": max(high, effect), "p": p, "seeds": n_seeds,
+            "paired_seeds": paired, "unit": cells[0][0].search.unit, "axes": [pa.search.axis for pa, _ in cells],
+            "better": direction * effect, "censored": censored}
+
+
+def _swapped(own: np.ndarray, other: np.ndarray, shared: np.ndarray, swap: np.ndarray) -> np.ndarray:
+    """One row's per-level counts under each swap: its unpaired cells, plus per seed its own paired
+    cells where not swapped and the other row's where swapped."""
+    return (own * (1.0 - shared)).sum(axis=0) + (1.0 - swap) @ (own * shared) + swap @ (other * shared)
+
+
+def _fine(p: Planned, by_key: dict) -> float:
+    from locobench.eval.thresholds import fit_threshold
+
+    th = fit_threshold(level_counts(p, by_key), len(p.search.scenarios))
+    return index_to_value(th.estimate, p.search.values)
+
+
+def _censoring(p: Planned, by_key: dict) -> dict[str, str] | None:
+    """Where a row's threshold is only a bound (its interval reaches past the sweep)."""
+    from locobench.eval.thresholds import fit_threshold
+
+    th = fit_threshold(level_counts(p, by_key), len(p.search.scenarios))
+    if th.ceiling:
+        return {"axis": f"{p.search.axis} at or past the sweep's last level"}
+    if th.floor:
+        return {"axis": f"{p.search.axis} below the sweep's first level"}
+    return None
+
+
+def records_digest(planned: list[Planned], records: list[dict[str, Any]]) -> str:
+    """What a comparison table was computed from (so a report does not show one older than its records)."""
+    import hashlib
+
+    from locobench.eval.episode import record_key
+
+    rows = sorted(json.dumps([list(record_key(r)), bool(r["success"])]) for r in records)
+    searches = sorted(json.dumps([list(p.row.label), p.row.code.source, p.search.family, p.search.axis, p.seeds])
+                      for p in planned)
+    return hashlib.sha256("\n".join(rows + searches).encode()).hexdigest()[:16]
 
 
 def holm(results: list[dict[str, Any]], alpha: float) -> list[dict[str, Any]]:
-    """Each result with its Holm-adjusted p and whether it passes at alpha (over the whole list)."""
+    """Each result with its Holm-adjusted p and whether it passes at alpha. m is the whole list: a
+    comparison that could not be tested counts as p = 1, so what did not run lowers nobody's bar."""
     tested = sorted((r for r in results if r.get("p") is not None), key=lambda r: r["p"])
-    m, running = len(tested), 0.0
+    m, running = len(results), 0.0
     adjusted = {}
     for i, r in enumerate(tested):
         running = max(running, min(1.0, (m - i) * r["p"]))
@@ -190,8 +259,8 @@ def holm(results: list[dict[str, Any]], alpha: float) -> list[dict[str, Any]]:
     for r in results:
         adj = adjusted.get(id(r))
         passes = adj is not None and adj < alpha
-        verdict = "–" if adj is None else ("tie" if not passes else (f"{r['a']} higher" if r["better"] > 0
-                                                                      else f"{r['b']} higher"))
+        verdict = "–" if adj is None else ("tie" if not passes else (f"{r['a']} better" if r["better"] > 0
+                                                                      else f"{r['b']} better"))
         out.append({**r, "p_holm": adj, "passes": passes, "verdict": verdict, "alpha": alpha})
     return out
 
@@ -207,13 +276,17 @@ def markdown(results: list[dict[str, Any]]) -> str:
     def num(x: float | None, digits: int = 2) -> str:
         return "–" if x is None else f"{x:.{digits}f}"
 
-    lines = [f"Paired comparisons (sign-flip permutation over seeds; Holm over {len(results)} at alpha {alpha:g}). "
-             "Effect: A's threshold minus B's, with a paired bootstrap 95 % interval.\n",
-             "| comparison | effect [95 %] | seeds | p | p (Holm) | verdict |", "|---|---|---|---|---|---|"]
+    lines = [f"Paired comparisons (sign-flip permutation over the seeds both rows ran at a level; Holm over all "
+             f"{len(results)} at alpha {alpha:g}). Effect: A's threshold minus B's, with a paired bootstrap 95 % "
+             "interval; 'better' reads the ladder's direction (a lower friction or motor strength is harder); a "
+             "threshold at the end of its sweep is a bound (marked).\n",
+             "| comparison | effect [95 %] | seeds (paired) | p | p (Holm) | verdict |", "|---|---|---|---|---|---|"]
     for r in results:
         unit = f" {r.get('unit', '')}" if r.get("effect") is not None else ""
         effect = f"{num(r['effect'])}{unit} [{num(r['low'])}, {num(r['high'])}]" if r["effect"] is not None \
             else r.get("note", "–")
-        lines.append(f"| {r['comparison']} | {effect} | {r['seeds']} | {num(r['p'], 4)} | {num(r.get('p_holm'), 4)} "
-                     f"| {r.get('verdict', '–')} |")
+        if r.get("censored"):
+            effect += " (bound: " + "; ".join(r["censored"]) + ")"
+        lines.append(f"| {r['comparison']} | {effect} | {r['seeds']} ({r.get('paired_seeds', 0)}) | {num(r['p'], 4)} "
+                     f"| {num(r.get('p_holm'), 4)} | {r.get('verdict', '–')} |")
     return "\n".join(lines) + "\n"

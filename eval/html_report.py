@@ -107,18 +107,21 @@ def write_html(out_dir: Path, records: list[dict[str, Any]], rows: list[dict[str
             "cycle-averaged velocity error (RMS, m/s). Family cells: the level at which the success probability, "
             "fitted over every level run, crosses 80 %, with its 95 % profile-likelihood interval (figures: error "
             "bars and bands). Each row says what the controller read of the terrain: <em>map</em> or "
-            "<em>blind</em>; a controller has one colour in every figure.</p>"]
+            "<em>blind</em>; a controller has one colour in every figure, and its variants a line style (blind: "
+            "dashed, realtime: dotted) or a hatch.</p>"]
     if comparisons:
         from locobench.eval.comparisons import markdown as comparison_markdown
 
         body.append("<h2>Paired comparisons</h2>" + _markdown_as_table(comparison_markdown(comparisons)))
-    for robot in robots:
-        body.append(f"<h2>{html.escape(robot)}</h2>")
+    for robot in robots:  # every table first ...
+        body.append(f"<h2>{html.escape(robot)}: tables</h2>")
         body += [_table(*t) for t in family_tables([f for f in families if f["robot"] == robot])]
         body += [_table(*t) for t in scenario_tables([r for r in rows if r["robot"] == robot])]
         body += [_table(*t) for t in contact_tables([r for r in records if r["robot"] == robot])]
-        body += [_figure(plots.png(fig), caption) for fig, caption in report_figures(records, families, robot, colors)]
     body.append(_table(*code_table(records)))
+    for robot in robots:  # ... then the figures
+        body.append(f"<h2>{html.escape(robot)}: figures</h2>")
+        body += [_figure(plots.png(fig), caption) for fig, caption in report_figures(records, families, robot, colors)]
     body.append(_reproduce(out_dir, records))
     page = (f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>locobench report</title>"
             f"<style>{STYLE}</style><script>{CHECK_SCRIPT}</script></head><body>{''.join(body)}</body></html>\n")

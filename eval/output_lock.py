@@ -39,8 +39,8 @@ def output_lock(out_dir: Path) -> Iterator[None]:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = os.pread(fd, 512, 0).decode(errors="replace").strip() or "another process"
-            raise ValueError(f"{out_dir} is in use by another locobench eval ({holder}); wait for it to finish "
-                             f"or give another --out") from None
+            raise ValueError(f"{out_dir} is in use by another locobench command ({holder}); wait for it to "
+                             f"finish, or give another --out") from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()}: {' '.join(sys.argv)[:300]}".encode(), 0)
         _held[key] = 1

@@ -48,10 +48,21 @@ def row_label(row: dict[str, Any]) -> str:
 
 
 def row_colors(rows: list[dict[str, Any]]) -> dict[str, str]:
-    """One colour per row label, assigned in sorted order of the labels (the same report, the same
-    colours); rows beyond the palette reuse it."""
-    labels = sorted({row_label(r) for r in rows})
-    return {label: PALETTE[i % len(PALETTE)] for i, label in enumerate(labels)}
+    """Each row label's colour: one per controller, assigned in sorted order of the controllers (the
+    same report, the same colours), so nmpc (map), nmpc (blind) and nmpc [realtime] share one and
+    differ by line style (`row_style`)."""
+    controllers = sorted({r["controller"] for r in rows})
+    color = {c: PALETTE[i % len(PALETTE)] for i, c in enumerate(controllers)}
+    return {row_label(r): color[r["controller"]] for r in rows}
+
+
+def row_style(label: str) -> tuple[str, str | None]:
+    """(line style, bar hatch) of a row's variant: the map and sync row solid, blind dashed, realtime dotted."""
+    if "[realtime]" in label:
+        return ":", ".."
+    if "(blind)" in label:
+        return "--", "//"
+    return "-", None
 
 
 def _legend(fig, ax, n: int) -> None:
@@ -77,10 +88,9 @@ def _by_label(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
 
 
 def _bounds(r: dict[str, Any]) -> tuple[float, float, float]:
-    """(estimate, low, high) of a family cell in its values, the interval clipped to the sweep."""
-    lo_v, hi_v = sorted((r["low"], r["high"]))
-    edge_lo, edge_hi = sorted((r["bottom"], r["top"]))
-    return r["value"], max(lo_v, min(edge_lo, lo_v)), hi_v
+    """(estimate, low, high) of a family cell in its values; the interval as fitted (it may reach one
+    level past the sweep: a floor or a ceiling)."""
+    return r["value"], r["low"], r["high"]
 
 
 def push_envelope(rows: list[dict[str, Any]], robot: str, colors: dict[str, str]):
@@ -98,7 +108,8 @@ def push_envelope(rows: list[dict[str, Any]], robot: str, colors: dict[str, str]
         angles = [math.radians(float(r["axis"].partition("=")[2])) for r in rs]
         est, low, high = (np.array(v) for v in zip(*(_bounds(r) for r in rs), strict=True))
         closed = angles + angles[:1]
-        ax.plot(closed, list(est) + [est[0]], marker="o", color=colors[label], label=label, lw=1.6)
+        ax.plot(closed, list(est) + [est[0]], marker="o", color=colors[label], label=label, lw=1.6,
+                linestyle=row_style(label)[0])
         ax.fill_between(closed, list(np.maximum(low, 0)) + [max(low[0], 0)], list(high) + [high[0]],
                         color=colors[label], alpha=0.15, lw=0)
         top = max(top, float(high.max()))
@@ -111,7 +122,7 @@ def push_envelope(rows: list[dict[str, Any]], robot: str, colors: dict[str, str]
 
 def _grouped_bars(rows: list[dict[str, Any]], colors: dict[str, str], title: str, ylabel: str):
     """One group per axis, one bar per row: the threshold with its 95 % interval as an error bar;
-    hatched where the interval reaches past the sweep (floor or ceiling)."""
+    faded where the interval reaches past the sweep (floor or ceiling: the bar is a bound)."""
     rows = [r for r in rows if r["value"] is not None]
     if not rows:
         return None
@@ -129,8 +140,9 @@ def _grouped_bars(rows: list[dict[str, Any]], colors: dict[str, str], title: str
                 continue
             r = cell[a]
             est, low, high = _bounds(r)
-            ax.bar(xi, est, width, color=colors[label], hatch="//" if r["floor"] or r["ceiling"] else None,
-                   edgecolor="white", label=label if a == next(iter(cell)) else None)
+            hatch = row_style(label)[1] or ("xx" if r["floor"] or r["ceiling"] else None)
+            ax.bar(xi, est, width, color=colors[label], hatch=hatch, edgecolor="white",
+                   label=label if a == next(iter(cell)) else None, alpha=0.55 if r["floor"] or r["ceiling"] else 1.0)
             ax.errorbar(xi, est, yerr=[[max(0.0, est - low)], [max(0.0, high - est)]], color="#222", capsize=2,
                         lw=0.8)
     ax.set_xticks(x, axes, fontsize=8)
@@ -188,15 +200,16 @@ def cost_of_transport(records: list[dict[str, Any]], robot: str, colors: dict[st
         ci = [bootstrap_interval([m for m, _ in by_speed[v]]) or (m, m) for v, m in zip(speeds, mech, strict=True)]
         err = np.array([[m - lo for (lo, _), m in zip(ci, mech, strict=True)],
                         [hi - m for (_, hi), m in zip(ci, mech, strict=True)]])
-        ax.errorbar(speeds, mech, yerr=np.maximum(err, 0), marker="o", color=colors[label], label=label, capsize=2)
+        ax.errorbar(speeds, mech, yerr=np.maximum(err, 0), marker="o", color=colors[label], label=label, capsize=2,
+                    linestyle=row_style(label)[0])
         elec = [np.mean([e for _, e in by_speed[v] if e is not None] or [np.nan]) for v in speeds]
-        ax.plot(speeds, elec, linestyle="--", marker="x", color=colors[label])
+        ax.plot(speeds, elec, linestyle="none", marker="x", color=colors[label])
     ax.set_xlabel("commanded forward speed (m/s)")
     ax.set_ylabel("cost of transport")
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
-    ax.set_title(f"{robot}: cost of transport of successful episodes (solid: mechanical, with 95 % intervals; "
-                 "dashed: electrical)", fontsize=10)
+    ax.set_title(f"{robot}: cost of transport of successful episodes (lines: mechanical, with 95 % intervals; "
+                 "crosses: electrical)", fontsize=10)
     _legend(fig, ax, len(points))
     return fig
 
@@ -214,7 +227,8 @@ def timing_cdfs(records: list[dict[str, Any]], robot: str, colors: dict[str, str
     fig, ax = plt.subplots(figsize=(WIDE, 4.2))
     for label, values in pooled.items():
         v = np.sort(np.asarray(values))
-        ax.plot(np.maximum(v, 1e-3), np.linspace(0, 1, v.size), label=label, color=colors[label])
+        ax.plot(np.maximum(v, 1e-3), np.linspace(0, 1, v.size), label=label, color=colors[label],
+                linestyle=row_style(label)[0])
     ax.set_xscale("log")
     ax.set_xlabel(f"{field.replace('_ms', '()')} time per call (ms)")
     ax.set_ylabel("fraction of calls")
@@ -243,7 +257,7 @@ def mismatch_curves(rows: list[dict[str, Any]], robot: str, colors: dict[str, st
             lo = np.array([100 * lv["wilson"][0] for lv in levels])
             hi = np.array([100 * lv["wilson"][1] for lv in levels])
             ax.errorbar(x, rate, yerr=[rate - lo, hi - rate], marker="o", color=colors[label], label=label,
-                        capsize=2, lw=1.2, alpha=0.9)
+                        capsize=2, lw=1.2, alpha=0.9, linestyle=row_style(label)[0])
         ax.set_title(kind, fontsize=9)
         ax.set_ylim(-5, 105)
         ax.axhline(80, color="#999", lw=0.8, ls=":")

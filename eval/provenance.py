@@ -9,9 +9,11 @@ editing `stepping.py` changes the hash (and reruns the episodes) of `convex_mpc`
 A controller given by import path adds its own module's file. A test checks that every module an
 episode really loads is in its closure.
 
-These hashes are in every record's resume key, so a results directory never answers a job with
-an episode run by other code. The commit and `dirty` are recorded beside them to say where the
-code can be found; they are not in the key (a commit that changes only the report reruns nothing).
+The source hash is of each module's syntax tree without docstrings: rewording a comment or a
+docstring reruns nothing, any change to the code does. These hashes are in every record's resume
+key, so a results directory never answers a job with an episode run by other code. The commit and
+`dirty` are recorded beside them to say where the code can be found; they are not in the key (a
+commit that changes only the report reruns nothing).
 """
 
 from __future__ import annotations
@@ -89,11 +91,28 @@ def episode_modules(controller_module: str, plugin: bool = False) -> tuple[tuple
     return module_closure(tuple(roots))
 
 
+def _code_of(path: Path) -> bytes:
+    """What a Python file does, not how it reads: its syntax tree without docstrings (comments are not
+    in it), so that a reworded comment or docstring reruns nothing while any change to the code does."""
+    try:
+        tree = ast.parse(path.read_text(), filename=str(path))
+    except (SyntaxError, UnicodeDecodeError):
+        return path.read_bytes()
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, annotate_fields=False, include_attributes=False).encode()
+
+
 def _digest(paths: list[Path], root: Path | None) -> str:
     h = hashlib.sha256()
     for path in paths:
         label = str(path.relative_to(root)) if root and path.is_relative_to(root) else path.name
-        h.update(label.encode() + b"\0" + path.read_bytes() + b"\0")
+        content = _code_of(path) if path.suffix == ".py" else path.read_bytes()
+        h.update(label.encode() + b"\0" + content + b"\0")
     return h.hexdigest()[:DIGITS]
 
 

@@ -123,18 +123,19 @@ def scenario_tables(rows: list[dict[str, Any]]) -> list[tuple[str, list[str], li
 
 
 def threshold_text(f: dict[str, Any]) -> str:
-    """A family cell: '1.62 [1.41–1.75]', or its floor / ceiling; '…' while the search is unfinished."""
+    """A family cell: '1.62 [1.41–1.75]', or its floor / ceiling; '…' while the search is unfinished.
+    On ladders that run down (friction, motor strength) 'past the last level' is a smaller number."""
+    up = f["top"] >= f["bottom"]
     if f["value"] is None:
         text = "–"
     elif f["floor"] and f["ceiling"]:
         text = "? (no level decides)"
-    elif f["ceiling"]:
-        text = f"≥ top {f['top']:g} (> {f['low']:.3g})"
-    elif f["floor"]:
-        text = f"< first {f['bottom']:g} (< {f['high']:.3g})"
+    elif f["ceiling"]:  # passes past the hardest level: the interval's easy end is all we know
+        text = f"{'≥' if up else '≤'} last {f['top']:g} ({'>' if up else '<'} {f['low' if up else 'high']:.3g})"
+    elif f["floor"]:  # fails already at the easiest level
+        text = f"{'<' if up else '>'} first {f['bottom']:g} ({'<' if up else '>'} {f['high' if up else 'low']:.3g})"
     else:
-        lo, hi = sorted((f["low"], f["high"]))
-        text = f"{f['value']:.3g} [{lo:.3g}–{hi:.3g}]"
+        text = f"{f['value']:.3g} [{f['low']:.3g}–{f['high']:.3g}]"
     if f.get("achieved") is not None and f["kind"] == "speed_sweep":
         text += f", achieved {f['achieved']:.2f}"
     return text + ("" if f["complete"] else " …")
@@ -233,9 +234,9 @@ def markdown(rows: list[dict[str, Any]], families: list[dict[str, Any]] | None =
         parts += [_markdown_table(*t) for t in scenario_tables(rows)]
     if families:
         parts.append("Families: the level at which the success probability, fitted over every level run, crosses "
-                     "80 %, with its 95 % profile-likelihood interval; 'top'/'first': the interval reaches past the "
-                     "sweep's last or first level; '…': the search is unfinished. families.csv has every level's "
-                     "counts.\n")
+                     "80 %, with its 95 % profile-likelihood interval; 'last'/'first': the interval reaches past the "
+                     "sweep's last or first level (a ceiling or a floor); '…': the search is unfinished. "
+                     "families.csv has every level's counts.\n")
         parts += [_markdown_table(*t) for t in family_tables(families)]
     if records:
         parts += [_markdown_table(*t) for t in contact_tables(records)]

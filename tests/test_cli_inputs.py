@@ -59,6 +59,7 @@ def test_bad_values_are_one_line_errors(tmp_path, capsys, args, needle):
     (["--backend", "ray", "--workers", "2"], "--workers applies to the local backend"),
     (["--max-seeds", "0", "--episodes", "2"], "--max-seeds must be >= --episodes"),
     (["--budget", "0"], "--budget must be >= 1"),
+    (["--budget", "100"], "give --max-seeds too"),
 ])
 def test_cli_defects_are_one_line_errors_before_any_episode(tmp_path, capsys, args, needle):
     out = args[args.index("--out") + 1] if "--out" in args else str(tmp_path / "out")

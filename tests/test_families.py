@@ -174,7 +174,7 @@ def _scripted_benchmark(tmp_path, monkeypatch):
     return run_benchmark([(r, REPORT_FAMILIES) for r in rows], [0, 1], tmp_path, progress=False)
 
 
-def test_a_row_has_one_colour_in_every_figure(tmp_path, monkeypatch):
+def test_a_controller_has_one_colour_in_every_figure(tmp_path, monkeypatch):
     from locobench.eval import plots
     from locobench.eval.html_report import report_figures
     from locobench.eval.report import report_records
@@ -189,8 +189,8 @@ def test_a_row_has_one_colour_in_every_figure(tmp_path, monkeypatch):
         for label, color in plots.figure_colors(fig).items():
             seen.setdefault(label, set()).add(color)
     assert set(seen) == {"convex_mpc (map)", "convex_mpc (blind)", "stand (blind)"}
-    assert all(len(c) == 1 for c in seen.values()), seen
-    assert len({next(iter(c)) for c in seen.values()}) == 3  # and three different colours
+    assert all(len(c) == 1 for c in seen.values()), seen  # a row, one colour in every figure
+    assert seen["convex_mpc (map)"] == seen["convex_mpc (blind)"] != seen["stand (blind)"]  # one per controller
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no headless Chromium (Debian's `chromium` package; make installs it "
@@ -203,7 +203,7 @@ def test_the_report_renders_every_figure_in_a_headless_browser(tmp_path, monkeyp
     page = tmp_path / "report.html"
     text = page.read_text()
     assert "http://" not in text and "https://" not in text  # offline: nothing to fetch
-    assert text.index("<table") < text.index("<img")  # tables before figures
+    assert text.rindex("<table") < text.index("<img")  # every table before the first figure
     browser = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
                "--window-size=1400,4000"]
     dom = subprocess.run([*browser, "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=120)

@@ -52,10 +52,25 @@ def _edit(monkeypatch, tmp_path: Path, module: str) -> None:
     real = provenance._module_file
     path = real(module)
     copy = tmp_path / path.name
-    copy.write_text(path.read_text() + "\n# edited\n")
+    copy.write_text(path.read_text() + "\n_EDITED = True\n")
     monkeypatch.setattr(provenance, "_module_file", lambda name: copy if name == module else real(name))
     provenance.module_closure.cache_clear()
     monkeypatch.setattr(sweep, "_seen_source", {})
+
+
+def test_a_reworded_comment_or_docstring_is_the_same_code_and_a_changed_line_is_not(tmp_path):
+    path = provenance._module_file("locobench.controllers.stand")
+    text = path.read_text()
+    variants = {"comment": text + "\n# a note\n", "docstring": text.replace('"""', '"""Reworded. ', 1),
+                "code": text.replace("kp_scale: float = 1.0", "kp_scale: float = 1.5")}
+    hashes = {}
+    for name, variant in {"original": text, **variants}.items():
+        copy = tmp_path / name / path.name
+        copy.parent.mkdir()
+        copy.write_text(variant)
+        hashes[name] = provenance._digest([copy], None)
+    assert variants["code"] != text and variants["docstring"] != text
+    assert hashes["original"] == hashes["comment"] == hashes["docstring"] != hashes["code"]
 
 
 def test_an_edit_during_a_run_stops_it_instead_of_recording_new_code_under_the_old_key(tmp_path, monkeypatch):
@@ -64,7 +79,7 @@ def test_an_edit_during_a_run_stops_it_instead_of_recording_new_code_under_the_o
     real = provenance._module_file
     path = real("locobench.controllers.stand")
     copy = tmp_path / path.name
-    copy.write_text(path.read_text() + "\n# edited on disk, after the modules were loaded\n")
+    copy.write_text(path.read_text() + "\n_EDITED_AFTER_LOADING = True\n")
     spec = identified([_spec("stand", 1)])[0]  # planned before the edit
     monkeypatch.setattr(provenance, "_module_file",
                         lambda name: copy if name == "locobench.controllers.stand" else real(name))
@@ -160,7 +175,7 @@ def test_two_evals_on_one_out_directory_do_not_both_write(tmp_path):
     first.wait()
     assert second.returncode == 2
     err = second.stderr.strip()
-    assert len(err.splitlines()) == 1 and "in use by another locobench eval" in err and "pid" in err, err
+    assert len(err.splitlines()) == 1 and "in use by another locobench command" in err and "pid" in err, err
     runs = json.loads((out / "run.json").read_text())
     assert len(runs) == 1 and "duration=60" in runs[0]["command"]  # the second wrote nothing
     assert not (out / "results.jsonl").exists() or "duration=0.2" not in (out / "results.jsonl").read_text()

@@ -65,16 +65,24 @@ def _scripted(threshold_of):
     return run
 
 
-def _two_rows(tmp_path, monkeypatch, threshold_of, seeds: int, max_seeds: int = 0):
+def _two_rows(tmp_path, monkeypatch, threshold_of, seeds: int, paired: bool = True):
+    """stand against convex_mpc on two push directions; compared (so each runs the other's levels)."""
     monkeypatch.setattr(sweep, "run_spec", _scripted(threshold_of))
-    from locobench.eval.benchmark import Refinement
+    from locobench.eval.benchmark import Refinement, plan
+    from locobench.eval.comparisons import pairs_of
 
-    parts = [(Row("quadruped", c, "map"), ["push_sweep:res=0.25,max=2,dirs=2"]) for c in ("stand", "convex_mpc")]
-    return run_benchmark(parts, list(range(seeds)), tmp_path, progress=False, refinement=Refinement(max_seeds))
+    family = "push_sweep:res=0.25,max=2,dirs=2"
+    parts = [(Row("quadruped", c, "map"), [family]) for c in ("stand", "convex_mpc")]
+    pairs = frozenset()
+    if paired:
+        pairs = pairs_of([Comparison("quadruped", family, "mean", "stand", "convex_mpc")], plan(parts, [0])[1])
+    return run_benchmark(parts, list(range(seeds)), tmp_path, progress=False,
+                         refinement=Refinement(0, pairs=pairs))
 
 
 def test_five_seeds_cannot_rank_two_controllers_however_far_apart(tmp_path, monkeypatch):
     records, planned = _two_rows(tmp_path, monkeypatch, lambda c, s: 1.5 if c == "stand" else 0.5, seeds=5)
+    assert max(int(r["seed"]) for r in records) == 4  # the pairing adds levels, not seeds
     result = compare(Comparison("quadruped", "push_sweep:res=0.25,max=2,dirs=2", "mean", "stand", "convex_mpc"),
                      planned, records)
     assert result["effect"] == pytest.approx(1.0, abs=0.1) and result["low"] > 0.5
@@ -86,12 +94,15 @@ def test_twelve_seeds_do_and_equal_controllers_tie(tmp_path, monkeypatch):
                                  seeds=12)
     family = "push_sweep:res=0.25,max=2,dirs=2"
     apart = compare(Comparison("quadruped", family, "dir=0", "stand", "convex_mpc"), planned, records)
-    assert apart["p"] < 0.01 and apart["effect"] > 0.8
+    assert apart["p"] < 0.01 and apart["effect"] > 0.8 and apart["paired_seeds"] == 12
+    # convex_mpc ran stand's levels too (the pair's every cell has both rows): all 12 seeds at 1.5 m/s
+    stand_top = [r for r in records if r["controller"] == "convex_mpc" and r["scenario"].startswith("push:dv=1.5,")]
+    assert len(stand_top) == 2 * 12 and not any(r["success"] for r in stand_top)
     records, planned = _two_rows(tmp_path / "tie", monkeypatch, lambda c, s: 1.0 - 0.25 * (s % 3 == 0), seeds=12)
     tie = compare(Comparison("quadruped", family, "mean", "stand", "convex_mpc"), planned, records)
     assert tie["effect"] == pytest.approx(0.0, abs=1e-9) and tie["p"] == pytest.approx(1.0)
     (a, t) = holm([apart, tie], alpha=0.05)
-    assert a["passes"] and a["verdict"] == "stand higher" and not t["passes"] and t["verdict"] == "tie"
+    assert a["passes"] and a["verdict"] == "stand better" and not t["passes"] and t["verdict"] == "tie"
 
 
 def test_holm_corrects_over_the_whole_list():
@@ -123,18 +134,47 @@ def test_added_seeds_are_paired_for_compared_rows(tmp_path, monkeypatch):
     alone = refinement_wants(planned, records)
     pairs = pairs_of([Comparison("quadruped", family, "dir=0", "stand", "convex_mpc")], planned)
     paired = refinement_wants(planned, records, pairs)
+
     def wanted(units, controller):
         return {(s.scenario, s.seed) for _, unit in units for s in unit if s.controller == controller}
 
     # each row's last passed level is uncertain with five seeds: stand's 1.5 m/s, convex_mpc's 1.0
     assert {sc for sc, _ in wanted(alone, "stand")} == {"push:dv=1.5,dir=0"}
     assert {sc for sc, _ in wanted(alone, "convex_mpc")} == {"push:dv=1,dir=0"}
-    # compared, stand also gets convex_mpc's batch at 1.0 m/s (which it ran), with the same seeds, in one unit
+    # compared, convex_mpc first runs the levels only stand ran (1.5 and 1.75 m/s), with stand's seeds
+    union = [u for w, u in paired if w == float("inf")]
+    assert {(s.controller, s.scenario) for u in union for s in u} == \
+        {("convex_mpc", "push:dv=1.5,dir=0"), ("convex_mpc", "push:dv=1.75,dir=0")}
+    # ... and stand gets convex_mpc's batch at 1.0 m/s (which it ran), with the same seeds, in one unit
     at_1 = {x for x in wanted(paired, "stand") if x[0] == "push:dv=1,dir=0"}
-    assert at_1 and at_1 == wanted(paired, "convex_mpc") and {s for _, s in at_1} == set(range(5, 10))
-    unit = next(u for _, u in paired if any(s.controller == "convex_mpc" for s in u))
+    assert at_1 == {x for x in wanted(paired, "convex_mpc") if x[0] == "push:dv=1,dir=0"}
+    assert {s for _, s in at_1} == set(range(5, 10))
+    unit = next(u for w, u in paired if w != float("inf") and any(s.controller == "convex_mpc" for s in u))
     assert {s.controller for s in unit} == {"convex_mpc", "stand"} and len(unit) == 10
     results = compare_all([Comparison("quadruped", family, "dir=0", "stand", "convex_mpc")], 0.05,
                           [replace(p, max_seeds=0) for p in planned], records)
     assert results[0]["seeds"] == 5 and "p_holm" in results[0]
     assert Refinement(20).max_seeds == 20
+
+
+def test_compare_prints_a_pair_and_writes_the_list_into_the_report(tmp_path, monkeypatch, capsys):
+    import json
+
+    from locobench.eval.cli import main
+
+    _two_rows(tmp_path, monkeypatch, lambda c, s: (1.5 if c == "stand" else 0.5) - 0.25 * (s % 2), seeds=6)
+    family = "push_sweep:res=0.25,max=2,dirs=2"
+    assert main(["compare", str(tmp_path), "--pair", "stand", "convex_mpc (map)", "--robot", "quadruped",
+                 "--family", family, "--axis", "mean"]) == 0
+    out = capsys.readouterr().out
+    assert "quadruped push_sweep:res=0.25,max=2,dirs=2 mean: stand vs convex_mpc (map)" in out and "| 6 (6) |" in out
+    listing = tmp_path / "list.json"
+    listing.write_text(json.dumps({"alpha": 0.05, "comparisons": [
+        {"robot": "quadruped", "family": family, "axis": "dir=0", "a": "stand", "b": "convex_mpc"},
+        {"robot": "quadruped", "family": family, "axis": "dir=0", "a": "stand", "b": "ppo"}]}))
+    assert main(["compare", str(tmp_path), "--list", str(listing)]) == 0
+    saved = json.loads((tmp_path / "comparisons.json").read_text())["results"]
+    assert [r["seeds"] for r in saved] == [6, 0] and saved[1]["note"].startswith("no results")
+    assert "Paired comparisons" in (tmp_path / "report.html").read_text()
+    assert main(["report", str(tmp_path)]) == 0 and "Paired comparisons" in (tmp_path / "summary.md").read_text()
+    assert main(["compare", str(tmp_path), "--pair", "stand", "convex_mpc"]) == 2  # a pair needs its cell
