@@ -15,10 +15,10 @@ after a short double support. Every tick:
    motors' torque-speed envelope. The walk is 6 cm below home's CoM height: bent knees keep the
    swing leg off its straight-knee singularity.
 
-Over 10 seeds of each of the LIP/DCM issue's seven biped cases, 56/70 episodes succeed against the
-previous commit's 22/70 (dab5eb3: the wrench QP for the soles, a Cartesian J^T PD for the swing
-sole, home height, 0.14 m steps); that older torque layer on these footsteps and height gave 49/70
-(measured before it was removed). CHANGELOG.md "Biped LIP/DCM on the whole-body QP".
+Over 10 seeds of each of its seven biped acceptance cases (walking, pushes, the hidden step), 56/70
+episodes succeeded against 22/70 for the layer it replaced (the wrench QP for the soles, a
+Cartesian J^T PD for the swing sole, home height, 0.14 m steps); that older torque layer on these
+footsteps and height gave 49/70. CHANGELOG.md "Biped LIP/DCM on the whole-body QP" has the figures.
 
 The quadruped's `lip_dcm` is the two-stage scheme of controllers/lip_zmp.py; `make_lip_dcm` picks
 by the number of legs.

@@ -51,7 +51,7 @@ REFERENCES = ("heuristic", "lip")
 @dataclass(frozen=True)
 class NMPCConfig(ForceQPSettings):
     """The nonlinear program and its RTI: ForceQPSettings' fields, convex MPC's where they mean the
-    same, over 12 nodes (the issue's minimum)."""
+    same, over 12 nodes (the fewest that hold a whole trot cycle and a stride ahead)."""
 
     OWNER: ClassVar[str] = "nmpc"
     horizon: int = 12

@@ -78,7 +78,7 @@ def _single(robot: str, action_mode: str, control_dt: float, loop: bool = False
 
 
 def bench_robot(robot: str, num_envs: int = 64, repeats: int = 5, scale: float = 1.0) -> dict[str, float]:
-    """The three env costs the foundation issue targets (plus the runner's loop), for one robot."""
+    """The three env costs with targets (README, BENCHMARKS.md) and the runner's loop, for one robot."""
     env_id = next(k for k, v in ENV_IDS.items() if v["robot"] == robot and v["task"] == "flat")
     vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", command={"vx": 0.0})
     vec.reset(seed=0)

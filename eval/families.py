@@ -33,7 +33,7 @@ PUSH_DIRECTIONS = 8
 # a G1's) leaves the robot faster than any of its gaits can catch; every controller's sweep ends at
 # its first failing level below it.
 PUSH_SWEEP_MAX = 4.0
-MISMATCH_LEVELS: dict[str, tuple[float, ...]] = {  # the issue's severities, as modelled first
+MISMATCH_LEVELS: dict[str, tuple[float, ...]] = {  # the severities of the mismatch family, as modelled first
     "payload": (0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
     "strength": (1.0, 0.9, 0.8, 0.7),
     "latency": (0.0, 0.004, 0.01, 0.016, 0.02),  # whole 2 ms physics steps: what the env applies
