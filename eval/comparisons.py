@@ -280,13 +280,14 @@ def markdown(results: list[dict[str, Any]]) -> str:
              f"{len(results)} at alpha {alpha:g}). Effect: A's threshold minus B's, with a paired bootstrap 95 % "
              "interval; 'better' reads the ladder's direction (a lower friction or motor strength is harder); a "
              "threshold at the end of its sweep is a bound (marked).\n",
-             "| comparison | effect [95 %] | seeds (paired) | p | p (Holm) | verdict |", "|---|---|---|---|---|---|"]
-    for r in results:
+             "| # | comparison | effect [95 %] | seeds (paired) | p | p (Holm) | verdict |",
+             "|---|---|---|---|---|---|---|"]
+    for k, r in enumerate(results, start=1):
         unit = f" {r.get('unit', '')}" if r.get("effect") is not None else ""
         effect = f"{num(r['effect'])}{unit} [{num(r['low'])}, {num(r['high'])}]" if r["effect"] is not None \
             else r.get("note", "–")
         if r.get("censored"):
             effect += " (bound: " + "; ".join(r["censored"]) + ")"
-        lines.append(f"| {r['comparison']} | {effect} | {r['seeds']} ({r.get('paired_seeds', 0)}) | {num(r['p'], 4)} "
-                     f"| {num(r.get('p_holm'), 4)} | {r.get('verdict', '–')} |")
+        lines.append(f"| C{k} | {r['comparison']} | {effect} | {r['seeds']} ({r.get('paired_seeds', 0)}) "
+                     f"| {num(r['p'], 4)} | {num(r.get('p_holm'), 4)} | {r.get('verdict', '–')} |")
     return "\n".join(lines) + "\n"
