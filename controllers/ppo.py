@@ -117,12 +117,17 @@ class PPOController:
     name = "ppo"
     uses_terrain_map = False  # the actor is proprioceptive: it never reads the map
 
-    def __init__(self, spec: RobotSpec, policy: str | Path | None = None):
+    def __init__(self, spec: RobotSpec, policy: str | Path | None = None, other_robot: bool = False):
         path = Path(policy) if policy is not None else shipped_policy(spec)
         if policy is None and not path.exists():
             raise FileNotFoundError(f"no shipped policy for {spec.name!r} at {path}; train one with "
                                     f"`locobench train --robot {spec.name} ...` and pass ppo:policy=PATH")
         self.network, self.meta = load_policy(path)
+        trained_on = self.meta.get("robot")
+        if trained_on is not None and trained_on not in (spec.name, spec.ref) and not other_robot:
+            # a policy of one 12-joint robot runs on another without a shape error, and measures nothing
+            raise ValueError(f"policy {path} was trained on robot {trained_on!r}, not {spec.name!r}; pass "
+                             f"ppo:other_robot=true to score it on this robot anyway (the record says so)")
         if self.network.linear_layers()[-1].out_features != spec.n_joints:
             raise ValueError(f"policy {path} outputs {self.network.linear_layers()[-1].out_features} actions, "
                              f"robot {spec.name!r} has {spec.n_joints} joints")
@@ -167,8 +172,13 @@ class PPOController:
                                 np.asarray(spec.kd, float), zeros)
 
 
-def ppo_controller(spec: RobotSpec, policy: str | os.PathLike | None = None) -> PPOController:
-    """The registry's factory: `ppo:policy=PATH`, or the robot's shipped policy without it."""
+def ppo_controller(spec: RobotSpec, policy: str | os.PathLike | None = None,
+                   other_robot: bool = False) -> PPOController:
+    """The registry's factory: `ppo:policy=PATH`, or the robot's shipped policy without it;
+    `other_robot=true` runs a policy recorded for another robot (a transfer test, labelled so in the
+    record's controller string)."""
     if policy is not None and not isinstance(policy, (str, os.PathLike)):
         raise ValueError(f"ppo: policy must be a file path, got {policy!r}")
-    return PPOController(spec, policy)
+    if not isinstance(other_robot, bool):
+        raise ValueError(f"ppo: other_robot must be true or false, got {other_robot!r}")
+    return PPOController(spec, policy, other_robot)

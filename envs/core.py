@@ -44,6 +44,8 @@ FALL_HEIGHT_FRACTION = 0.5  # a fall: base height above the terrain under 50 % o
 FALL_TILT_RAD = math.radians(60.0)  # ... or roll or pitch beyond 60 degrees
 _SITE = mujoco.mjtObj.mjOBJ_SITE  # looked up once: robot_state() passes it for every foot
 _SIN_TILT, _TAN_TILT = math.sin(FALL_TILT_RAD), math.tan(FALL_TILT_RAD)
+_BADQPOS, _BADQVEL, _BADQACC = (int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                                  mujoco.mjtWarning.mjWARN_BADQACC))
 
 
 def task_defaults(task: str) -> tuple[CommandConfig, PushConfig | None, TerrainConfig]:
@@ -113,8 +115,14 @@ class EnvConfig:
                              f"got {cfg.command_latency_s!r}")
         if cfg.terrain_info not in TERRAIN_INFO:
             raise ValueError(f"unknown terrain_info {cfg.terrain_info!r}; expected one of: {', '.join(TERRAIN_INFO)}")
-        return replace(cfg, friction=_episode_value("friction", cfg.friction),
-                       added_mass=_episode_value("added_mass", cfg.added_mass, allow_negative=True),
+        added_mass = _episode_value("added_mass", cfg.added_mass, allow_negative=True)
+        if added_mass is not None:
+            spec = load_robot(cfg.robot)
+            torso = float(spec.model.body_mass[spec.torso_id])
+            if min(added_mass if isinstance(added_mass, tuple) else (added_mass,)) <= -torso:
+                raise ValueError(f"added_mass {cfg.added_mass!r} kg would leave the robot's torso {spec.torso_body!r} "
+                                 f"({torso:.2f} kg) with no mass; it must stay above {-torso:.2f} kg")
+        return replace(cfg, friction=_episode_value("friction", cfg.friction), added_mass=added_mass,
                        motor_strength=_episode_value("motor_strength", cfg.motor_strength))
 
 
@@ -285,6 +293,9 @@ class LocomotionCore:
         self.foot_contact = np.zeros((n, nf), dtype=bool)
         self.n_forbidden = np.zeros(n, dtype=np.int64)
         self.n_collisions = np.zeros(n, dtype=np.int64)
+        # the simulation blew up (MuJoCo found a NaN, an Inf or a huge qpos, qvel or qacc and reset the
+        # data, or a state is not finite): the episode ends as terminated, and its numbers mean nothing
+        self.diverged = np.zeros(n, dtype=bool)
         self.base_terrain_height = np.zeros(n)
         self.command = np.zeros((n, 3))
         self.v_heading = np.zeros((n, 3))
@@ -557,6 +568,9 @@ class LocomotionCore:
         d, idx = slot.data, slot.index
         self.qpos[i] = slot.qpos
         self.qvel[i] = slot.qvel
+        warning = d.warning
+        self.diverged[i] = bool(warning[_BADQPOS].number or warning[_BADQVEL].number or warning[_BADQACC].number
+                                or not math.isfinite(float(slot.qpos.sum() + slot.qvel.sum())))
         mujoco.mju_quat2Mat(self._rot_flat[i], slot.qpos[3:7])  # xmat lags qpos by one mj_step
         self.tau[i] = slot.actuator_force[self._ai]
         flags = [False] * self.spec.n_legs
@@ -604,7 +618,12 @@ class LocomotionCore:
         self.derive()
         fell = self.terminated()
         reward = self.rewards(fell, contact_before, stepped)
-        return self.observations(), reward, fell, self.truncated()
+        obs = self.observations()
+        if self.diverged.any():  # a NaN handed on would poison a whole training batch
+            reward = np.where(self.diverged, 0.0, reward)
+            obs = ({k: _zero_diverged(v, self.diverged) for k, v in obs.items()} if isinstance(obs, dict)
+                   else _zero_diverged(obs, self.diverged))
+        return obs, reward, fell, self.truncated()
 
     def terminated(self) -> np.ndarray:
         """A fall: base too low over the terrain, roll/pitch beyond 60 deg, or a forbidden contact."""
@@ -612,7 +631,7 @@ class LocomotionCore:
         low = self.qpos[:, 2] - self.base_terrain_height < self._fall_height
         # |pitch| > 60 deg: |g_x| > sin 60;  |roll| > 60 deg: |g_y| > tan 60 * g_z (or g_z <= 0)
         tilted = (np.abs(g[:, 0]) > _SIN_TILT) | (np.abs(g[:, 1]) >= _TAN_TILT * g[:, 2])
-        return low | tilted | (self.n_forbidden > 0)
+        return low | tilted | (self.n_forbidden > 0) | self.diverged
 
     def truncated(self) -> np.ndarray:
         return self.episode_steps >= self.max_steps
@@ -750,6 +769,13 @@ class LocomotionCore:
     def current_command(self, i: int = 0) -> Command:
         vx, vy, yaw = self.command[i]
         return Command(float(vx), float(vy), float(yaw))
+
+
+def _zero_diverged(obs: np.ndarray, diverged: np.ndarray) -> np.ndarray:
+    """The observations with the diverged envs' rows zeroed (their state means nothing)."""
+    out = obs.copy()
+    out[diverged] = 0.0
+    return out
 
 
 def _lift_out_of_ground(m: mujoco.MjModel, d: mujoco.MjData) -> None:

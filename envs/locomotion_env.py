@@ -103,7 +103,7 @@ class LocomotionEnv(gym.Env):
     def _info(self) -> dict[str, Any]:
         slot = self.core.slots[0]
         return {"time": slot.step * self.core.physics_dt, "command": self.core.command[0].copy(),
-                "push_force": slot.push_force.copy()}
+                "push_force": slot.push_force.copy(), "diverged": bool(self.core.diverged[0])}
 
     # ---- what model-based controllers and the runner use --------------------------------------
     def robot_state(self) -> RobotState:

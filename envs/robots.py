@@ -1,4 +1,4 @@
-"""RobotSpec: how the rest of the code learns about a robot, and the two shipped robots.
+"""RobotSpec: how the rest of the code learns about a robot; the shipped robots; load_robot().
 
 A spec names the parts (joints in a fixed order, feet, torso) and everything numeric is read from
 the compiled MJCF, so a controller built from a spec never hard-codes a mass, inertia or length.
@@ -7,8 +7,16 @@ the compiled MJCF, so a controller built from a spec never hard-codes a mass, in
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import importlib
+import importlib.util
+import re
+import sys
+import types
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache, cached_property
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import mujoco
@@ -44,6 +52,9 @@ class RobotSpec:
     # the largest commands a benchmark scenario may give, a class's envelope rather than a training
     # distribution: generous (above what any controller here reaches) but short of the absurd
     command_limits: tuple[tuple[float, float], ...] = ((-1.5, 3.0), (-1.0, 1.0), (-3.0, 3.0))
+    # the string load_robot() builds this spec from (a name or package.module:factory), set by it;
+    # "" for a spec built in place, which cannot be handed to another process by name
+    ref: str = ""
 
     def __post_init__(self) -> None:
         n = len(self.leg_names)
@@ -108,8 +119,9 @@ class RobotSpec:
         need(mujoco.mjtObj.mjOBJ_KEY, self.home_key, "keyframe")
 
     def with_changes(self, **changes) -> RobotSpec:
-        """A copy with some fields replaced (e.g. another MJCF for a heavier variant)."""
-        return dataclasses.replace(self, **changes)
+        """A copy with some fields replaced (e.g. another MJCF for a heavier variant). The copy is no
+        longer what its `ref` loads, so it has none unless one is given."""
+        return dataclasses.replace(self, **{"ref": "", **changes})
 
     # ---- indices into the compiled model ------------------------------------------------------
     @cached_property
@@ -293,18 +305,114 @@ def biped_spec() -> RobotSpec:
 
 
 ROBOTS = {"quadruped": quadruped_spec, "biped": biped_spec}
+# packages add robots by name here: [project.entry-points."locobench.robots"] my_robot = "pkg.module:factory"
+ENTRY_POINT_GROUP = "locobench.robots"
+# package.module:factory, or path/to/file.py:factory (a function returning a RobotSpec)
+ROBOT_PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+ROBOT_FILE = re.compile(r"^(?P<file>.+\.py):(?P<attr>[A-Za-z_]\w*)$")
+
+
+def robot_names() -> list[str]:
+    """Every robot known by name: the shipped ones, then those packages register as entry points."""
+    return list(dict.fromkeys([*ROBOTS, *(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))]))
 
 
 def load_robot(robot: str | RobotSpec) -> RobotSpec:
-    """A RobotSpec by name ("quadruped", "biped"), or the given spec unchanged."""
+    """A RobotSpec by name ("quadruped", a name a package registered) or by its factory, called with
+    no arguments: an import path ("mypkg.robots:my_robot") or a file ("robots/go2.py:go2", read
+    relative to the working directory); or the given spec unchanged.
+
+    A robot named by a string is rebuilt from that string in every process that needs it (a
+    worker, a Ray task, a plug-in's process), so a robot defined in a user's package works
+    everywhere; one defined in a running script's `__main__` would not, and has no string."""
     if isinstance(robot, RobotSpec):
         return robot
-    if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; expected one of: {', '.join(ROBOTS)} (or a RobotSpec)")
-    return _builtin_robot(robot)
+    if not isinstance(robot, str):
+        raise TypeError(f"robot must be a name, a package.module:factory path or a RobotSpec, got "
+                        f"{type(robot).__name__}")
+    return _robot_by_text(robot.strip())
+
+
+def robot_factory_path(robot: str) -> str | None:
+    """The `module:factory` (or `file.py:factory`) a robot string is built by, for a robot defined
+    outside the package (a path, or a name registered as an entry point); None for a shipped robot."""
+    text = robot.strip()
+    if text in ROBOTS:
+        return None
+    registered = [ep.value for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == text]
+    if registered:
+        return registered[0]
+    return text if ROBOT_PATH.match(text) or ROBOT_FILE.match(text) else None
 
 
 @cache
-def _builtin_robot(name: str) -> RobotSpec:
-    """One spec per shipped robot per process, so its compiled model and properties are shared."""
-    return ROBOTS[name]()
+def _robot_by_text(text: str) -> RobotSpec:
+    """One spec per robot string per process, so its compiled model and properties are shared."""
+    if text in ROBOTS:
+        return _checked(ROBOTS[text](), text)
+    registered = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == text]
+    if registered:
+        return _checked(_call_factory(registered[0].value, registered[0].load), text)
+    if ROBOT_PATH.match(text) or ROBOT_FILE.match(text):
+        return _checked(_call_factory(text, lambda: _import_attr(text)), text)
+    raise ValueError(f"unknown robot {text!r}; expected one of: {', '.join(robot_names())}, "
+                     f"package.module:factory or path/to/file.py:factory (a function returning a RobotSpec)")
+
+
+def robot_file(text: str) -> Path | None:
+    """The Python file a `path/to/file.py:factory` robot string names, or None for another string."""
+    match = ROBOT_FILE.match(text.strip())
+    return Path(match["file"]).resolve() if match else None
+
+
+def _import_attr(path: str) -> Callable[[], RobotSpec]:
+    file = robot_file(path)
+    module_name, _, attr = path.rpartition(":") if file else path.partition(":")
+    try:
+        module = _import_file(file) if file else importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"cannot import robot module {module_name!r} ({exc}); is it installed or on "
+                         f"PYTHONPATH?") from exc
+    factory = getattr(module, attr, None)
+    if factory is None or not callable(factory):
+        raise ValueError(f"module {module_name!r} has no callable {attr!r} (robot path {path!r})")
+    return factory
+
+
+def _import_file(file: Path) -> types.ModuleType:
+    """A robot module given by its file, imported under a name of its own (two files may share a stem)."""
+    if not file.is_file():
+        raise ImportError(f"no file {file}")
+    name = f"locobench_robot_file_{hashlib.sha256(str(file).encode()).hexdigest()[:12]}"
+    if name in sys.modules:
+        return sys.modules[name]
+    module_spec = importlib.util.spec_from_file_location(name, file)
+    module = importlib.util.module_from_spec(module_spec)
+    sys.modules[name] = module
+    try:
+        module_spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return module
+
+
+def _call_factory(path: str, load: Callable[[], Callable[[], RobotSpec]]) -> RobotSpec:
+    try:
+        factory = load()
+        spec = factory()
+    except ValueError:
+        raise
+    except Exception as exc:  # the user's module or factory is broken: name it
+        raise ValueError(f"robot factory {path!r} failed: {type(exc).__name__}: {exc}") from exc
+    if not isinstance(spec, RobotSpec):
+        raise ValueError(f"robot factory {path!r} returned {type(spec).__name__}, not a RobotSpec")
+    return spec
+
+
+def _checked(spec: RobotSpec, text: str) -> RobotSpec:
+    """The spec, compiled and validated now (a bad MJCF is named before an episode runs), under the
+    string that loads it (`ref`), which other processes are handed to build it again."""
+    spec = spec if spec.ref == text else dataclasses.replace(spec, ref=text)
+    spec.model  # noqa: B018 - compiles and validates
+    return spec

@@ -59,6 +59,9 @@ _ZERO_ALLOWED = ("patch_start", "stone_jitter")  # every other number must be > 
 _RAMP_THICKNESS = 0.2  # m; ramps are boxes and only their top face matters
 _HFIELD_BASE = 0.1  # m of solid heightfield below its lowest sample
 _JITTER_GAP_FRACTION = 0.4  # stones move at most this fraction of their gap, so they never touch
+# a terrain geom's contact priority: its friction and contact settings win over a robot geom's of a
+# lower one (a robot's feet must stay below it, or the scenario's friction is not the ground's)
+TERRAIN_PRIORITY = 1
 _TORSION_ROLLING = (0.005, 0.0001)
 _OBSTACLE_RGBA = (0.62, 0.60, 0.56, 1.0)
 
@@ -287,13 +290,14 @@ class Terrain:
 
 
 def _add_geom(body: mujoco.MjsBody, name: str, mu: float, **attrs: object) -> None:
-    """Static terrain geom: collides with robot geoms only, and its friction wins (priority 1)."""
+    """Static terrain geom: collides with robot geoms only, and its friction wins (a higher priority
+    than any robot geom's)."""
     body.add_geom(
         name=name,
         contype=0,
         conaffinity=1,
         condim=3,
-        priority=1,
+        priority=TERRAIN_PRIORITY,
         friction=[mu, *_TORSION_ROLLING],
         **attrs,
     )

@@ -90,6 +90,8 @@ class LocomotionVectorEnv(VectorEnv):
         obs, rewards, fell, truncated = core.evaluate(contact_before, stepped=~resetting)
         fell[resetting], truncated[resetting], rewards[resetting] = False, False, 0.0
         self._needs_reset = fell | truncated
+        if core.diverged.any():  # gymnasium's vector info: a value per env and a mask of where it is set
+            return obs, rewards, fell, truncated, {"diverged": core.diverged.copy(), "_diverged": core.diverged.copy()}
         return obs, rewards, fell, truncated, {}
 
     def render(self):

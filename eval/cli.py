@@ -342,6 +342,42 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+SMOKE_EPISODES = (("stand", "flat:vx=0,duration=3"), ("convex_mpc", "flat:vx=0.3,duration=6"))
+
+
+def _robot_check(args: argparse.Namespace) -> int:
+    """Static checks of a robot, then short episodes of `stand` and `convex_mpc`; exit 1 on any error."""
+    from locobench.envs.robot_check import check_robot
+    from locobench.envs.robots import load_robot
+    from locobench.eval.runner import run_episode
+
+    try:
+        spec = load_robot(args.robot)
+    except (ValueError, FileNotFoundError) as exc:  # the spec's own validation: names, motors, keyframe
+        print(f"error: {' '.join(str(exc).split())}\nFAIL: {args.robot} cannot be loaded")
+        return 1
+    found = check_robot(spec, seed=args.seed)
+    width = max(len(k) for k, _ in found.facts)
+    print(f"robot {args.robot} ({spec.name})")
+    for key, value in found.facts:
+        print(f"  {key:<{width}}  {value}")
+    for text in found.errors:
+        print(f"error: {text}")
+    for text in found.warnings:
+        print(f"warning: {text}")
+    failed = len(found.errors)
+    if found.passed and not args.no_smoke:
+        for controller, scenario in SMOKE_EPISODES:
+            r = run_episode(args.robot, controller, scenario, seed=args.seed)
+            verdict = "ok" if r["success"] else f"FAILED ({r['error'] or r['failure']})"
+            speed = f", {r['achieved'][0]:.2f} m/s" if r.get("achieved") else ""
+            print(f"smoke: {controller} {scenario}: {verdict}{speed}")
+            failed += not r["success"]
+    print(f"{'PASS' if not failed else 'FAIL'}: {len(found.errors)} error(s), {len(found.warnings)} warning(s)"
+          + ("" if args.no_smoke or found.errors else f", smoke episodes {'ok' if not failed else 'failed'}"))
+    return 1 if failed else 0
+
+
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -454,6 +490,15 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--seed", type=int, help="the run's --seed (recorded; read from rsl-rl checkpoints)")
     x.add_argument("--out", required=True, help="where to write policy.pt")
     x.set_defaults(func=_export)
+
+    r = sub.add_parser("robot", help="robot tools: `robot check` says whether a robot is sound before it is scored")
+    robot_sub = r.add_subparsers(dest="robot_command", required=True)
+    rc = robot_sub.add_parser("check", help="mass, inertia, motors, leg order; errors for feet off the ground, a "
+                                            "wrong leg order, feet that override the ground's friction; smoke episodes")
+    rc.add_argument("robot", help="a name, package.module:factory or path/to/file.py:factory")
+    rc.add_argument("--no-smoke", action="store_true", help="static checks only (no stand / convex_mpc episode)")
+    rc.add_argument("--seed", type=int, default=0)
+    rc.set_defaults(func=_robot_check)
 
     v = sub.add_parser("view", help="watch one episode in the MuJoCo viewer, or write a video")
     v.add_argument("--robot", default="quadruped")

@@ -43,11 +43,10 @@ class PluginController:
     """The runner's side: the Controller protocol, forwarded to the plug-in's process."""
 
     def __init__(self, text: str, spec: RobotSpec):
-        from locobench.envs.robots import ROBOTS
-
-        if spec.name not in ROBOTS:
-            raise ValueError(f"a plug-in controller runs in its own process, which loads robots by name; "
-                             f"{spec.name!r} is not one of {', '.join(ROBOTS)}")
+        if not spec.ref:
+            raise ValueError(f"a plug-in controller runs in its own process, which loads robots by name; robot "
+                             f"{spec.name!r} was built in place: name it (a shipped robot, an entry point, or "
+                             f"package.module:factory) and load it with load_robot()")
         parent, child = socket.socketpair()
         # the plug-in imports from where this process does (a script's folder, PYTHONPATH, site-packages)
         path = os.pathsep.join(os.getcwd() if p == "" else p for p in sys.path)
@@ -60,7 +59,7 @@ class PluginController:
         self._act_ms: list[float] = []
         self.last_act_s = 0.0
         try:
-            info = self._ask(("build", text, spec.name), START_TIMEOUT_S)
+            info = self._ask(("build", text, spec.ref), START_TIMEOUT_S)
         except BaseException:
             self.close()
             raise

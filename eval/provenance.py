@@ -6,7 +6,8 @@ closure, over `import` statements (those inside functions too), of the episode r
 controller's own factory module, with each package's `__init__`. The controller registry imports
 a controller's module only when one is built, so `ppo`'s closure holds no stepping stack and
 editing `stepping.py` changes the hash (and reruns the episodes) of `convex_mpc`, not of `ppo`.
-A controller given by import path adds its own module's file. A test checks that every module an
+A controller given by import path adds its own module's file, and a robot given by one (or by an
+entry point) the closure of its factory's module. A test checks that every module an
 episode really loads is in its closure.
 
 The source hash is of each module's syntax tree without docstrings: rewording a comment or a
@@ -134,6 +135,18 @@ def plugin_files(path: str) -> list[Path]:
     return sorted(Path(p) for p in sources if p)
 
 
+def robot_source_files(factory: str) -> list[Path]:
+    """The files a robot factory (`module:factory` or `file.py:factory`) runs: its module and the
+    locobench modules it imports."""
+    from locobench.envs.robots import robot_file
+
+    file = robot_file(factory)
+    if file is None:
+        return [p for _, p in module_closure((factory.partition(":")[0],))] + plugin_files(factory)
+    imported = tuple(sorted(_imports(file, file.stem, False)))
+    return [file] + [p for _, p in module_closure(imported)]
+
+
 def mjb_hash(model: Any) -> str:
     """Hash of a compiled MuJoCo model (its MJB bytes)."""
     import mujoco
@@ -190,11 +203,14 @@ def _sources(robot: str, controller: str) -> tuple[list[Path], list[Path], str]:
         is_import_path,
         split_controller,
     )
-    from locobench.envs.robots import load_robot
+    from locobench.envs.robots import load_robot, robot_factory_path
 
     name, options = split_controller(controller)
     data = [Path(load_robot(robot).mjcf)]
     policy = ""
+    robot_paths: list[Path] = []
+    if factory := robot_factory_path(robot):  # a robot from another package: its spec is code too
+        robot_paths = robot_source_files(factory)
     if is_import_path(name):
         import_factory(name)  # a one-line error naming the path if it does not import
         module = name.partition(":")[0]
@@ -207,7 +223,7 @@ def _sources(robot: str, controller: str) -> tuple[list[Path], list[Path], str]:
             data.append(path)
     else:
         raise ValueError(f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}, or package.module:Factory")
-    return sorted(set(paths)), data, policy
+    return sorted(set(paths + robot_paths)), data, policy
 
 
 def source_hash(robot: str, controller: str) -> str:

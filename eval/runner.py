@@ -103,7 +103,8 @@ def run_episode(
     spec_robot = load_robot(robot)
     scen = scenario if isinstance(scenario, Scenario) else parse_scenario(scenario, spec_robot, quick=quick)
     text = controller if isinstance(controller, str) else controller.name
-    spec = EpisodeSpec(spec_robot.name, text, scen.text, seed, quick, terrain_info, timing, code or CodeIdentity())
+    spec = EpisodeSpec(spec_robot.ref or spec_robot.name, text, scen.text, seed, quick, terrain_info, timing,
+                       code or CodeIdentity())
     return _run(spec_robot, controller, scen, spec, render_mode, frames, frame_dt).as_dict()
 
 
@@ -163,7 +164,11 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
                 frames.append(env.render())
                 next_frame += frame_dt
             if terminated:
-                fell = True
+                if env.core.diverged[0]:  # not the controller's fall: the numbers after it mean nothing
+                    error = (f"SimulationDiverged: MuJoCo found a NaN, Inf or huge value in the state at "
+                             f"t={state.time:.3f} s")
+                else:
+                    fell = True
                 break
             if goal_x is not None and state.base_pos[0] >= goal_x:
                 reached = True
@@ -187,7 +192,7 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
     achieved = trace.achieved(ramp_end)
     sim_t = env.time
     return EpisodeRecord(
-        robot=robot.name, controller=spec.controller, scenario=scen.text, seed=spec.seed, controller_options=options,
+        robot=spec.robot, controller=spec.controller, scenario=scen.text, seed=spec.seed, controller_options=options,
         params=scen.params, quick=spec.quick, state_source=state.source, terrain_info=info,
         terrain_offered=spec.terrain_info, timing=spec.timing, code=spec.code.as_dict(),
         locobench_version=package_version(),

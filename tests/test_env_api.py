@@ -112,3 +112,35 @@ def test_domain_randomisation_of_payload_and_motor_strength():
         assert np.linalg.norm(slot.push_force) == pytest.approx(slot.total_mass * 0.5 / 0.01)  # the heavier robot
         n = env.config.observation.n_scan
         np.testing.assert_allclose(obs["critic"][-n - 2:-n], [added / spec.total_mass, slot.motor_strength], rtol=1e-6)
+
+
+def test_a_diverged_simulation_ends_the_episode_with_a_flag_and_no_nan(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the working directory
+    env = LocomotionEnv(robot="quadruped")
+    env.reset(seed=0)
+    obs, _, terminated, _, info = env.step(np.zeros(12))
+    assert not terminated and not info["diverged"]
+    env.unwrapped.core.slots[0].data.qvel[6] = 1e12  # MuJoCo finds a huge velocity and resets its data
+    obs, reward, terminated, _, info = env.step(np.zeros(12))
+    assert terminated and info["diverged"]
+    assert np.isfinite(obs).all() and np.isfinite(reward)
+    env.reset(seed=1)
+    _, _, terminated, _, info = env.step(np.zeros(12))
+    assert not terminated and not info["diverged"]  # a new episode starts clean
+
+
+def test_a_diverged_episode_is_an_error_in_its_record(tmp_path, monkeypatch):
+    from locobench.eval.runner import run_episode
+
+    monkeypatch.chdir(tmp_path)
+    advance = LocomotionEnv.advance
+
+    def blow_up(self, command, delay_s=0.0):
+        if self.physics_step > 100:
+            self.core.slots[0].data.qvel[:] = np.nan
+        return advance(self, command, delay_s)
+
+    monkeypatch.setattr(LocomotionEnv, "advance", blow_up)
+    r = run_episode("quadruped", "stand", "flat:vx=0,duration=2", seed=0)
+    assert r["error"].startswith("SimulationDiverged") and not r["fell"] and not r["success"]
+    assert r["failure"] == "error"

@@ -24,6 +24,10 @@ from locobench.eval.scenarios import parse_scenario
         ({"max_episode_s": 0.0}, "max_episode_s"),
         ({"motor_strength": -1.0}, "motor_strength"),
         ({"added_mass": [2.0, 1.0]}, "added_mass"),
+        ({"added_mass": -100.0}, r"added_mass -100.0 kg would leave the robot's torso 'trunk' \(5.20 kg\)"),
+        ({"added_mass": [-5.3, 1.0]}, "must stay above -5.20 kg"),
+        ({"added_mass": float("nan")}, "added_mass"),
+        ({"motor_strength": float("inf")}, "motor_strength"),
     ],
 )
 def test_bad_env_options_are_named(kwargs, needle):
@@ -98,3 +102,14 @@ def test_cli_rejects_bad_controller_options_before_running(tmp_path, capsys):
                  "--out", str(tmp_path)]) == 2
     assert "kp_scal" in capsys.readouterr().err
     assert not (tmp_path / "results.jsonl").exists()
+
+
+def test_a_policy_recorded_for_another_robot_is_refused_unless_asked_for(tmp_path):
+    from locobench.controllers.ppo import PolicyNetwork, save_policy, shipped_policy
+
+    with pytest.raises(ValueError, match="trained on robot 'quadruped', not 'biped'; pass ppo:other_robot=true"):
+        make_controller("ppo", "biped", policy=str(shipped_policy(load_robot("quadruped"))))
+    net = PolicyNetwork(45, 12, [8], "elu")
+    save_policy(tmp_path / "q.pt", net, {"robot": "quadruped", "control_dt": 0.02, "action_scale": 0.5})
+    controller = make_controller("ppo:other_robot=true", "biped", policy=str(tmp_path / "q.pt"))
+    assert controller.spec.name == "biped"

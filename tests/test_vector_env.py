@@ -68,3 +68,16 @@ def test_single_env_steps_its_control_dt():
         env.step(np.zeros(12))
     assert env.time == pytest.approx(0.07)
     assert env.data.time == pytest.approx(0.07)
+
+
+def test_a_diverged_env_of_a_batch_is_flagged_terminated_and_zeroed_alone(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the working directory
+    env = LocomotionVectorEnv(3, robot="quadruped")
+    env.reset(seed=0)
+    env.core.slots[1].data.qvel[6] = np.nan
+    obs, reward, terminated, _, info = env.step(np.zeros((3, 12)))
+    assert terminated.tolist() == [False, True, False]
+    assert info["diverged"].tolist() == [False, True, False] and info["_diverged"].tolist() == [False, True, False]
+    assert np.isfinite(obs).all() and np.isfinite(reward).all() and not obs[1].any() and obs[0].any()
+    _, _, terminated, _, info = env.step(np.zeros((3, 12)))  # env 1 was reset: it runs on
+    assert not terminated.any() and "diverged" not in info

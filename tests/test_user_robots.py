@@ -1,0 +1,109 @@
+"""Robots from outside the package: named by `package.module:factory` or an entry point, they work
+wherever a shipped robot's name does (the env, every CLI command, worker processes, plug-ins), and
+their code is part of each record's identity."""
+
+from __future__ import annotations
+
+import json
+import sys
+from importlib.metadata import EntryPoint
+
+import pytest
+from locobench.envs import robots
+from locobench.envs.robots import RobotSpec, load_robot, robot_factory_path, robot_names
+from locobench.eval.cli import main
+from locobench.eval.provenance import code_identity, module_closure
+
+# the shipped quadruped with other default gains: a robot whose spec lives in the user's code
+LIGHT_GO1 = '''
+from locobench.envs import load_robot
+
+KP = 30.0
+
+def light_go1():
+    return load_robot("quadruped").with_changes(name="light_go1", kp=(KP,) * 12)
+
+def not_a_robot():
+    return 42
+'''
+
+
+def _forget_user_modules() -> None:
+    """Each test writes its packages afresh in its own tmp_path: drop the last test's imports."""
+    for name in [m for m in sys.modules if m.split(".")[0] in ("userbots", "userctl")]:
+        del sys.modules[name]
+    robots._robot_by_text.cache_clear()
+    module_closure.cache_clear()
+
+
+@pytest.fixture
+def user_robot(plugin_package):
+    _forget_user_modules()
+    plugin_package("userbots", light=LIGHT_GO1)
+    yield "userbots.light:light_go1"
+    _forget_user_modules()
+
+
+def test_a_factory_path_loads_a_robot_that_remembers_its_path(user_robot):
+    spec = load_robot(user_robot)
+    assert isinstance(spec, RobotSpec) and spec.name == "light_go1" and spec.kp == (30.0,) * 12
+    assert spec.ref == user_robot
+    assert load_robot(user_robot) is spec  # one per process: its compiled model is shared
+    assert load_robot("quadruped").ref == "quadruped"
+    assert robot_factory_path(user_robot) == user_robot and robot_factory_path("quadruped") is None
+    assert spec.with_changes(kp=(31.0,) * 12).ref == ""  # a changed copy is not what the path loads
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("userbots.nowhere:light_go1", "cannot import robot module 'userbots.nowhere'"),
+    ("userbots.light:missing", "has no callable 'missing'"),
+    ("userbots.light:not_a_robot", "returned int, not a RobotSpec"),
+    ("go3", "unknown robot 'go3'"),
+])
+def test_a_bad_robot_string_is_an_error_naming_it(user_robot, text, needle):
+    with pytest.raises(ValueError, match=needle):
+        load_robot(text)
+
+
+def test_a_robot_registered_as_an_entry_point_is_known_by_name(user_robot, monkeypatch):
+    point = EntryPoint(name="light_go1", value=user_robot, group=robots.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(robots, "entry_points", lambda group: [point] if group == robots.ENTRY_POINT_GROUP else [])
+    assert "light_go1" in robot_names()
+    spec = load_robot("light_go1")
+    assert spec.kp == (30.0,) * 12 and spec.ref == "light_go1"
+    assert robot_factory_path("light_go1") == user_robot
+
+
+def test_the_cli_scores_a_user_robot_in_worker_processes_and_names_it_in_records(user_robot, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = ["eval", "--robot", user_robot, "--controller", "stand", "--scenario", "flat:vx=0,duration=1",
+            "push:dv=0.2,dir=90,vx=0", "--episodes", "2", "--workers", "2", "--out", str(out), "--no-progress"]
+    assert main(args) == 0
+    records = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert len(records) == 4
+    assert all(r["error"] is None and r["success"] and r["robot"] == user_robot for r in records)
+    assert main(args) == 0  # resumed: the same robot string and code answer the same episodes
+    assert len((out / "results.jsonl").read_text().splitlines()) == 4
+    capsys.readouterr()
+
+
+def test_a_plugin_controller_runs_on_a_user_robot_in_its_own_process(user_robot, plugin_package, tmp_path):
+    from locobench.eval.runner import run_episode
+
+    plugin_package("userctl", hold="""
+        from locobench.controllers.registry import make_controller
+
+        def hold(spec):
+            return make_controller("stand", spec)
+    """)
+    r = run_episode(user_robot, "userctl.hold:hold", "flat:vx=0,duration=1", seed=0)
+    assert r["error"] is None and r["success"] and r["act_in"] == "plugin"
+
+
+def test_a_user_robot_s_code_is_in_its_records_identity(user_robot, plugin_package, tmp_path):
+    before = code_identity(user_robot, "stand")
+    assert before.source != code_identity("quadruped", "stand").source
+    plugin_package("userbots", light=LIGHT_GO1.replace("KP = 30.0", "KP = 31.0"))
+    _forget_user_modules()
+    after = code_identity(user_robot, "stand")
+    assert after.source != before.source  # an edited spec is other code: its episodes run again
