@@ -102,7 +102,10 @@ BIPED = ControllerProfile(
     swing=SwingGains(kp=(1500.0, 1500.0, 1500.0), kd=(40.0, 40.0, 40.0)),
 )
 
-PROFILES: dict[str, ControllerProfile] = {"quadruped": QUADRUPED, "biped": BIPED}
+# The Go2 walks, turns and takes pushes on the Go1's tuning: the controllers read its mass,
+# inertia and legs from the spec (convex_mpc, nmpc and ilqg at 0.5 m/s and a 0.5 m/s sideways push
+# with no change, measured on Menagerie's model).
+PROFILES: dict[str, ControllerProfile] = {"quadruped": QUADRUPED, "biped": BIPED, "go2": QUADRUPED}
 
 
 def register_profile(robot: str, profile: ControllerProfile) -> None:

@@ -281,6 +281,27 @@ def quadruped_spec() -> RobotSpec:
     )
 
 
+def go2_spec() -> RobotSpec:
+    """The Unitree Go2 shipped in assets/go2.xml: the Go1's layout and gains on the Go2's masses,
+    inertias, ranges and motors (its knee has 28 % more torque and 22 % less speed than the Go1's)."""
+    legs = ("FL", "FR", "RL", "RR")
+    return RobotSpec(
+        name="go2",
+        mjcf=str(asset_path("go2.xml")),
+        torso_body="trunk",
+        joint_names=tuple(f"{leg}_{j}" for leg in legs for j in ("hip_abd", "hip_pitch", "knee")),
+        leg_names=legs,
+        foot_sites=tuple(f"{leg}_foot" for leg in legs),
+        foot_geoms=tuple(f"{leg}_foot" for leg in legs),
+        foot_type="point",
+        kp=(35.0,) * 12,
+        kd=(0.5,) * 12,
+        action_scale=0.5,
+        contact_ok_bodies=tuple(f"{leg}_calf" for leg in legs),
+        command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
+    )
+
+
 def biped_spec() -> RobotSpec:
     """The flat-footed 12-DoF biped shipped in assets/biped.xml."""
     legs = ("L", "R")
@@ -304,7 +325,7 @@ def biped_spec() -> RobotSpec:
     )
 
 
-ROBOTS = {"quadruped": quadruped_spec, "biped": biped_spec}
+ROBOTS = {"quadruped": quadruped_spec, "biped": biped_spec, "go2": go2_spec}
 # packages add robots by name here: [project.entry-points."locobench.robots"] my_robot = "pkg.module:factory"
 ENTRY_POINT_GROUP = "locobench.robots"
 # package.module:factory, or path/to/file.py:factory (a function returning a RobotSpec)

@@ -47,7 +47,7 @@ def _swapped_rear_legs():
                              contact_ok_bodies=tuple(f"{leg}_calf" for leg in legs))
 
 
-@pytest.mark.parametrize("robot", ["quadruped", "biped"])
+@pytest.mark.parametrize("robot", ["quadruped", "biped", "go2"])
 def test_the_shipped_robots_pass_with_facts_to_read(robot):
     found = check_robot(load_robot(robot))
     assert found.passed, found.errors

@@ -9,6 +9,12 @@ from locobench.envs.robots import load_robot
 # the CoM (roll, pitch, yaw), kg m^2 (REFERENCES.md)
 GO1_INERTIA = np.array([0.127, 0.394, 0.423])
 
+# Unitree Go2, MuJoCo Menagerie unitree_go2/go2.xml: masses (kg); per leg hip, thigh, calf
+GO2_TRUNK_MASS = 6.921
+GO2_LEG_MASSES = (0.678, 1.152, 0.241352)
+GO2_TORQUE = (23.7, 23.7, 45.43)  # N m (Menagerie's ctrlrange)
+GO2_SPEED = (30.1, 30.1, 15.7)  # rad/s (Unitree's Go2 joint velocity limits)
+
 # Unitree G1 rev 1.0 (MuJoCo Menagerie unitree_g1/g1.xml), legs in our chain order from the hip:
 # link masses (kg) of the first hip link, second hip link, thigh, shank, ankle link, foot
 G1_LEG_MASSES = (1.35, 1.52, 1.702, 1.932, 0.074, 0.608)
@@ -33,9 +39,27 @@ def test_quadruped_legs_carry_a_go1_share_of_the_mass():
     assert spec.total_mass == pytest.approx(12.74, rel=0.15)
 
 
-def test_quadruped_composite_inertia_is_the_go1s_within_20_percent():
+def test_quadruped_composite_inertia_is_the_go1s_within_15_percent():
     inertia = np.diag(load_robot("quadruped").composite_inertia_home)
-    assert within(inertia, GO1_INERTIA, 0.20), inertia
+    assert within(inertia, GO1_INERTIA, 0.15), inertia
+
+
+def test_go2_links_motors_and_ranges_are_menageries_go2():
+    spec = load_robot("go2")
+    m = spec.model
+    assert m.body_mass[spec.torso_id] == pytest.approx(GO2_TRUNK_MASS)
+    for leg in spec.leg_names:
+        masses = [m.body(f"{leg}_{link}").mass[0] for link in ("hip", "thigh", "calf")]
+        assert masses == pytest.approx(GO2_LEG_MASSES)
+    assert spec.total_mass == pytest.approx(GO2_TRUNK_MASS + 4 * sum(GO2_LEG_MASSES))
+    hips = [[x, y] for x in (0.1934, -0.1934) for y in (0.0465, -0.0465)]
+    assert spec.hip_pos[:, :2] == pytest.approx(np.array(hips))
+    assert spec.torque_limit == pytest.approx(GO2_TORQUE * 4)
+    assert spec.speed_limit == pytest.approx(GO2_SPEED * 4)
+    front, rear = spec.joint_range[1], spec.joint_range[7]
+    assert front == pytest.approx([-1.5708, 3.4907]) and rear == pytest.approx([-0.5236, 4.5379])
+    assert spec.joint_range[0] == pytest.approx([-1.0472, 1.0472])
+    assert spec.joint_range[2] == pytest.approx([-2.7227, -0.83776])
 
 
 def test_biped_masses_lengths_limits_and_sole_follow_the_g1():
