@@ -45,11 +45,11 @@ browser:
 test: install
 	$(BIN)/python -m pytest -q
 
-# the quick benchmark (one seed, coarse envelopes and ladders, every controller on both robots) and
+# the quick benchmark (one seed, coarse envelopes and ladders, every controller on the three robots) and
 # its report, runs/demo/report.html; a fresh run each time (eval itself resumes from results.jsonl)
 demo: install
 	rm -rf runs/demo
-	$(BIN)/locobench eval --preset quick --robot quadruped biped --controller all --workers 2 --out runs/demo
+	$(BIN)/locobench eval --preset quick --robot quadruped biped go2 --controller all --workers 2 --out runs/demo
 
 lint: install
 	$(BIN)/ruff check .

@@ -18,15 +18,18 @@ import numpy as np
 from locobench.controllers.options import check
 from locobench.controllers.srb import GRAVITY, rot_z
 
+DEFAULT_MAX_OFFSET = 0.3  # m: where no robot profile gives one (the Go1's)
+
 
 @dataclass(frozen=True)
 class FootstepConfig:
     feedback_gain: float | None = None  # s; None: capture point sqrt(z / g)
-    max_offset: float = 0.3  # m, foothold offset from the hip's touch-down position (xy), per axis
+    # m, foothold offset from the hip's touch-down position (xy), per axis; None: the robot profile's
+    max_offset: float | None = None
 
     def __post_init__(self) -> None:
         check("footstep", "feedback_gain", self.feedback_gain, 0.0, 2.0, optional=True)
-        check("footstep", "max_offset", self.max_offset, 0.0, 2.0)
+        check("footstep", "max_offset", self.max_offset, 0.0, 2.0, optional=True)
 
 
 def predicted_hip(hip_body: np.ndarray, base_pos: np.ndarray, yaw: float, v_des_world: np.ndarray,
@@ -44,7 +47,8 @@ def plan_foothold(hip_at_touchdown: np.ndarray, v_world: np.ndarray, v_des_world
     k = math.sqrt(height / GRAVITY) if cfg.feedback_gain is None else cfg.feedback_gain
     # per axis in floats (the same operations as on 2-vectors, at a fraction of numpy's per-call cost)
     (vx, vy), (dx, dy) = np.asarray(v_world[:2], float).tolist(), np.asarray(v_des_world[:2], float).tolist()
-    half_stance, lever, limit = 0.5 * t_stance, 0.5 * height / GRAVITY, cfg.max_offset
+    half_stance, lever = 0.5 * t_stance, 0.5 * height / GRAVITY
+    limit = DEFAULT_MAX_OFFSET if cfg.max_offset is None else cfg.max_offset
     ox = half_stance * vx + k * (vx - dx) + lever * (vy * yaw_rate_des)
     oy = half_stance * vy + k * (vy - dy) + lever * (-vx * yaw_rate_des)
     hx, hy = np.asarray(hip_at_touchdown[:2], float).tolist()

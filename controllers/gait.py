@@ -62,20 +62,34 @@ BIPED_GAITS = {
 }
 
 
-def gaits_for(n_legs: int) -> dict[str, Gait]:
-    if n_legs == 4:
-        return QUADRUPED_GAITS
-    if n_legs == 2:
-        return BIPED_GAITS
-    raise ValueError(f"no gaits defined for a robot with {n_legs} legs")
+# a robot's profile names its table (controllers/profiles.py)
+GAIT_TABLES: dict[str, dict[str, Gait]] = {"quadruped": QUADRUPED_GAITS, "biped": BIPED_GAITS}
+# where each leg of a table's offsets must be: (place, sign of the hip's x, sign of its y; 0: any),
+# in the base frame (x forward, y left). A robot listing its legs in another order runs another gait
+# (a trot listed FL, FR, RR, RL is a pace).
+LEG_PLACES: dict[str, tuple[tuple[str, int, int], ...]] = {
+    "quadruped": (("front-left", 1, 1), ("front-right", 1, -1), ("rear-left", -1, 1), ("rear-right", -1, -1)),
+    "biped": (("left", 0, 1), ("right", 0, -1)),
+}
 
 
-def make_gait(name: str, n_legs: int, period: float | None = None, duty: float | None = None) -> Gait:
-    """A named gait for a robot with n_legs, optionally with another period or duty."""
-    table = gaits_for(n_legs)
-    if name not in table:
-        raise ValueError(f"unknown gait {name!r} for a {n_legs}-legged robot; expected one of: {', '.join(table)}")
-    gait = table[name]
+def default_table(n_legs: int) -> str:
+    """The gait table whose patterns have one offset per leg of such a robot (a robot with no
+    profile of its own: its contact patterns must fit its legs)."""
+    legs = {name: len(table["stand"].offsets) for name, table in GAIT_TABLES.items()}
+    fits = [name for name, count in legs.items() if count == n_legs]
+    if not fits:
+        known = ", ".join(f"{name} ({count} legs)" for name, count in legs.items())
+        raise ValueError(f"no gait table fits a robot with {n_legs} legs (tables: {known})")
+    return fits[0]
+
+
+def make_gait(name: str, table: str, period: float | None = None, duty: float | None = None) -> Gait:
+    """A named gait of a gait table, optionally with another period or duty."""
+    gaits = GAIT_TABLES[table]
+    if name not in gaits:
+        raise ValueError(f"unknown gait {name!r} for the {table!r} gait table; expected one of: {', '.join(gaits)}")
+    gait = gaits[name]
     return Gait(gait.name, period or gait.period, gait.offsets, duty or gait.duty)
 
 

@@ -1,39 +1,62 @@
-"""Per-robot tuning of the stepping controllers, kept by robot name instead of by number of legs.
+"""Per-robot tuning of the stepping controllers, kept by robot instead of by number of legs.
 
-A profile holds what was found by measurement on one robot: its default gait and per-gait
-settings, swing-foot gains, the MPC state weights and which `lip_dcm` scheme suits it. A robot
-without a profile gets a clear error, never another robot's tuning in silence: pass
-`profile="quadruped"` to a controller to reuse one on purpose (a heavier copy of the Go1, say), or
-`register_profile()` a new one.
+A profile holds what was found by measurement on one robot: its gait table and default gait,
+per-gait settings, swing-foot gains, the MPC state weights, which `lip_dcm` scheme suits it, and
+the size-dependent defaults of the stepping stack (swing height, quick-step speed, foothold
+limit, late-foot reach). A robot's module gives its own (`control()` in locobench.robots); a robot
+without one gets the Go1's tuning scaled to its size (`scaled_profile`), never another robot's in
+silence. Pass `profile="quadruped"` to a controller to reuse a robot's tuning on purpose, or
+`register_profile()` one in a running process.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from locobench.controllers.gait import GAIT_TABLES, default_table
 from locobench.controllers.leg_control import SwingGains
-from locobench.controllers.options import check_each
-from locobench.envs.robots import RobotSpec
+from locobench.controllers.options import check, check_each
+from locobench.envs.robots import RobotSpec, load_robot, own_or_scaled, size_scale
 
 # what a gait's entry may set; each is overridden by the controller's own option where given
 GAIT_KEYS = ("period", "duty", "stance_width", "feedback_gain", "period_per_speed", "velocity_ki",
              "quick_steps_above", "swing_height")
 LIP_SCHEMES = ("dcm", "lip_zmp")
+# the Go1's, what a robot without a profile starts from (scaled to its size)
+REFERENCE_LEG_MASS_KG = 1.885  # hip 0.68, thigh 1.009, calf 0.196
+REFERENCE_SWING = SwingGains(kp=(700.0, 700.0, 400.0), kd=(10.0, 10.0, 15.0))
+REFERENCE_WEIGHTS = {"convex_mpc": (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
+                     "nmpc": (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
+                     "ilqg": (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1)}
 
 
 @dataclass(frozen=True)
 class ControllerProfile:
     """The tuning the stepping controllers take for one robot."""
 
+    gait_table: str  # controllers/gait.py GAIT_TABLES: the contact patterns for this robot's legs
     default_gait: str
     gaits: Mapping[str, Mapping[str, float]]  # gait name -> GAIT_KEYS settings differing from the gait table
     # per planner: roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz (the MPC tracking weights)
     state_weights: Mapping[str, tuple[float, ...]]
     lip_scheme: str  # what `lip_dcm` is on this robot: "dcm" (biped walker) or "lip_zmp" (two-stage)
     swing: SwingGains = field(default_factory=SwingGains)
+    swing_height: float = 0.08  # m above the higher end of the swing, for gaits that set none
+    quick_steps_above: float = 0.5  # m/s, for gaits that set none (SteppingConfig.quick_steps_above)
+    foothold_limit: float = 0.3  # m, foothold offset from the hip's touch-down position, per axis
+    late_reach: float = 0.02  # m: a foot late for its touch-down keeps reaching this far below itself
 
     def __post_init__(self) -> None:
+        if self.gait_table not in GAIT_TABLES:
+            raise ValueError(f"profile: unknown gait_table {self.gait_table!r}; expected one of: "
+                             f"{', '.join(GAIT_TABLES)}")
+        table = GAIT_TABLES[self.gait_table]
+        for gait in (self.default_gait, *self.gaits):
+            if gait not in table:
+                raise ValueError(f"profile: gait {gait!r} is not in the {self.gait_table!r} table "
+                                 f"({', '.join(table)})")
         for gait, settings in self.gaits.items():
             unknown = sorted(set(settings) - set(GAIT_KEYS))
             if unknown:
@@ -43,6 +66,10 @@ class ControllerProfile:
             check_each("profile", f"state_weights[{planner!r}]", weights, 12, 0.0)
         if self.lip_scheme not in LIP_SCHEMES:
             raise ValueError(f"profile: lip_scheme must be one of {LIP_SCHEMES}, got {self.lip_scheme!r}")
+        check("profile", "swing_height", self.swing_height, 0.0, 0.5)
+        check("profile", "quick_steps_above", self.quick_steps_above, 0.0)
+        check("profile", "foothold_limit", self.foothold_limit, 0.0, 2.0)
+        check("profile", "late_reach", self.late_reach, 0.0, 0.2)
 
     def gait_settings(self, gait: str) -> Mapping[str, float]:
         return self.gaits.get(gait, {})
@@ -55,73 +82,53 @@ class ControllerProfile:
         return self.state_weights[planner]
 
 
-# The Go1-class quadruped. Per-gait settings (found on it; options override them): pacing on one
-# side needs quick steps with the feet under the body, bounding no flight phase; the footsteps use
-# MIT's 0.03 s velocity feedback (the capture-point gain, ~0.17 s here, made the trot sway: vel RMSE
-# 0.10 -> 0.07 m/s at 0.5 m/s). Trot above 0.5 m/s: quicker steps (0.5 s cycle up to 0.5 m/s,
-# 0.35 s at 1 m/s) and integral action on velocity (1 m/s: vel RMSE 0.156 -> 0.09 m/s); below, the
-# 0.5 s cycle and the integral clamped to a quarter of the command (SteppingConfig
-# .slow_integral_fraction; without it nmpc walked 0.45 m/s at 0.5, with the full clamp the stairs
-# climb at 0.4 m/s lost its balance). Every gait has that integral action: without it the bound,
-# the pronk and the walk trailed 0.5 m/s by 11 %, 11 % and 3 % (1 m/s: 10 % for the walk). MPC
-# weights: the Mini Cheetah's, with vx, vy 0.2 -> 0.5 and r 4e-5 -> 1e-5 (measured mean speed at
-# 1 m/s 0.83 -> 0.89 m/s; r weights the deviation from the shared weight).
-# NMPC: roll and pitch 0.25 -> 1. With 0.25 its (converged, SQP too) plan let the pitch grow to
-# 0.35 rad while accelerating to 1 m/s and it fell at 0.9 s; at 1: vel RMSE 0.060 at 1 m/s, 0.072
-# at 0.5 m/s (0.053 with 0.25), seed 0, 6 s. ilqg plans the same problem in other coordinates and
-# shares NMPC's weights (not tuned apart: every Done-when case held with them).
-QUADRUPED = ControllerProfile(
-    default_gait="trot",
-    gaits={
-        "trot": {"feedback_gain": 0.03, "period_per_speed": 0.3, "velocity_ki": 1.0},
-        "walk": {"feedback_gain": 0.03, "velocity_ki": 1.0},
-        "pace": {"period": 0.3, "stance_width": 0.3, "feedback_gain": 0.03, "velocity_ki": 1.0},
-        "bound": {"period": 0.3, "duty": 0.5, "feedback_gain": 0.03, "velocity_ki": 1.0},
-        # 0.4 duty (flights of 0.24 s) fell
-        "pronk": {"period": 0.3, "duty": 0.6, "feedback_gain": 0.03, "velocity_ki": 1.0},
-    },
-    state_weights={"convex_mpc": (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
-                   **dict.fromkeys(("nmpc", "ilqg"), (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1))},
-    lip_scheme="lip_zmp",
-)
+def scaled_profile(spec: RobotSpec) -> ControllerProfile:
+    """The Go1's tuning for a robot without a profile, scaled to it: swing gains by its leg mass
+    over the Go1's (the same swing accelerations), swing height, foothold limit and reach by its
+    leg length, gait periods and the quick-step speed by the square root of that (equal Froude
+    numbers); the gait table its legs fit, and the LIP scheme its feet allow."""
+    s, m = size_scale(spec), spec.leg_mass / REFERENCE_LEG_MASS_KG
+    table = default_table(spec.n_legs)
+    gaits = {name: {"period": gait.period * math.sqrt(s)} for name, gait in GAIT_TABLES[table].items()
+             if name != "stand"}
+    return ControllerProfile(
+        gait_table=table,
+        default_gait=next(iter(gaits)),
+        gaits=gaits,
+        state_weights=REFERENCE_WEIGHTS,
+        lip_scheme="dcm" if spec.foot_type == "flat" else "lip_zmp",
+        swing=SwingGains(kp=tuple(k * m for k in REFERENCE_SWING.kp), kd=tuple(k * m for k in REFERENCE_SWING.kd),
+                         kp_rot=REFERENCE_SWING.kp_rot * m, kd_rot=REFERENCE_SWING.kd_rot * m),
+        swing_height=min(0.08 * s, 0.5),
+        quick_steps_above=0.5 * math.sqrt(s),
+        foothold_limit=min(0.3 * s, 2.0),
+        late_reach=min(0.02 * s, 0.2),
+    )
 
-# The G1-class biped. Walk: 0.6 s cycles and velocity integral action at every speed (0.3 m/s: vel
-# RMSE 0.116 -> 0.089 m/s over 30 s, and the 0.3 m/s sideways push is survived). With its 0.3 m
-# shank, 8 cm swings put the hip roll and knee on their speed limits 5 % of the time and the vx 0.3
-# RMSE at 0.126; 5 cm swings: 0.087 and 0 % (measured). Swing gains: the heavier legs (7.2 kg
-# each) lagged their swing at 400 N/m and reached planned touch-down 2-4 cm in the air; at
-# 1500 N/m, 40 N s/m they land on time. MPC roll weight: it rolled 0.3 rad stepping out of a
-# 0.3 m/s sideways push with 0.25 and fell; at 1 it passes that push, 0.35 m/s and the walking
-# cases (2 and 4 fail some, measured).
-BIPED = ControllerProfile(
-    default_gait="walk",
-    gaits={"walk": {"period": 0.6, "velocity_ki": 0.5, "quick_steps_above": 0.0, "swing_height": 0.05}},
-    state_weights={planner: (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1)
-                   for planner in ("convex_mpc", "nmpc", "ilqg")},
-    lip_scheme="dcm",
-    swing=SwingGains(kp=(1500.0, 1500.0, 1500.0), kd=(40.0, 40.0, 40.0)),
-)
 
-# The Go2 walks, turns and takes pushes on the Go1's tuning: the controllers read its mass,
-# inertia and legs from the spec (convex_mpc, nmpc and ilqg at 0.5 m/s and a 0.5 m/s sideways push
-# with no change, measured on Menagerie's model).
-PROFILES: dict[str, ControllerProfile] = {"quadruped": QUADRUPED, "biped": BIPED, "go2": QUADRUPED}
+_REGISTERED: dict[str, ControllerProfile] = {}
 
 
 def register_profile(robot: str, profile: ControllerProfile) -> None:
-    """Tuning for the robot whose RobotSpec is named `robot` (replacing any before it)."""
+    """Tuning for the robot whose RobotSpec is named `robot`, in this process (replacing its own).
+    A robot used by worker processes should give it in its module instead (`control()`)."""
     if not isinstance(profile, ControllerProfile):
         raise TypeError(f"register_profile: need a ControllerProfile, got {type(profile).__name__}")
-    PROFILES[robot] = profile
+    _REGISTERED[robot] = profile
 
 
 def profile_for(spec: RobotSpec, profile: str | ControllerProfile | None = None) -> ControllerProfile:
-    """The profile named (or given), else the one registered under the spec's name."""
+    """The profile given, or that of the robot named `profile` (reuse on purpose), else the robot's
+    own: registered in this process, its module's `control()`, or the Go1's scaled to it."""
     if isinstance(profile, ControllerProfile):
         return profile
-    name = spec.name if profile is None else profile
-    if not isinstance(name, str) or name not in PROFILES:
-        given = f"profile {profile!r}" if profile is not None else f"robot {spec.name!r}"
-        raise ValueError(f"no controller profile for {given}; known: {', '.join(PROFILES)}. Reuse one with "
-                         f"profile=NAME (e.g. convex_mpc:profile=quadruped) or register_profile(name, ...)")
-    return PROFILES[name]
+    if profile is not None:
+        if not isinstance(profile, str):
+            raise ValueError(f"profile must be a robot name or a ControllerProfile, got {profile!r}")
+        try:
+            return profile_for(load_robot(profile))
+        except ValueError as exc:
+            raise ValueError(f"no controller profile {profile!r}: {exc}") from exc
+    if spec.name in _REGISTERED:
+        return _REGISTERED[spec.name]
+    return own_or_scaled(spec, "control", ControllerProfile, scaled_profile)

@@ -225,7 +225,8 @@ class SteppingStack:
         def pick(value: float | None, key: str, default: float | None) -> float | None:
             return value if value is not None else tuned.get(key, default)
 
-        self.gait = make_gait(name, spec.n_legs, period=pick(cfg.gait_period, "period", None),
+        profile = self.profile
+        self.gait = make_gait(name, profile.gait_table, period=pick(cfg.gait_period, "period", None),
                               duty=pick(cfg.gait_duty, "duty", None))
         self._stance_width = pick(cfg.stance_width, "stance_width", 1.0)
         # each foot's nominal place relative to the base (xy, base frame): the hip plus its offset
@@ -233,10 +234,11 @@ class SteppingStack:
                           for i in range(spec.n_legs)]
         self._velocity_ki = pick(cfg.velocity_ki, "velocity_ki", 0.0)
         self._period_per_speed = pick(cfg.period_per_speed, "period_per_speed", 0.0)
-        self._quick_above = pick(cfg.quick_steps_above, "quick_steps_above", 0.5)
-        self._swing_height = pick(cfg.swing_height, "swing_height", 0.08)
+        self._quick_above = pick(cfg.quick_steps_above, "quick_steps_above", profile.quick_steps_above)
+        self._swing_height = pick(cfg.swing_height, "swing_height", profile.swing_height)
         gain = pick(cfg.footstep.feedback_gain, "feedback_gain", None)
-        self._footstep = replace(cfg.footstep, feedback_gain=gain)
+        limit = profile.foothold_limit if cfg.footstep.max_offset is None else cfg.footstep.max_offset
+        self._footstep = replace(cfg.footstep, feedback_gain=gain, max_offset=limit)
 
     # ---- Controller protocol ------------------------------------------------------------------
     def reset(self, spec: RobotSpec, state: RobotState) -> None:
@@ -244,7 +246,7 @@ class SteppingStack:
             raise ValueError(f"{self.name} was built for {self.spec.name!r}, reset with {spec.name!r}")
         self.kin = LegKinematics(self.spec)
         # start from a short all-feet-down phase, then the gait (lifting feet at t = 0 tips the robot)
-        stand = make_gait("stand", self.spec.n_legs, period=self.config.start_stand_s)
+        stand = make_gait("stand", self.profile.gait_table, period=self.config.start_stand_s)
         self.scheduler = GaitScheduler(stand, t0=state.time)
         self.scheduler.switch(self.gait)
         self._tick = 0
@@ -505,7 +507,7 @@ class SteppingStack:
                 ramp = 1.0 if cfg.touchdown_ramp_s <= 0 else min(1.0, since / cfg.touchdown_ramp_s)
                 tau[joints] = self.kin.stance_torque(i, ramp * forces[i])
             elif stance[i]:  # late: keep reaching down over the foothold, slowly
-                p = np.array([footholds[i, 0], footholds[i, 1], state.foot_pos[i, 2] - 0.02])
+                p = np.array([footholds[i, 0], footholds[i, 1], state.foot_pos[i, 2] - self.profile.late_reach])
                 tau[joints] = self.kin.swing_torque(i, state, p, np.array([0.0, 0.0, -cfg.reach_speed]), self._swing)
             else:
                 t = progress[i] * g.swing_s

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 from functools import cache, cached_property
 from importlib.metadata import entry_points
 from pathlib import Path
+from typing import Any, TypeVar
 
 import mujoco
 import numpy as np
-from locobench.assets import asset_path
 from locobench.envs.motors import MotorEnvelope, check_motor, rated_speed
 
 
@@ -233,6 +233,26 @@ class RobotSpec:
         return (d.site_xpos[self.foot_site_ids] - pos) @ rot
 
     @cached_property
+    def leg_length(self) -> float:
+        """Mean distance from each leg's first joint to its foot site with every joint at zero (the
+        leg straight, in both shipped robots), m."""
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = self.model.qpos0
+        mujoco.mj_forward(self.model, d)
+        first = self.joint_ids[[s.start for s in self.leg_joint_slices]]
+        return float(np.mean(np.linalg.norm(d.site_xpos[self.foot_site_ids] - d.xanchor[first], axis=1)))
+
+    @cached_property
+    def leg_mass(self) -> float:
+        """Mean mass of a leg (every body below its first joint), kg."""
+        m = self.model
+        masses = []
+        for legs in self.leg_joint_slices:
+            root = int(m.jnt_bodyid[self.joint_ids[legs.start]])
+            masses.append(sum(float(m.body_mass[b]) for b in range(m.nbody) if in_subtree(m, b, root)))
+        return float(np.mean(masses))
+
+    @cached_property
     def torque_limit(self) -> np.ndarray:
         return self.model.actuator_forcerange[self.actuator_idx, 1].copy()
 
@@ -261,71 +281,21 @@ class RobotSpec:
         return self.model.geom_size[self.foot_geom_ids].copy()
 
 
-def quadruped_spec() -> RobotSpec:
-    """The Go1-class quadruped shipped in assets/quadruped.xml (Playground Go1 PD gains)."""
-    legs = ("FL", "FR", "RL", "RR")
-    return RobotSpec(
-        name="quadruped",
-        mjcf=str(asset_path("quadruped.xml")),
-        torso_body="trunk",
-        joint_names=tuple(f"{leg}_{j}" for leg in legs for j in ("hip_abd", "hip_pitch", "knee")),
-        leg_names=legs,
-        foot_sites=tuple(f"{leg}_foot" for leg in legs),
-        foot_geoms=tuple(f"{leg}_foot" for leg in legs),
-        foot_type="point",
-        kp=(35.0,) * 12,
-        kd=(0.5,) * 12,
-        action_scale=0.5,
-        contact_ok_bodies=tuple(f"{leg}_calf" for leg in legs),
-        command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
-    )
+# the shipped robots: name -> the factory in its module (locobench.robots), imported when first loaded
+ROBOTS: dict[str, str] = {name: f"locobench.robots.{name}:spec" for name in ("quadruped", "biped", "go2")}
+# the Go1's straight leg, hip abduction axis to foot site (0.21 m thigh and calf, 0.08 m hip offset):
+# what size-scaled defaults are scaled from (RobotSpec.leg_length)
+REFERENCE_LEG_M = 0.4276
+def in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
+    """Whether `body` is `root` or one of its descendants."""
+    while body > 0:
+        if body == root:
+            return True
+        body = int(model.body_parentid[body])
+    return False
 
 
-def go2_spec() -> RobotSpec:
-    """The Unitree Go2 shipped in assets/go2.xml: the Go1's layout and gains on the Go2's masses,
-    inertias, ranges and motors (its knee has 28 % more torque and 22 % less speed than the Go1's)."""
-    legs = ("FL", "FR", "RL", "RR")
-    return RobotSpec(
-        name="go2",
-        mjcf=str(asset_path("go2.xml")),
-        torso_body="trunk",
-        joint_names=tuple(f"{leg}_{j}" for leg in legs for j in ("hip_abd", "hip_pitch", "knee")),
-        leg_names=legs,
-        foot_sites=tuple(f"{leg}_foot" for leg in legs),
-        foot_geoms=tuple(f"{leg}_foot" for leg in legs),
-        foot_type="point",
-        kp=(35.0,) * 12,
-        kd=(0.5,) * 12,
-        action_scale=0.5,
-        contact_ok_bodies=tuple(f"{leg}_calf" for leg in legs),
-        command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
-    )
-
-
-def biped_spec() -> RobotSpec:
-    """The flat-footed 12-DoF biped shipped in assets/biped.xml."""
-    legs = ("L", "R")
-    joints = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
-    return RobotSpec(
-        name="biped",
-        mjcf=str(asset_path("biped.xml")),
-        torso_body="pelvis",
-        joint_names=tuple(f"{leg}_{j}" for leg in legs for j in joints),
-        leg_names=legs,
-        foot_sites=tuple(f"{leg}_foot" for leg in legs),
-        foot_geoms=tuple(f"{leg}_foot" for leg in legs),
-        foot_type="flat",
-        kp=(100.0, 100.0, 100.0, 150.0, 40.0, 40.0) * 2,
-        kd=(2.0, 2.0, 2.0, 4.0, 2.0, 2.0) * 2,
-        # actions are clipped to [-1, 1]: with 0.25 rad the knee could not bend enough to lift a
-        # foot and PPO learnt to shuffle in place (feet_clearance ~0, measured)
-        action_scale=0.5,
-        command_ranges=((-0.5, 0.8), (-0.3, 0.3), (-0.8, 0.8)),
-        command_limits=((-1.0, 2.0), (-0.5, 0.5), (-1.5, 1.5)),
-    )
-
-
-ROBOTS = {"quadruped": quadruped_spec, "biped": biped_spec, "go2": go2_spec}
+T = TypeVar("T")
 # packages add robots by name here: [project.entry-points."locobench.robots"] my_robot = "pkg.module:factory"
 ENTRY_POINT_GROUP = "locobench.robots"
 # package.module:factory, or path/to/file.py:factory (a function returning a RobotSpec)
@@ -355,11 +325,11 @@ def load_robot(robot: str | RobotSpec) -> RobotSpec:
 
 
 def robot_factory_path(robot: str) -> str | None:
-    """The `module:factory` (or `file.py:factory`) a robot string is built by, for a robot defined
-    outside the package (a path, or a name registered as an entry point); None for a shipped robot."""
+    """The `module:factory` (or `file.py:factory`) a robot string is built by: a shipped robot's
+    module, a registered entry point's, or the path itself; None for a string that names no robot."""
     text = robot.strip()
     if text in ROBOTS:
-        return None
+        return ROBOTS[text]
     registered = [ep.value for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == text]
     if registered:
         return registered[0]
@@ -370,7 +340,7 @@ def robot_factory_path(robot: str) -> str | None:
 def _robot_by_text(text: str) -> RobotSpec:
     """One spec per robot string per process, so its compiled model and properties are shared."""
     if text in ROBOTS:
-        return _checked(ROBOTS[text](), text)
+        return _checked(_call_factory(ROBOTS[text], lambda: _import_attr(ROBOTS[text])), text)
     registered = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == text]
     if registered:
         return _checked(_call_factory(registered[0].value, registered[0].load), text)
@@ -437,3 +407,33 @@ def _checked(spec: RobotSpec, text: str) -> RobotSpec:
     spec = spec if spec.ref == text else dataclasses.replace(spec, ref=text)
     spec.model  # noqa: B018 - compiles and validates
     return spec
+
+
+def robot_part(spec: RobotSpec, part: str) -> Any | None:
+    """What the robot's own module says of `part` ("control", "training", "benchmark"): its function
+    of that name, called once per process; None where the module has none, or the spec was built in
+    place (the layer then scales a default from the spec)."""
+    factory = robot_factory_path(spec.ref) if spec.ref else None
+    return None if factory is None else _part_of(factory, part)
+
+
+def own_or_scaled(spec: RobotSpec, part: str, kind: type[T], scaled: Callable[[RobotSpec], T]) -> T:
+    """The robot module's `part` (checked to be a `kind`), else `scaled(spec)`."""
+    own = robot_part(spec, part)
+    if own is None:
+        return scaled(spec)
+    if not isinstance(own, kind):
+        raise ValueError(f"robot {spec.name!r}: {part}() returned {type(own).__name__}, not a {kind.__name__}")
+    return own
+
+
+@cache
+def _part_of(factory: str, part: str) -> Any | None:
+    module = sys.modules[_import_attr(factory).__module__] if ":" in factory else None
+    make = getattr(module, part, None)
+    return make() if callable(make) else None
+
+
+def size_scale(spec: RobotSpec) -> float:
+    """The robot's straight leg over the Go1's: the factor size-dependent defaults are scaled by."""
+    return spec.leg_length / REFERENCE_LEG_M

@@ -13,6 +13,9 @@ from pathlib import Path
 DEMO_SCENARIOS = ["flat:vx=0", "flat:vx=0.5", "push:dv=0.5,dir=90", "terrain:type=rough,amp=0.02"]
 
 
+DEFAULT_ROBOTS = ("quadruped", "biped")
+
+
 @dataclass(frozen=True)
 class Preset:
     """What `--preset` runs; every flag it sets is fixed (giving one of them too is an error)."""
@@ -25,6 +28,7 @@ class Preset:
     realtime: tuple[tuple[str, tuple[str, ...]], ...] = ()  # controller -> scenarios also run with realtime timing
     max_seeds: int = 0  # refinement: seeds per level where a threshold is uncertain (0: none)
     budget: int | None = None  # episodes in all
+    robots: tuple[str, ...] = DEFAULT_ROBOTS  # where --robot is not given
 
     def scenarios_of(self, controller: str, info: str, offers: list[str]) -> list[str]:
         """The scenarios one row runs: blind rows only the terrain ones where the controller also runs
@@ -39,7 +43,7 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     "quick": Preset(("flat:vx=0,duration=5", "speed_sweep:res=0.5,yaw_res=1,duration=5",
                      "push_sweep:res=0.5,max=2,dirs=4", "terrain_ladder:type=stairs_up,search=bisect",
-                     "terrain_ladder:type=rough,search=bisect"), episodes=1),
+                     "terrain_ladder:type=rough,search=bisect"), episodes=1, robots=("quadruped", "biped", "go2")),
     # stand is the baseline that proves the model sound: it fails every walking case by design, so it
     # runs standing only; nmpc and ilqg, the two that solve online, also run with realtime timing
     "full": Preset(("flat:vx=0", "speed_sweep", "push_sweep", "terrain_ladder", "mismatch"), episodes=5,
@@ -92,10 +96,11 @@ def _eval(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file; give a directory for results.jsonl and the summaries")
-    specs = {r: load_robot(r) for r in args.robot}
+    robots = list(args.robot or preset.robots)
+    specs = {r: load_robot(r) for r in robots}
     everything = args.controller == ["all"]
     parts = []  # (robot, controller, terrain offered, timing) and what it runs; fail fast on a bad name or option
-    for r in args.robot:
+    for r in robots:
         for c in list(CONTROLLERS) if everything else args.controller:
             try:
                 controller = make_controller(c, r)
@@ -347,8 +352,8 @@ SMOKE_EPISODES = (("stand", "flat:vx=0,duration=3"), ("convex_mpc", "flat:vx=0.3
 
 def _robot_check(args: argparse.Namespace) -> int:
     """Static checks of a robot, then short episodes of `stand` and `convex_mpc`; exit 1 on any error."""
-    from locobench.envs.robot_check import check_robot
     from locobench.envs.robots import load_robot
+    from locobench.eval.robot_check import check_robot
     from locobench.eval.runner import run_episode
 
     try:
@@ -406,7 +411,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     e = sub.add_parser("eval", help="score controllers on scenarios; writes results.jsonl, summary.csv, summary.md")
-    e.add_argument("--robot", nargs="+", default=["quadruped", "biped"])
+    e.add_argument("--robot", nargs="+", help="names, package.module:factory or path/to/file.py:factory (default: "
+                   "the preset's robots, else quadruped biped)")
     e.add_argument("--controller", nargs="+", default=["all"],
                    help="names with options (convex_mpc:gait=bound), package.module:Factory[:key=value], or all")
     e.add_argument("--scenario", nargs="+", default=None,

@@ -24,6 +24,7 @@ import numpy as np
 from locobench.controllers.registry import parse_spec_string
 from locobench.envs.robots import RobotSpec
 from locobench.envs.terrain import TERRAIN_KEYS, TERRAIN_LADDERS, TERRAIN_TYPES
+from locobench.eval.robot_benchmark import benchmark_of
 from locobench.eval.scenarios import MISMATCH_KEYS, terrain_ladder
 
 PASS_FRACTION = 0.8
@@ -192,7 +193,7 @@ def _mismatch(text: str, p: dict[str, Any], spec: RobotSpec, quick: bool) -> lis
     for k in kinds:
         if k not in MISMATCH_LEVELS:
             raise ValueError(f"{text!r}: unknown mismatch kind {k!r}; expected one of: {', '.join(MISMATCH_LEVELS)}")
-    vx = p["vx"] if p["vx"] is not None else (0.3 if spec.n_legs == 2 else 0.5)
+    vx = p["vx"] if p["vx"] is not None else benchmark_of(spec).mismatch_vx
     duration = 5.0 if quick else p["duration"]
     out = []
     for k in kinds:

@@ -1,8 +1,9 @@
 """Benchmark scenarios: a string like "push:dv=0.5,dir=90" -> env settings, when the episode ends,
 and the success rule, which each scenario owns (`Scenario.failure`).
 
-Defaults that depend on the robot (walking speed, stair tread) are chosen by its number of legs,
-so a new RobotSpec gets the quadruped's or the biped's benchmark.
+Defaults that depend on the robot (its gait cycle, walking speeds, stair tread, the terrain sizes
+it may meet) are its RobotBenchmark (eval/robot_benchmark.py): its module's, or the Go1's scaled to
+its size.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from locobench.envs.robots import RobotSpec
 from locobench.envs.tasks import CommandConfig, Push, PushConfig
 from locobench.envs.terrain import TERRAIN_KEYS, TERRAIN_LADDERS, TERRAIN_TYPES, TerrainConfig, generate_terrain
 from locobench.eval.metrics import EpisodeTrace, TrackingRule
+from locobench.eval.robot_benchmark import benchmark_of
 
 # The version of what a scenario string means (its episode distribution and success rule). It is part
 # of every record and of the resume key: after a change that moves results, bump it, and a results
@@ -35,14 +37,7 @@ FLAT_RAMP_S = 0.5  # commands ramp up from standing, so a 1 m/s step is not an i
 # up to FRICTION_JITTER (relative) where the scenario does not fix it.
 INIT_JOINT_NOISE_RAD = 0.02
 FRICTION_JITTER = 0.1
-GAIT_CYCLE_S = {4: 0.5, 2: 0.6}  # s: the quadruped's trot and the biped's two steps, as the controllers walk
 TRACKING = TrackingRule()
-
-# Terrain ladders that differ by robot class: a G1-class biped's first stair is 1 cm (nobody climbed
-# the shared ladder's 3 cm first step, so it ranked nothing).
-_BIPED_STAIRS = (0.01, 0.02, 0.03, 0.05, 0.08, 0.10, 0.12, 0.15)
-ROBOT_LADDERS: dict[int, dict[str, tuple[float, ...]]] = {2: {"stairs_up": _BIPED_STAIRS,
-                                                              "stairs_down": _BIPED_STAIRS}}
 
 
 def push_stratum(seed: int) -> int:
@@ -55,31 +50,15 @@ def push_stratum(seed: int) -> int:
 
 def terrain_ladder(ttype: str, spec: RobotSpec) -> tuple[float, ...]:
     """The sizes of a terrain type's ladder for this robot, easiest first."""
-    return tuple(float(v) for v in ROBOT_LADDERS.get(spec.n_legs, {}).get(ttype, TERRAIN_LADDERS[ttype]))
+    return tuple(float(v) for v in benchmark_of(spec).ladders.get(ttype, TERRAIN_LADDERS[ttype]))
 
 
 MAX_DURATION_S = 3600.0
 MAX_PUSH_DV = 5.0  # m/s: beyond it a push launches the robot rather than testing its balance
 MAX_PUSH_DURATION_S = 1.0  # a push, not a steady wind
-# Terrain sizes a robot of the class could meet, per size key: (lowest, whether the lowest itself is
-# excluded, highest for the quadruped, highest for the biped). A Go1-class robot's legs are ~0.42 m
-# and a G1-class biped's ~0.8 m: stairs or a hidden step beyond ~60 % (quadruped) or ~40 % (biped) of
-# the leg are a climb, not a step; rough ground beyond 0.15 m is rubble; a gap beyond about a body
-# length cannot be stepped over (gaps, and the gaps between stepping stones).
-TERRAIN_SIZE_LIMITS: dict[str, tuple[float, bool, float, float]] = {
-    "deg": (0.0, True, 45.0, 45.0),
-    "rise": (0.0, True, 0.25, 0.30),
-    "amp": (0.0, True, 0.15, 0.15),
-    "height": (0.0, True, 0.25, 0.30),
-    "width": (0.0, True, 0.8, 1.0),
-    "gap": (0.0, True, 0.8, 1.0),
-    "mu": (0.0, True, 2.0, 2.0),
-}
+# The smallest terrain size per size key is zero, itself excluded; the largest a robot of the class
+# could meet is its RobotBenchmark.terrain_highs.
 TERRAIN_UNITS = {"deg": "deg", "rise": "m", "amp": "m", "height": "m", "width": "m", "gap": "m", "mu": ""}
-
-
-def _is_biped(spec: RobotSpec) -> bool:
-    return spec.n_legs == 2
 
 
 def _in_range(scenario: str, key: str, value: float, low: float, high: float, what: str, unit: str = "",
@@ -258,7 +237,7 @@ def _mismatch(p: dict[str, Any], spec: RobotSpec) -> dict[str, Any]:
 
 
 def _push(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
-    defaults = {"dv": None, "dir": 0.0, "vx": 0.2 if _is_biped(spec) else 0.3, "t": 2.0, "dur": 0.1, "vary": 1.0}
+    defaults = {"dv": None, "dir": 0.0, "vx": benchmark_of(spec).push_vx, "t": 2.0, "dur": 0.1, "vary": 1.0}
     p = _fill("push", p, defaults, required=("dv",))
     _in_range("push", "dv", p["dv"], 0.0, MAX_PUSH_DV, "the allowed velocity change", "m/s")
     _check_command("push", p, spec, ("vx",))
@@ -281,17 +260,16 @@ def _terrain(p: dict[str, Any], spec: RobotSpec, quick: bool) -> Scenario:
         valid = [t for t in TERRAIN_TYPES if t != "flat"]
         raise ValueError(f"terrain scenario: unknown terrain type {ttype!r}; expected one of: {', '.join(valid)}")
     key = TERRAIN_KEYS[ttype]
-    defaults = {"type": ttype, key: None, "level": None, "vx": 0.25 if _is_biped(spec) else 0.4, "vary": 1.0}
+    settings = benchmark_of(spec)
+    defaults = {"type": ttype, key: None, "level": None, "vx": settings.terrain_vx, "vary": 1.0}
     p = _fill("terrain", p, defaults)
     if (p[key] is None) == (p["level"] is None):
         raise ValueError(f"terrain scenario {ttype!r}: give either {key}=... or level=... "
                          f"(levels 0..{len(terrain_ladder(ttype, spec)) - 1}: {terrain_ladder(ttype, spec)})")
     if p[key] is not None:
-        low, low_open, quad_high, biped_high = TERRAIN_SIZE_LIMITS[key]
-        high = biped_high if _is_biped(spec) else quad_high
-        _in_range("terrain", key, p[key], low, high, f"the {ttype} sizes a {spec.name}-class robot could meet",
-                  TERRAIN_UNITS[key], low_open=low_open)
-    tread = 0.35 if _is_biped(spec) else 0.30
+        _in_range("terrain", key, p[key], 0.0, settings.terrain_highs[key],
+                  f"the {ttype} sizes a {spec.name}-class robot could meet", TERRAIN_UNITS[key], low_open=True)
+    tread = settings.stair_tread
     size = p[key]
     if size is None:
         ladder = terrain_ladder(ttype, spec)
@@ -322,7 +300,7 @@ SCENARIOS = {"flat": _flat, "push": _push, "terrain": _terrain}
 
 
 def _gait_cycle(spec: RobotSpec) -> float:
-    return GAIT_CYCLE_S.get(spec.n_legs, max(GAIT_CYCLE_S.values()))
+    return benchmark_of(spec).gait_cycle_s
 
 
 def _vary(name: str, p: dict[str, Any]) -> bool:

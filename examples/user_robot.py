@@ -5,7 +5,10 @@ its own MJCF (generated from the shipped one with MjSpec, as one would adapt a M
 A `package.module:factory` string is all a command needs: every worker process, Ray task and
 plug-in process imports the module and calls the factory itself, so nothing has to be
 registered by hand in each (put the module on PYTHONPATH, or install its package and register
-the name as an entry point in the group "locobench.robots").
+the name as an entry point in the group "locobench.robots"). The module is the robot's one
+place: beside the factory it may define `control()`, `training()` and `benchmark()` (as the
+shipped robots' modules in locobench.robots do); what it leaves out is the Go1's, scaled to the
+robot's size.
 
     PYTHONPATH=examples locobench eval --robot user_robot:payload_go1 --controller stand convex_mpc \
         --scenario flat:vx=0.5 --workers 2 --out /tmp/payload_go1
@@ -21,16 +24,15 @@ import tempfile
 from pathlib import Path
 
 import mujoco
-from locobench.controllers.profiles import PROFILES, register_profile
 from locobench.envs import RobotSpec, load_robot
+from locobench.robots import quadruped
 
 PAYLOAD_KG = 3.0
 NAME = "payload_go1"
 
-# A Go1 with a payload is still a Go1: the stepping controllers reuse its tuning (they read mass
-# and inertia from the spec). Registered when this module is imported, which every process that
-# loads the robot by its path does.
-register_profile(NAME, PROFILES["quadruped"])
+# A Go1 with a payload is still a Go1: the stepping controllers' tuning, the training recipe and the
+# benchmark's settings are its (the controllers read mass and inertia from the spec)
+control, training, benchmark = quadruped.control, quadruped.training, quadruped.benchmark
 
 
 def _payload_mjcf() -> Path:

@@ -82,7 +82,7 @@ def test_planned_zmp_stays_inside_the_support_polygon(gait):
 
     cfg = ZmpPlannerConfig()
     planner = ZmpPlanner(cfg, 4, lip_omega(0.27))
-    scheduler = GaitScheduler(make_gait(gait, 4))
+    scheduler = GaitScheduler(make_gait(gait, "quadruped"))
     feet = np.array([[0.2, 0.12], [0.2, -0.12], [-0.2, 0.12], [-0.2, -0.12]])
     rng = np.random.default_rng(0)
     for _ in range(10):

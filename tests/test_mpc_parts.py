@@ -13,19 +13,19 @@ from locobench.envs import load_robot
 
 
 def test_trot_pairs_diagonals_and_switches_at_cycle_end():
-    sched = GaitScheduler(make_gait("trot", 4), t0=0.0)
+    sched = GaitScheduler(make_gait("trot", "quadruped"), t0=0.0)
     fl_rr = sched.contact(0.1)
     np.testing.assert_array_equal(fl_rr, [True, False, False, True])
     np.testing.assert_array_equal(sched.contact(0.3), [False, True, True, False])
-    sched.switch(make_gait("pace", 4))
+    sched.switch(make_gait("pace", "quadruped"))
     np.testing.assert_array_equal(sched.contact(0.45), [False, True, True, False])  # still trotting
     np.testing.assert_array_equal(sched.contact(0.55), [False, True, False, True])  # pace: right pair
-    table = GaitScheduler(make_gait("walk", 4)).contact_table(0.0, 0.05, 20)
+    table = GaitScheduler(make_gait("walk", "quadruped")).contact_table(0.0, 0.05, 20)
     assert table.sum(axis=1).min() == 3  # crawl: never fewer than three feet down
 
 
 def test_biped_walk_has_double_support():
-    sched = GaitScheduler(make_gait("walk", 2))
+    sched = GaitScheduler(make_gait("walk", "biped"))
     table = sched.contact_table(0.0, 0.01, 80)
     both = table.all(axis=1).mean()
     assert both == pytest.approx(2 * (0.6 - 0.5), abs=0.02) and table.any(axis=1).all()

@@ -130,13 +130,17 @@ def test_a_card_lists_every_training_segment_and_sums_their_wall_time():
 
 
 def test_ship_policy_installs_the_policy_and_writes_its_card(tmp_path, monkeypatch):
-    from locobench.training import card as card_module
+    from dataclasses import replace
+
+    from locobench.training import recipe
     from locobench.training.card import TrainingSegment, ship_policy
 
     out = tmp_path / "run"
     assert main(["train", "--robot", "biped", "--steps", "384", "--num-envs", "16", "--out", str(out),
                  "--no-eval"]) == 0
-    monkeypatch.setitem(card_module.CARD_SCENARIOS, 2, ("flat:vx=0,duration=0.2",))
+    own = recipe.training_of
+    quick = ("flat:vx=0,duration=0.2",)
+    monkeypatch.setattr(recipe, "training_of", lambda spec: replace(own(spec), card_scenarios=quick))
     text = ship_policy(out / "policy.pt", [TrainingSegment("locobench train --robot biped", 0, 1, 6.0, "abc")],
                        out_dir=tmp_path / "policies", log_dir=out / "logs")
     assert (tmp_path / "policies" / "biped.pt").exists()

@@ -33,8 +33,11 @@ print("\\n".join(sorted(m for m in sys.modules if m == "locobench" or m.startswi
 def test_every_module_an_episode_loads_is_in_the_hashed_closure(controller):
     loaded = subprocess.run([sys.executable, "-c", LOADED, controller], capture_output=True, text=True, timeout=600,
                             check=True).stdout.split()
-    closure = {name for name, _ in episode_modules(factory_module(controller))} | {"locobench"}
-    assert set(loaded) <= closure, set(loaded) - closure
+    hashed = set(provenance._sources("quadruped", controller)[0])  # what the record's source hash reads
+    files = {name: provenance._module_file(name) for name in loaded}
+    missing = sorted(name for name, path in files.items() if path is not None and path not in hashed)
+    assert not missing, missing
+    assert provenance._module_file("locobench.robots.quadruped") in hashed  # the robot's own module
     assert "locobench.controllers.stepping" not in loaded or controller != "ppo"
 
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import mujoco
 import pytest
-from locobench.envs.robot_check import check_robot, declared_speeds
 from locobench.envs.robots import load_robot
 from locobench.eval.cli import main
+from locobench.eval.robot_check import check_robot, declared_speeds
 
 INHERITING_DEFAULT = ('<dcmotor input="pos vel ff" nominal="24 23.7 30.1" saturation="23.7 0 0" '
                       'controller="0 0 0 0 0 24"/>')

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 from locobench.controllers import make_controller
-from locobench.controllers.profiles import QUADRUPED, ControllerProfile, profile_for, register_profile
+from locobench.controllers.gait import BIPED_GAITS
+from locobench.controllers.profiles import (
+    _REGISTERED,
+    ControllerProfile,
+    profile_for,
+    register_profile,
+    scaled_profile,
+)
 from locobench.controllers.srb import GRAVITY
 from locobench.controllers.stepping import (
     ForcePlan,
@@ -132,25 +139,32 @@ def test_corrected_sole_moments_keep_the_centre_of_pressure_in_the_sole():
     assert np.allclose(np.abs(roll), half[:, 1] * fz) and np.allclose(np.abs(wrench[:, 5]), 0.02 * fz)
 
 
-def test_a_second_quadruped_gets_its_own_profile_or_a_clear_error():
-    spec = load_robot("quadruped").with_changes(name="go2")
-    for name in ("convex_mpc", "lip_dcm"):
-        with pytest.raises(ValueError, match="no controller profile for robot 'go2'"):
-            make_controller(name, spec)
-    own = ControllerProfile(default_gait="walk", gaits={}, state_weights=QUADRUPED.state_weights,
+def test_a_robot_without_a_profile_gets_the_go1s_scaled_to_it_and_a_registered_one_wins():
+    go1 = profile_for(load_robot("quadruped"))
+    same = load_robot("quadruped").with_changes(name="copy")  # built in place: no module, no profile
+    assert scaled_profile(same).swing.kp == pytest.approx(go1.swing.kp, rel=1e-3)  # the Go1's size: its gains
+    assert scaled_profile(same).swing_height == pytest.approx(go1.swing_height, rel=1e-3)
+    big = load_robot("biped").with_changes(name="tall")
+    scaled = profile_for(big)
+    s = big.leg_length / load_robot("quadruped").leg_length
+    assert scaled.gait_table == "biped" and scaled.lip_scheme == "dcm"  # what its legs and soles fit
+    assert scaled.swing_height == pytest.approx(0.08 * s, rel=1e-3)
+    assert scaled.swing.kp[0] == pytest.approx(700.0 * big.leg_mass / 1.885, rel=1e-3)
+    assert scaled.gaits["walk"]["period"] == pytest.approx(BIPED_GAITS["walk"].period * s ** 0.5, rel=1e-3)
+    own = ControllerProfile(gait_table="quadruped", default_gait="walk", gaits={}, state_weights=go1.state_weights,
                             lip_scheme="lip_zmp")
-    register_profile("go2", own)
+    register_profile("copy", own)
     try:
-        ctrl = make_controller("convex_mpc", spec)
+        ctrl = make_controller("convex_mpc", same)
         assert ctrl.profile is own and ctrl.gait.name == "walk"  # its own default, not the Go1's trot
     finally:
-        from locobench.controllers.profiles import PROFILES
-
-        del PROFILES["go2"]
-    assert make_controller("convex_mpc", spec, profile="quadruped").profile is QUADRUPED  # reuse, on purpose
+        _REGISTERED.pop("copy")
+    assert make_controller("convex_mpc", same, profile="quadruped").profile == go1  # reuse, on purpose
     with pytest.raises(ValueError, match="unknown setting"):
-        ControllerProfile(default_gait="trot", gaits={"trot": {"perod": 0.3}}, state_weights={},
-                          lip_scheme="lip_zmp")
+        ControllerProfile(gait_table="quadruped", default_gait="trot", gaits={"trot": {"perod": 0.3}},
+                          state_weights={}, lip_scheme="lip_zmp")
+    with pytest.raises(ValueError, match="not in the 'biped' table"):
+        ControllerProfile(gait_table="biped", default_gait="trot", gaits={}, state_weights={}, lip_scheme="dcm")
     assert profile_for(load_robot("biped")).lip_scheme == "dcm"
     with pytest.raises(ValueError, match="point feet"):
         make_controller("lip_dcm", "biped", profile="quadruped")  # the LIP/ZMP planner on soles: named

@@ -50,7 +50,8 @@ def test_a_factory_path_loads_a_robot_that_remembers_its_path(user_robot):
     assert spec.ref == user_robot
     assert load_robot(user_robot) is spec  # one per process: its compiled model is shared
     assert load_robot("quadruped").ref == "quadruped"
-    assert robot_factory_path(user_robot) == user_robot and robot_factory_path("quadruped") is None
+    assert robot_factory_path(user_robot) == user_robot
+    assert robot_factory_path("quadruped") == "locobench.robots.quadruped:spec" and robot_factory_path("go3") is None
     assert spec.with_changes(kp=(31.0,) * 12).ref == ""  # a changed copy is not what the path loads
 
 

@@ -12,13 +12,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-# The scenarios of the PPO issue's acceptance list, per number of legs: what every card reports.
-CARD_SCENARIOS: dict[int, tuple[str, ...]] = {
-    4: ("flat:vx=0.5", "push:dv=0.5,dir=0", "push:dv=0.5,dir=90", "push:dv=0.5,dir=180", "push:dv=0.5,dir=270",
-        "terrain:type=rough,amp=0.02", "terrain:type=slope,deg=10", "terrain:type=stairs_up,rise=0.05"),
-    2: ("flat:vx=0.3", "flat:vx=0", "push:dv=0.3,dir=90", "push:dv=0.3,dir=270"),
-}
-
 
 @dataclass(frozen=True)
 class TrainingSegment:
@@ -94,11 +87,13 @@ def policy_card(summary: dict[str, Any], records: list[dict[str, Any]], command:
 def ship_policy(policy: Path, segments: list[TrainingSegment], out_dir: Path | None = None,
                 seed: int = 0, log_dir: Path | None = None) -> str:
     """Copy policy.pt to the default-policy place (assets/policies/<robot>.pt), evaluate it on
-    CARD_SCENARIOS and write its card (<robot>.md) next to it; returns the card. With the run's
-    `log_dir`, the card's training metrics are the TensorBoard log's last values."""
+    the robot's card scenarios (RobotTraining.card_scenarios) and write its card (<robot>.md) next to
+    it; returns the card. With the run's `log_dir`, the card's training metrics are the
+    TensorBoard log's last values."""
     from locobench.controllers.ppo import PPOController, load_policy, shipped_policy
     from locobench.envs.robots import load_robot
     from locobench.eval.runner import run_episode
+    from locobench.training.recipe import training_of
 
     _, meta = load_policy(policy)
     if log_dir is not None:
@@ -109,7 +104,7 @@ def ship_policy(policy: Path, segments: list[TrainingSegment], out_dir: Path | N
     target.parent.mkdir(parents=True, exist_ok=True)
     if Path(policy).resolve() != target.resolve():
         shutil.copyfile(policy, target)
-    records = [run_episode(spec, PPOController(spec, target), s, seed=seed) for s in CARD_SCENARIOS[spec.n_legs]]
+    records = [run_episode(spec, PPOController(spec, target), s, seed=seed) for s in training_of(spec).card_scenarios]
     card = policy_card(meta, records, segments=segments)
     target.with_suffix(".md").write_text(card)
     return card

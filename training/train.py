@@ -31,6 +31,7 @@ from locobench.envs.terrain import TerrainConfig
 from locobench.training.config import PPOConfig, rsl_rl_train_config
 from locobench.training.curriculum import TerrainCurriculum
 from locobench.training.overrides import apply, check_assignments
+from locobench.training.recipe import RobotTraining, training_of
 from tqdm import tqdm
 
 FRAMEWORKS = ("sb3", "rsl_rl")
@@ -64,41 +65,6 @@ class TrainConfig:
         apply(robot_training(self.robot, self.overrides).curriculum, "curriculum", self.overrides)  # any task
 
 
-@dataclass(frozen=True)
-class RobotTraining:
-    """Per-robot choices of the training distribution."""
-
-    gait: str  # the controllers' gait (controllers/gait.py) whose schedule the gait clock follows
-    command_ranges: tuple[tuple[float, float], ...]  # vx, vy, yaw rate: about the benchmark's commands
-    clearance: float  # m, swing height target of the foot site
-    push_dv: tuple[float, float]  # m/s, random training pushes: above the benchmark's pushes for the robot
-    curriculum: TerrainCurriculum  # --task rough
-    # velocity-tracking kernel width (m^2/s^2). legged_gym's 0.25 pays a standing biped 70 % of the
-    # tracking reward under the sampled commands, and it learnt to stand (measured: 0.06 m in 20 s at
-    # vx 0.3 after 1,400 iterations); a narrower kernel makes moving pay
-    tracking_sigma: float = 0.25
-    # weights of gait_contact and feet_clearance. Standing matches the biped's walk clock 60 % of the
-    # time (duty 0.6), so (0.6, 0.3) paid stepping 0.24/s over standing and it shuffled (feet_clearance
-    # sum 0.15 per episode, measured); the quadruped's (0.6, 0.6) is its shipped policy's. Raising its
-    # feet_clearance to 1.2 did not get it up 5 cm stairs; the squared swing-height error (swing_height,
-    # with crossing commands and stumbles) did. On the flat at 0.4 m/s its feet now peak at 4-5 cm
-    # (front) and 8-9 cm (hind) against 3-4 and 5 cm before (foot sites, measured)
-    gait_weights: tuple[float, float] = (0.6, 0.3)
-    base_height: float = 0.0  # weight of the squared base-height error (RewardConfig.base_height)
-    swing_height: float = 0.0  # weight (<= 0) of the squared swing-height error (RewardConfig.feet_swing_height)
-    stumble: float = 0.0  # weight of feet touching risers (RewardConfig.feet_stumble)
-
-
-ROBOT_TRAINING = {
-    4: RobotTraining(gait="trot", command_ranges=((-0.5, 1.0), (-0.3, 0.3), (-0.8, 0.8)), clearance=0.12,
-                     push_dv=(0.1, 0.7), curriculum=TerrainCurriculum(crossing_types=("stairs_up", "stairs_down")),
-                     tracking_sigma=0.15, gait_weights=(0.6, 0.6), swing_height=-30.0, stumble=-1.0),
-    2: RobotTraining(gait="walk", command_ranges=((-0.3, 0.6), (-0.2, 0.2), (-0.5, 0.5)), clearance=0.10,
-                     push_dv=(0.1, 0.4),
-                     curriculum=TerrainCurriculum(size_min=(0.0, 0.01, 2.0, 0.02, 0.02),
-                                                  size_max=(0.0, 0.03, 8.0, 0.05, 0.04)),
-                     tracking_sigma=0.10, gait_weights=(1.5, 1.0)),
-}
 # s: the benchmark's own step. At 0.004 s (MuJoCo Playground's) riser contacts differed from the
 # benchmark's: one checkpoint covered 4.46 m at 0.004 s against 3.54 m at 0.002 s on 5 cm stairs
 TRAINING_PHYSICS_DT = 0.002
@@ -113,12 +79,13 @@ def training_env(robot: str, task: str, overrides: Sequence[str] = ()) -> EnvCon
 
     The gait clock (envs/gait_clock.py) is what makes stepping learnable on two CPU cores; the
     physics step is the benchmark's, so the policy meets the contacts it is evaluated on."""
-    from locobench.controllers.gait import gaits_for
+    from locobench.controllers.gait import GAIT_TABLES
+    from locobench.controllers.profiles import profile_for
 
     spec = load_robot(robot)
     mass = spec.total_mass
     choice = robot_training(robot, overrides)
-    gaits = gaits_for(spec.n_legs)
+    gaits = GAIT_TABLES[profile_for(spec).gait_table]
     if choice.gait not in gaits:
         raise ValueError(f"training.gait {choice.gait!r} is not a gait of {spec.name!r}; expected one of: "
                          f"{', '.join(gaits)}")
@@ -142,8 +109,9 @@ def training_env(robot: str, task: str, overrides: Sequence[str] = ()) -> EnvCon
 
 
 def robot_training(robot: str, overrides: Sequence[str] = ()) -> RobotTraining:
-    """The robot's training choices (ROBOT_TRAINING) with any `training.*` overrides."""
-    return apply(ROBOT_TRAINING[load_robot(robot).n_legs], "training", overrides)
+    """The robot's training choices (its module's `training()`, or the scaled default:
+    training/recipe.py) with any `training.*` overrides."""
+    return apply(training_of(load_robot(robot)), "training", overrides)
 
 
 def training_curriculum(robot: str, task: str, overrides: Sequence[str] = ()) -> TerrainCurriculum | None:
@@ -492,7 +460,7 @@ def _evaluate(robot: str, policy: Path) -> dict[str, Any]:
     from locobench.eval.runner import run_episode
 
     spec = load_robot(robot)
-    scenario = "flat:vx=0.3,duration=10" if spec.n_legs == 2 else "flat:vx=0.5,duration=10"
+    scenario = training_of(spec).check_scenario
     record = run_episode(spec, PPOController(spec, policy), scenario, seed=0)
     return {k: record[k] for k in ("scenario", "success", "fell", "duration_s", "vel_rmse", "distance_m")}
 

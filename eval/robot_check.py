@@ -17,7 +17,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from locobench.envs.motors import VMAX, K, R
-from locobench.envs.robots import RobotSpec
+from locobench.envs.robots import RobotSpec, in_subtree
 from locobench.envs.terrain import TERRAIN_PRIORITY
 
 FOOT_IN_FLOOR_M = 0.002  # a foot this far below z = 0 at `home` starts the episode in the ground
@@ -25,11 +25,6 @@ FOOT_ABOVE_FLOOR_M = 0.005  # ... and this far above it drops the robot at reset
 SPEED_TOLERANCE = 0.01  # relative: a compiled no-load speed this far from the MJCF's `nominal`
 REACH_SAMPLES = 1000  # joint configurations drawn to see whether two legs can meet
 REACH_FRACTION = 0.01  # legs that interpenetrate in this share of the samples can reach each other
-# the order the gait tables' phase offsets assume: (sign of hip x, sign of hip y) per leg
-LEG_ORDER: dict[int, tuple[tuple[str, int, int], ...]] = {
-    4: (("front-left", 1, 1), ("front-right", 1, -1), ("rear-left", -1, 1), ("rear-right", -1, -1)),
-    2: (("left", 0, 1), ("right", 0, -1)),
-}
 
 
 @dataclass
@@ -65,19 +60,8 @@ def check_robot(spec: RobotSpec, seed: int = 0) -> RobotCheck:
 
 def leg_bodies(spec: RobotSpec, model: mujoco.MjModel) -> list[set[int]]:
     """Each leg's bodies: the subtree of the body its first joint moves."""
-    out = []
-    for legs in spec.leg_joint_slices:
-        root = int(model.jnt_bodyid[spec.joint_ids[legs.start]])
-        out.append({b for b in range(model.nbody) if _descends(model, b, root)})
-    return out
-
-
-def _descends(model: mujoco.MjModel, body: int, root: int) -> bool:
-    while body > 0:
-        if body == root:
-            return True
-        body = int(model.body_parentid[body])
-    return False
+    roots = [int(model.jnt_bodyid[spec.joint_ids[legs.start]]) for legs in spec.leg_joint_slices]
+    return [{b for b in range(model.nbody) if in_subtree(model, b, root)} for root in roots]
 
 
 def _facts(spec: RobotSpec, model: mujoco.MjModel, out: RobotCheck) -> None:
@@ -147,10 +131,16 @@ def _feet_at_ground(spec: RobotSpec, model: mujoco.MjModel, out: RobotCheck) -> 
 
 
 def _leg_order(spec: RobotSpec, out: RobotCheck) -> None:
-    rule = LEG_ORDER.get(spec.n_legs)
-    if rule is None:
-        out.warnings.append(f"{spec.n_legs} legs: no gait table here assumes an order for them, so none is checked")
+    """The legs in the order the robot's gait table's phase offsets assume (its LEG_PLACES)."""
+    from locobench.controllers.gait import LEG_PLACES
+    from locobench.controllers.profiles import profile_for
+
+    try:
+        table = profile_for(spec).gait_table
+    except ValueError as exc:
+        out.errors.append(f"no gait table for the robot's legs: {exc}")
         return
+    rule = LEG_PLACES[table]
     for (where, sx, sy), name, hip in zip(rule, spec.leg_names, spec.hip_pos, strict=True):
         if (sx and np.sign(hip[0]) != sx) or np.sign(hip[1]) != sy:
             expected = ", ".join(w for w, _, _ in rule)

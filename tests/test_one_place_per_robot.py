@@ -1,0 +1,59 @@
+"""What the package knows about a robot lives in the robot's module (locobench.robots), never in a
+choice by its number of legs; a robot without its own settings gets the Go1's scaled to its size."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from locobench.envs.robots import load_robot, robot_part
+from locobench.eval.robot_benchmark import benchmark_of, scaled_benchmark
+from locobench.training.recipe import scaled_training, training_of
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("envs", "controllers", "training", "eval", "robots")
+# a table indexed or keyed by the leg count, or a literal leg count compared: a choice by number of legs
+LEG_COUNT_CHOICE = re.compile(r"n_legs\s*[=!<>]=?\s*\d|\d\s*[=!<>]=?\s*[\w.]*n_legs\b|\[[\w.()\"' ]*n_legs\s*\]"
+                              r"|\.get\([\w.()]*n_legs")
+# a requirement, not a choice: the LIP/DCM walker is a biped's
+ALLOWED = {("controllers/lip_dcm.py", 'if spec.n_legs != 2 or spec.foot_type != "flat":')}
+
+
+def test_no_module_chooses_by_number_of_legs():
+    found = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for line in path.read_text().splitlines():
+                rel = str(path.relative_to(ROOT))
+                if LEG_COUNT_CHOICE.search(line) and (rel, line.strip()) not in ALLOWED:
+                    found.append(f"{rel}: {line.strip()}")
+    assert not found, "robot knowledge chosen by leg count (put it in the robot's module):\n" + "\n".join(found)
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "biped", "go2"])
+def test_each_shipped_robot_gives_every_part(robot):
+    spec = load_robot(robot)
+    for part in ("control", "training", "benchmark"):
+        assert robot_part(spec, part) is not None, part
+
+
+def test_a_robot_of_the_go1s_size_gets_the_go1s_benchmark_and_recipe():
+    copy = load_robot("quadruped").with_changes(name="copy")  # built in place: no module
+    assert robot_part(copy, "benchmark") is None
+    ours, scaled = benchmark_of(load_robot("quadruped")), benchmark_of(copy)
+    for name in ("gait_cycle_s", "push_vx", "terrain_vx", "mismatch_vx", "stair_tread"):
+        assert getattr(scaled, name) == pytest.approx(getattr(ours, name), rel=0.01), name
+    assert dict(scaled.terrain_highs) == pytest.approx(dict(ours.terrain_highs), rel=0.01)
+    recipe = training_of(copy)
+    assert recipe.gait == "trot" and recipe.clearance == pytest.approx(training_of(load_robot("quadruped")).clearance,
+                                                                       rel=0.01)
+
+
+def test_a_bigger_robot_gets_longer_cycles_and_larger_terrain():
+    tall = load_robot("biped").with_changes(name="tall")
+    s = tall.leg_length / load_robot("quadruped").leg_length
+    b = scaled_benchmark(tall)
+    assert b.gait_cycle_s == pytest.approx(0.5 * s ** 0.5, rel=1e-3)
+    assert b.terrain_highs["rise"] == pytest.approx(0.25 * s, rel=1e-3) and b.terrain_highs["deg"] == 45.0
+    assert scaled_training(tall).gait == "walk"
