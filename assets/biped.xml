@@ -10,14 +10,17 @@
      ankle_pitch, ankle_roll. Motors are MuJoCo dcmotors with the G1's torque limits and rated
      speeds (88 / 139 / 88 / 139 / 50 / 50 N m; 32 / 20 / 32 / 20 / 37 / 37 rad/s) and armature;
      the PD law of the JointCommand runs in the motor's controller (envs/motors.py). Robot geoms:
-     contype=1, conaffinity=0 (no self-collision); links that cannot reach the ground (hip and ankle
-     housings) do not collide. -->
+     contype 1 and conaffinity 0 (the trunk touches only the terrain); each leg's
+     geoms add a bit of their own to contype and the bits of the legs listed before it to
+     conaffinity (leg i: contype 1 + 2^(i+1), conaffinity the sum of 2^(j+1), j < i), so every
+     two legs collide and no leg with itself (thighs, shanks and soles: a leg cannot pass through the
+     other); links that cannot reach the ground (hip and ankle housings) do not collide. -->
 <mujoco model="locobench_biped">
   <compiler angle="radian" autolimits="true" inertiafromgeom="true"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="100"/>
 
   <default>
-    <geom contype="1" conaffinity="0" condim="3" friction="0.9 0.005 0.0001" rgba="0.55 0.57 0.62 1"/>
+    <geom contype="1" conaffinity="0" condim="3" friction="0.9 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.55 0.57 0.62 1"/>
     <joint damping="0.02" frictionloss="0.3"/>
     <default class="hip_yaw">
       <joint axis="0 0 1" range="-0.6 0.6" armature="0.0102"/>
@@ -64,16 +67,16 @@
           <geom type="cylinder" size="0.05 0.04" quat="0.7071068 0 0.7071068 0" mass="1.52" contype="0"/>
           <body name="L_thigh" pos="0 0 0">
             <joint name="L_hip_pitch" class="hip_pitch"/>
-            <geom name="L_thigh" type="capsule" fromto="0 0 -0.05 0 0 -0.29" size="0.05" mass="1.702"/>
+            <geom contype="3" conaffinity="0" name="L_thigh" type="capsule" fromto="0 0 -0.05 0 0 -0.29" size="0.05" mass="1.702"/>
             <body name="L_shank" pos="0 0 -0.337">
               <joint name="L_knee" class="knee"/>
-              <geom name="L_shank" type="capsule" fromto="0 0 -0.04 0 0 -0.26" size="0.04" mass="1.932"/>
+              <geom contype="3" conaffinity="0" name="L_shank" type="capsule" fromto="0 0 -0.04 0 0 -0.26" size="0.04" mass="1.932"/>
               <body name="L_ankle_link" pos="0 0 -0.30">
                 <joint name="L_ankle_pitch" class="ankle_pitch"/>
                 <geom type="sphere" size="0.02" mass="0.074" contype="0"/>
                 <body name="L_foot" pos="0 0 0">
                   <joint name="L_ankle_roll" class="ankle_roll"/>
-                  <geom name="L_foot" type="box" pos="0.035 0 -0.043" size="0.085 0.03 0.01" mass="0.608" rgba="0.1 0.1 0.1 1"/>
+                  <geom contype="3" conaffinity="0" name="L_foot" type="box" pos="0.035 0 -0.043" size="0.085 0.03 0.01" mass="0.608" rgba="0.1 0.1 0.1 1"/>
                   <site name="L_foot" pos="0.035 0 -0.053" size="0.01"/>
                 </body>
               </body>
@@ -90,16 +93,16 @@
           <geom type="cylinder" size="0.05 0.04" quat="0.7071068 0 0.7071068 0" mass="1.52" contype="0"/>
           <body name="R_thigh" pos="0 0 0">
             <joint name="R_hip_pitch" class="hip_pitch"/>
-            <geom name="R_thigh" type="capsule" fromto="0 0 -0.05 0 0 -0.29" size="0.05" mass="1.702"/>
+            <geom contype="5" conaffinity="2" name="R_thigh" type="capsule" fromto="0 0 -0.05 0 0 -0.29" size="0.05" mass="1.702"/>
             <body name="R_shank" pos="0 0 -0.337">
               <joint name="R_knee" class="knee"/>
-              <geom name="R_shank" type="capsule" fromto="0 0 -0.04 0 0 -0.26" size="0.04" mass="1.932"/>
+              <geom contype="5" conaffinity="2" name="R_shank" type="capsule" fromto="0 0 -0.04 0 0 -0.26" size="0.04" mass="1.932"/>
               <body name="R_ankle_link" pos="0 0 -0.30">
                 <joint name="R_ankle_pitch" class="ankle_pitch"/>
                 <geom type="sphere" size="0.02" mass="0.074" contype="0"/>
                 <body name="R_foot" pos="0 0 0">
                   <joint name="R_ankle_roll" class="ankle_roll"/>
-                  <geom name="R_foot" type="box" pos="0.035 0 -0.043" size="0.085 0.03 0.01" mass="0.608" rgba="0.1 0.1 0.1 1"/>
+                  <geom contype="5" conaffinity="2" name="R_foot" type="box" pos="0.035 0 -0.043" size="0.085 0.03 0.01" mass="0.608" rgba="0.1 0.1 0.1 1"/>
                   <site name="R_foot" pos="0.035 0 -0.053" size="0.01"/>
                 </body>
               </body>

@@ -8,8 +8,11 @@
      default under a parent class that has one compiles to another motor): 23.7 N m at rest
      falling to zero at 30.1 rad/s at the hips, 45.43 N m falling to zero at 15.7 rad/s at the
      knee (Menagerie's ctrlrange; Unitree's Go2 joint velocity limits).
-     Contact as for the other robots: robot geoms have contype=1, conaffinity=0, priority 0 and
-     the benchmark's friction; the terrain, added by the env, carries the contact parameters.
+     Contact as for the other robots: robot geoms have priority 0 and the benchmark's friction,
+     contype 1 and conaffinity 0 (the trunk touches only the terrain); each leg's
+     geoms add a bit of their own to contype and the bits of the legs listed before it to
+     conaffinity (leg i: contype 1 + 2^(i+1), conaffinity the sum of 2^(j+1), j < i), so every
+     two legs collide and no leg with itself; the terrain, added by the env, carries the contact parameters.
      Menagerie's foot class (priority 1, friction 0.8, condim 6, its own solimp) would replace
      the scenario's ground friction and is not used. The `home` keyframe stands the feet on z = 0
      (Menagerie's base height of 0.27 m puts them 1.7 cm into the floor). -->
@@ -18,7 +21,7 @@
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="100"/>
 
   <default>
-    <geom contype="1" conaffinity="0" condim="3" friction="0.9 0.005 0.0001" rgba="0.55 0.57 0.62 1"/>
+    <geom contype="1" conaffinity="0" condim="3" friction="0.9 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.55 0.57 0.62 1"/>
     <joint damping="0.02" frictionloss="0.2" armature="0.01"/>
     <default class="abd">
       <joint axis="1 0 0" range="-1.0472 1.0472"/>
@@ -68,17 +71,17 @@
       <body name="FL_hip" pos="0.1934 0.0465 0">
         <inertial pos="-0.0054 0.00194 -0.000105" quat="0.497014 0.499245 0.505462 0.498237" mass="0.678" diaginertia="0.00088403 0.000596003 0.000479967"/>
         <joint name="FL_hip_abd" class="abd"/>
-        <geom class="hip_motor" pos="0 0.08 0"/>
+        <geom contype="3" conaffinity="0" class="hip_motor" pos="0 0.08 0"/>
         <body name="FL_thigh" pos="0 0.0955 0">
           <inertial pos="-0.00374 -0.0223 -0.0327" quat="0.829533 0.0847635 -0.0200632 0.551623" mass="1.152" diaginertia="0.00594973 0.00584149 0.000878787"/>
           <joint name="FL_hip_pitch" class="front_hip"/>
-          <geom class="thigh_link"/>
+          <geom contype="3" conaffinity="0" class="thigh_link"/>
           <body name="FL_calf" pos="0 0 -0.213">
             <inertial pos="0.00629595 -0.000622121 -0.141417" quat="0.710672 0.00154099 -0.00450087 0.703508" mass="0.241352" diaginertia="0.0014901 0.00146356 5.31397e-05"/>
             <joint name="FL_knee" class="knee"/>
-            <geom class="calf_upper"/>
-            <geom class="calf_lower"/>
-            <geom name="FL_foot" class="foot"/>
+            <geom contype="3" conaffinity="0" class="calf_upper"/>
+            <geom contype="3" conaffinity="0" class="calf_lower"/>
+            <geom contype="3" conaffinity="0" name="FL_foot" class="foot"/>
             <site name="FL_foot" pos="-0.002 0 -0.213" size="0.005"/>
           </body>
         </body>
@@ -86,17 +89,17 @@
       <body name="FR_hip" pos="0.1934 -0.0465 0">
         <inertial pos="-0.0054 -0.00194 -0.000105" quat="0.498237 0.505462 0.499245 0.497014" mass="0.678" diaginertia="0.00088403 0.000596003 0.000479967"/>
         <joint name="FR_hip_abd" class="abd"/>
-        <geom class="hip_motor" pos="0 -0.08 0"/>
+        <geom contype="5" conaffinity="2" class="hip_motor" pos="0 -0.08 0"/>
         <body name="FR_thigh" pos="0 -0.0955 0">
           <inertial pos="-0.00374 0.0223 -0.0327" quat="0.551623 -0.0200632 0.0847635 0.829533" mass="1.152" diaginertia="0.00594973 0.00584149 0.000878787"/>
           <joint name="FR_hip_pitch" class="front_hip"/>
-          <geom class="thigh_link"/>
+          <geom contype="5" conaffinity="2" class="thigh_link"/>
           <body name="FR_calf" pos="0 0 -0.213">
             <inertial pos="0.00629595 0.000622121 -0.141417" quat="0.703508 -0.00450087 0.00154099 0.710672" mass="0.241352" diaginertia="0.0014901 0.00146356 5.31397e-05"/>
             <joint name="FR_knee" class="knee"/>
-            <geom class="calf_upper"/>
-            <geom class="calf_lower"/>
-            <geom name="FR_foot" class="foot"/>
+            <geom contype="5" conaffinity="2" class="calf_upper"/>
+            <geom contype="5" conaffinity="2" class="calf_lower"/>
+            <geom contype="5" conaffinity="2" name="FR_foot" class="foot"/>
             <site name="FR_foot" pos="-0.002 0 -0.213" size="0.005"/>
           </body>
         </body>
@@ -104,17 +107,17 @@
       <body name="RL_hip" pos="-0.1934 0.0465 0">
         <inertial pos="0.0054 0.00194 -0.000105" quat="0.505462 0.498237 0.497014 0.499245" mass="0.678" diaginertia="0.00088403 0.000596003 0.000479967"/>
         <joint name="RL_hip_abd" class="abd"/>
-        <geom class="hip_motor" pos="0 0.08 0"/>
+        <geom contype="9" conaffinity="6" class="hip_motor" pos="0 0.08 0"/>
         <body name="RL_thigh" pos="0 0.0955 0">
           <inertial pos="-0.00374 -0.0223 -0.0327" quat="0.829533 0.0847635 -0.0200632 0.551623" mass="1.152" diaginertia="0.00594973 0.00584149 0.000878787"/>
           <joint name="RL_hip_pitch" class="rear_hip"/>
-          <geom class="thigh_link"/>
+          <geom contype="9" conaffinity="6" class="thigh_link"/>
           <body name="RL_calf" pos="0 0 -0.213">
             <inertial pos="0.00629595 -0.000622121 -0.141417" quat="0.710672 0.00154099 -0.00450087 0.703508" mass="0.241352" diaginertia="0.0014901 0.00146356 5.31397e-05"/>
             <joint name="RL_knee" class="knee"/>
-            <geom class="calf_upper"/>
-            <geom class="calf_lower"/>
-            <geom name="RL_foot" class="foot"/>
+            <geom contype="9" conaffinity="6" class="calf_upper"/>
+            <geom contype="9" conaffinity="6" class="calf_lower"/>
+            <geom contype="9" conaffinity="6" name="RL_foot" class="foot"/>
             <site name="RL_foot" pos="-0.002 0 -0.213" size="0.005"/>
           </body>
         </body>
@@ -122,17 +125,17 @@
       <body name="RR_hip" pos="-0.1934 -0.0465 0">
         <inertial pos="0.0054 -0.00194 -0.000105" quat="0.499245 0.497014 0.498237 0.505462" mass="0.678" diaginertia="0.00088403 0.000596003 0.000479967"/>
         <joint name="RR_hip_abd" class="abd"/>
-        <geom class="hip_motor" pos="0 -0.08 0"/>
+        <geom contype="17" conaffinity="14" class="hip_motor" pos="0 -0.08 0"/>
         <body name="RR_thigh" pos="0 -0.0955 0">
           <inertial pos="-0.00374 0.0223 -0.0327" quat="0.551623 -0.0200632 0.0847635 0.829533" mass="1.152" diaginertia="0.00594973 0.00584149 0.000878787"/>
           <joint name="RR_hip_pitch" class="rear_hip"/>
-          <geom class="thigh_link"/>
+          <geom contype="17" conaffinity="14" class="thigh_link"/>
           <body name="RR_calf" pos="0 0 -0.213">
             <inertial pos="0.00629595 0.000622121 -0.141417" quat="0.703508 -0.00450087 0.00154099 0.710672" mass="0.241352" diaginertia="0.0014901 0.00146356 5.31397e-05"/>
             <joint name="RR_knee" class="knee"/>
-            <geom class="calf_upper"/>
-            <geom class="calf_lower"/>
-            <geom name="RR_foot" class="foot"/>
+            <geom contype="17" conaffinity="14" class="calf_upper"/>
+            <geom contype="17" conaffinity="14" class="calf_lower"/>
+            <geom contype="17" conaffinity="14" name="RR_foot" class="foot"/>
             <site name="RR_foot" pos="-0.002 0 -0.213" size="0.005"/>
           </body>
         </body>

@@ -47,6 +47,8 @@ class ControllerProfile:
     quick_steps_above: float = 0.5  # m/s, for gaits that set none (SteppingConfig.quick_steps_above)
     foothold_limit: float = 0.3  # m, foothold offset from the hip's touch-down position, per axis
     late_reach: float = 0.02  # m: a foot late for its touch-down keeps reaching this far below itself
+    # m between a swing foot's foothold and its partner's foot across the body, beyond the feet's width
+    crossing_margin: float = 0.02
 
     def __post_init__(self) -> None:
         if self.gait_table not in GAIT_TABLES:
@@ -70,6 +72,7 @@ class ControllerProfile:
         check("profile", "quick_steps_above", self.quick_steps_above, 0.0)
         check("profile", "foothold_limit", self.foothold_limit, 0.0, 2.0)
         check("profile", "late_reach", self.late_reach, 0.0, 0.2)
+        check("profile", "crossing_margin", self.crossing_margin, 0.0, 0.5)
 
     def gait_settings(self, gait: str) -> Mapping[str, float]:
         return self.gaits.get(gait, {})
@@ -103,6 +106,7 @@ def scaled_profile(spec: RobotSpec) -> ControllerProfile:
         quick_steps_above=0.5 * math.sqrt(s),
         foothold_limit=min(0.3 * s, 2.0),
         late_reach=min(0.02 * s, 0.2),
+        crossing_margin=min(0.02 * s, 0.5),
     )
 
 

@@ -20,6 +20,7 @@ two-stage LIP/ZMP scheme (controllers/lip_zmp.py). Tuning that differs per robot
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -185,6 +186,19 @@ class ForcePlanner(Protocol):
 
     def plan(self, request: PlanRequest) -> ForcePlan: ...
 
+def lateral_partners(spec: RobotSpec) -> list[tuple[int, int, float]]:
+    """(leg, its partner across the body, +1 if the leg is the left one else -1): legs whose hips
+    are side by side (within a tenth of the hip spacing fore and aft) on opposite sides."""
+    hips = spec.hip_pos
+    out = []
+    for i in range(spec.n_legs):
+        for j in range(spec.n_legs):
+            wide = abs(hips[i, 1] - hips[j, 1])
+            if i != j and hips[i, 1] * hips[j, 1] < 0 and abs(hips[i, 0] - hips[j, 0]) <= 0.1 * wide:
+                out.append((i, j, 1.0 if hips[i, 1] > 0 else -1.0))
+    return out
+
+
 
 class SteppingStack:
     """The Controller of every stepping planner (module docstring)."""
@@ -206,6 +220,9 @@ class SteppingStack:
         self.per_foot = self.srb.per_foot
         self._use_gait(cfg.gait or self.profile.default_gait)  # an unknown gait is named here
         self._swing = cfg.swing or self.profile.swing
+        self._partners = lateral_partners(spec)
+        widths = 2.0 * (spec.foot_size[:, 1] if self.flat_feet else spec.foot_size[:, 0])
+        self._crossing_gap = float(widths.max()) + self.profile.crossing_margin
 
     @property
     def uses_terrain_map(self) -> bool:
@@ -361,8 +378,24 @@ class SteppingStack:
                                 yaw, v_des, command.yaw_rate, left[i], g.stance_s)
             out[i, :2] = plan_foothold(hip, state.base_lin_vel_world, v_des, command.yaw_rate, height, g.stance_s,
                                        self._footstep)
+        self._keep_sides(state.yaw, out, stance)
+        for i in np.flatnonzero(~stance):
             out[i, 2] = self._site_z(state, out[i], i)
         return out
+
+    def _keep_sides(self, yaw: float, footholds: np.ndarray, stance: np.ndarray) -> None:
+        """Keep each swing foot's foothold on its own side of its lateral partner's foot, at least
+        `crossing_gap` apart across the heading (in place): the legs collide, and a capture step
+        across the other leg would trip over it (the biped after a sideways push)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        for i, j, side in self._partners:
+            if stance[i]:
+                continue
+            across = -s * (footholds[i, 0] - footholds[j, 0]) + c * (footholds[i, 1] - footholds[j, 1])
+            short = self._crossing_gap - side * across
+            if short > 0.0:
+                footholds[i, 0] -= -s * side * short
+                footholds[i, 1] += c * side * short
 
     def _site_z(self, state: RobotState, foothold: np.ndarray, leg: int) -> float:
         """The foot site's height standing at the foothold's xy: on the terrain map where allowed,
@@ -377,6 +410,8 @@ class SteppingStack:
         out = footholds.copy()
         for i in np.flatnonzero(~stance):
             out[i, :2] += self._foothold_offsets[i]
+        self._keep_sides(state.yaw, out, stance)
+        for i in np.flatnonzero(~stance):
             out[i, 2] = self._site_z(state, out[i], i)
         return out
 

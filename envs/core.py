@@ -395,7 +395,8 @@ class LocomotionCore:
         slot.step, slot.energy = 0, 0.0
         if cfg.measure_energy:
             slot.meter = ContactMeter(m, slot.index.foot_list, slot.index.terrain_list, spec.foot_site_ids,
-                                      spec.actuator_idx, self._vi, self.physics_dt)
+                                      spec.actuator_idx, self._vi, self.physics_dt,
+                                      weight=slot.total_mass * float(-m.opt.gravity[2]))
         slot.push_force, slot.pushing = np.zeros(3), False
         slot.pending.clear()
         slot.command.reset(rng)
@@ -578,8 +579,11 @@ class LocomotionCore:
         forbidden = collisions = 0
         if d.ncon:
             normal_z = d.contact.frame[:, 2].tolist() if walls is not None else None
+            terrain = idx.terrain_list
             for k, (g1, g2) in enumerate(d.contact.geom.tolist()):
-                robot = g2 if idx.terrain_list[g1] else g1
+                if not (terrain[g1] or terrain[g2]):  # two legs touching: no ground contact, no fall
+                    continue
+                robot = g2 if terrain[g1] else g1
                 foot = idx.foot_list[robot]
                 if foot >= 0:
                     flags[foot] = True

@@ -91,7 +91,11 @@ class EpisodeRecord:
     touchdown_count: int = 0
     touchdown_speed_median: float | None = None
     touchdown_speed_max: float | None = None
+    touchdown_impulse_median: float | None = None
+    peak_force_bw: list[float] | None = None
+    penetration_p95_mm: float | None = None
     penetration_max_mm: float = 0.0
+    leg_penetration_max_mm: float = 0.0
     slip_speed_median: float | None = None
     slip_speed_p95: float | None = None
     slip_events: int = 0

@@ -17,7 +17,8 @@ from locobench.eval.stats import bootstrap_interval, wilson_interval
 
 # means over a row's episodes (None where no episode has the value)
 MEAN_FIELDS = ("vel_rmse", "vel_rmse_cycle", "yaw_rate_rmse", "progress", "cost_of_transport",
-               "electrical_cost_of_transport", "touchdown_speed_median", "touchdown_speed_max", "penetration_max_mm",
+               "electrical_cost_of_transport", "touchdown_speed_median", "touchdown_speed_max",
+               "touchdown_impulse_median", "penetration_p95_mm", "penetration_max_mm", "leg_penetration_max_mm",
                "slip_speed_median", "slip_speed_p95", "slip_events", "envelope_frac", "recovery_time_s",
                "act_ms_mean", "act_ms_p95", "solve_ms_mean", "solve_ms_p95")
 INTERVAL_FIELDS = ("vel_rmse", "cost_of_transport")  # with a bootstrap interval of the mean
@@ -194,15 +195,21 @@ def contact_tables(records: list[dict[str, Any]]) -> list[tuple[str, list[str], 
             cot = [r["cost_of_transport"] for r in rs if r.get("cost_of_transport") is not None
                    and 0.4 <= (r.get("params") or {}).get("vx", 0.0) <= 0.6]
             td = [r["touchdown_speed_median"] for r in rs if r.get("touchdown_speed_median") is not None]
-            body.append([name, f"{len(rs)}", f"{fmt(_mean(cot))} (n={len(cot)})",
+            ecot = [r["electrical_cost_of_transport"] for r in rs if r.get("electrical_cost_of_transport") is not None
+                    and 0.4 <= (r.get("params") or {}).get("vx", 0.0) <= 0.6]
+            peak = [max(r["peak_force_bw"]) for r in rs if r.get("peak_force_bw")]
+            body.append([name, f"{len(rs)}", f"{fmt(_mean(cot))} / {fmt(_mean(ecot))} (n={len(cot)})",
                          f"{fmt(_mean(td))} (n={len(td)}, {sum(r.get('touchdown_count', 0) for r in rs)} touch-downs)",
-                         fmt(_mean([r.get("penetration_max_mm") for r in rs]), 1),
+                         fmt(_mean([r.get("touchdown_impulse_median") for r in rs]), 2), fmt(_mean(peak), 2),
+                         f"{fmt(_mean([r.get('penetration_p95_mm') for r in rs]), 1)} / "
+                         f"{fmt(_mean([r.get('penetration_max_mm') for r in rs]), 1)}",
                          fmt(_mean([r.get("slip_speed_p95") for r in rs]), 3),
                          fmt(_mean([r.get("slip_events") for r in rs]), 1)])
         if body:
             out.append((f"{robot}: ground contact and energy (successful flat walking episodes)",
-                        ["controller", "episodes", "CoT at 0.4–0.6 m/s", "touch-down speed median m/s",
-                         "penetration max mm", "slip speed p95 m/s", "slip events / episode"], body))
+                        ["controller", "episodes", "CoT mechanical / electrical at 0.4–0.6 m/s",
+                         "touch-down speed median m/s", "touch-down impulse N s", "peak foot force / weight",
+                         "penetration p95 / max mm", "slip speed p95 m/s", "slip events / episode"], body))
     return out
 
 

@@ -10,12 +10,14 @@ the check fail; warnings name what a benchmark would quietly get wrong.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
 import numpy as np
+from locobench.envs.metering import MeterSummary
 from locobench.envs.motors import VMAX, K, R
 from locobench.envs.robots import RobotSpec, in_subtree
 from locobench.envs.terrain import TERRAIN_PRIORITY
@@ -40,6 +42,28 @@ class RobotCheck:
         return not self.errors
 
 
+DROP_HEIGHT_M = 0.05
+
+
+def drop_test(spec: RobotSpec, height: float = DROP_HEIGHT_M, duration_s: float = 1.0) -> MeterSummary:
+    """The robot released `height` above flat ground at `home`, its motors holding the home pose:
+    what the landing does to the contact (per foot the peak normal force over the robot's weight
+    and the touch-down impulse; penetration; touch-downs counted from the release)."""
+    from locobench.envs.locomotion_env import LocomotionEnv
+
+    env = LocomotionEnv(robot=spec, action_mode="motor", measure_energy=True, max_episode_s=duration_s + 1.0)
+    env.reset(seed=0)
+    slot = env.core.slots[0]
+    slot.data.qpos[2] += height
+    mujoco.mj_forward(slot.model, slot.data)
+    slot.meter = dataclasses.replace(slot.meter, settle_s=0.0)
+    for _ in range(round(duration_s / env.config.control_dt)):
+        env.hold()
+    summary = env.contact_metrics()
+    env.close()
+    return summary
+
+
 def check_robot(spec: RobotSpec, seed: int = 0) -> RobotCheck:
     """Every static check of the robot (no episode is run; the CLI adds smoke episodes)."""
     out = RobotCheck()
@@ -55,6 +79,12 @@ def check_robot(spec: RobotSpec, seed: int = 0) -> RobotCheck:
     _keyframe_ctrl(spec, model, out)
     _motor_speeds(spec, model, out)
     _legs_collide(spec, model, out, seed)
+    drop = drop_test(spec)
+    peak = ", ".join(f"{f:.1f}" for f in drop.peak_force_bw)
+    impulse = "–" if drop.touchdown_impulse_median is None else f"{drop.touchdown_impulse_median:.2f} N s"
+    out.facts.append((f"{100 * DROP_HEIGHT_M:.0f} cm drop", f"{drop.touchdown_count} touch-downs; peak normal force "
+                      f"per foot {peak} x weight; touch-down impulse (median, first 20 ms) {impulse}; "
+                      f"penetration max {drop.penetration_max_mm:.1f} mm"))
     return out
 
 

@@ -203,10 +203,13 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
         progress=progress, yaw_progress=yaw_progress, vel_rmse=vel_rmse, yaw_rate_rmse=yaw_rmse,
         vel_rmse_cycle=cycle_rmse[0], yaw_rate_rmse_cycle=cycle_rmse[1],
         cost_of_transport=cost_of_transport(env.mechanical_energy, robot.total_mass, GRAVITY, distance),
-        # heat in the windings (sum R/K^2 tau^2 dt, the reference robot's motor constants) per m g d
-        electrical_cost_of_transport=cost_of_transport(contact.copper_heat_j, robot.total_mass, GRAVITY, distance),
+        # the motors' electrical energy (mechanical power plus copper loss, none regenerated) per m g d
+        electrical_cost_of_transport=cost_of_transport(contact.electrical_energy_j, robot.total_mass, GRAVITY,
+                                                       distance),
         touchdown_count=contact.touchdown_count, touchdown_speed_median=contact.touchdown_speed_median,
-        touchdown_speed_max=contact.touchdown_speed_max, penetration_max_mm=contact.penetration_max_mm,
+        touchdown_speed_max=contact.touchdown_speed_max, touchdown_impulse_median=contact.touchdown_impulse_median,
+        peak_force_bw=contact.peak_force_bw, penetration_p95_mm=contact.penetration_p95_mm,
+        penetration_max_mm=contact.penetration_max_mm, leg_penetration_max_mm=contact.leg_penetration_max_mm,
         slip_speed_median=contact.slip_speed_median, slip_speed_p95=contact.slip_speed_p95,
         slip_events=contact.slip_events, envelope_frac=contact.envelope_frac,
         **stats,

@@ -19,3 +19,62 @@ def test_convex_mpc_trot_touches_down_below_half_a_metre_per_second():
     assert record["success"]
     assert record["touchdown_speed_median"] <= 0.5
     assert record["penetration_max_mm"] <= 10.0
+
+
+@pytest.mark.parametrize("robot", ["quadruped", "biped", "go2"])
+def test_a_5_cm_drop_lands_hard_without_sinking_and_counts_one_touch_down_per_foot_landing(robot):
+    """The contact is stiff enough to show an impact (MuJoCo's default 20 ms time constant cushioned
+    a 1 m/s landing to 0.65 of the weight per foot over 7 mm of penetration)."""
+    from locobench.envs.robots import load_robot
+    from locobench.eval.robot_check import drop_test
+
+    spec = load_robot(robot)
+    drop = drop_test(spec)
+    assert drop.penetration_max_mm <= 2.0
+    assert min(drop.peak_force_bw) * spec.n_legs >= 5.0  # the landing's peak: several times the weight
+    assert spec.n_legs <= drop.touchdown_count <= 2 * spec.n_legs  # each foot lands, a bounce at most once more
+    momentum = spec.total_mass * (2 * 9.81 * 0.05) ** 0.5  # N s the ground must take out of the fall
+    assert 0.3 * momentum / spec.n_legs <= drop.touchdown_impulse_median <= 2.0 * momentum
+
+
+def test_walking_feet_sink_at_most_3_mm_at_the_95th_percentile():
+    record = run_episode("quadruped", "convex_mpc", "flat:vx=0.5,duration=4")
+    assert record["success"]
+    assert record["penetration_p95_mm"] <= 3.0 and record["penetration_max_mm"] <= 5.0
+    assert len(record["peak_force_bw"]) == 4 and max(record["peak_force_bw"]) > 0.25
+
+
+def test_the_electrical_energy_is_mechanical_power_plus_copper_loss_with_no_regeneration(monkeypatch):
+    """Recomputed from every physics step's torques and speeds: the meter's integral clips each
+    joint's negative power (a braking joint returns nothing) and adds its copper loss."""
+    import numpy as np
+    from locobench.envs import metering
+    from locobench.envs.motors import heating_coefficient
+
+    samples = []
+    step = metering.ContactMeter.step
+
+    def logged(self, d):
+        samples.append((d.actuator_force[self.actuators].copy(), d.qvel[self.dofs].copy(), self.dt))
+        step(self, d)
+
+    monkeypatch.setattr(metering.ContactMeter, "step", logged)
+    meters = []
+    summary = metering.ContactMeter.summary
+
+    def kept(self):
+        meters.append(self)
+        return summary(self)
+
+    monkeypatch.setattr(metering.ContactMeter, "summary", kept)
+    record = run_episode("quadruped", "convex_mpc", "flat:vx=0.5,duration=2")
+    meter = meters[-1]
+    h = heating_coefficient(meter.model, meter.actuators)
+    power = [tau * dq + h * tau * tau for tau, dq, _ in samples]
+    dt = samples[0][2]
+    clipped = sum(float(np.maximum(p, 0.0).sum()) for p in power) * dt
+    assert meter.electrical == pytest.approx(clipped, rel=1e-9)
+    assert meter.heat == pytest.approx(sum(float((h * tau * tau).sum()) for tau, _, _ in samples) * dt, rel=1e-9)
+    regenerating = sum(float(np.minimum(p, 0.0).sum()) for p in power) * dt
+    assert regenerating < -0.01 * clipped  # joints do brake: clipping them is a choice that matters
+    assert meter.electrical > meter.heat and record["electrical_cost_of_transport"] > 0

@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 from locobench.envs import LocomotionEnv, Push, PushConfig
+from locobench.eval.runner import run_episode
 
 ROBOTS = ("quadruped", "biped")
 CASES = [  # dv (m/s), direction in the heading frame (deg), robot yaw (deg), start (s), duration (s)
@@ -74,3 +75,13 @@ def test_random_pushes_follow_their_config():
     assert np.all(gaps >= 0.5 + 0.1 - 0.021) and np.all(gaps <= 1.0 + 0.1 + 0.021)
     dvs = np.array(forces) * 0.1 / mass
     assert np.all((dvs >= 0.05 - 1e-9) & (dvs <= 0.15 + 1e-9))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["convex_mpc", "nmpc", "ilqg"])
+def test_the_bipeds_legs_do_not_pass_through_each_other_after_a_sideways_push(controller):
+    """Left and right legs collide: after a 0.5 m/s leftward push the stepping controllers passed one
+    leg up to 43 mm through the other (and were scored as recovering) when they did not."""
+    record = run_episode("biped", controller, "push:dv=0.5,dir=90", seed=0)
+    assert record["error"] is None
+    assert record["leg_penetration_max_mm"] <= 1.0
