@@ -25,6 +25,17 @@ G1_SOLE = (0.17, 0.06)  # m, contact span heel to toe, and width
 G1_TORQUE = (88.0, 139.0, 88.0, 139.0, 50.0, 50.0)  # N m
 G1_SPEED = (32.0, 20.0, 32.0, 20.0, 37.0, 37.0)  # rad/s
 G1_ARMATURE = (0.0102, 0.0251, 0.0102, 0.0251, 0.0072, 0.0072)  # kg m^2 (Menagerie's g1_mjx.xml)
+# the G1 links' principal moments (kg m^2) in our chain order, and the joint ranges (left leg)
+G1_LINK_INERTIA = ((0.00181517, 0.00153422, 0.00116212), (0.00254986, 0.00241169, 0.00148755),
+                   (0.00776166, 0.00717575, 0.00160139), (0.0113804, 0.0112778, 0.00146458),
+                   (1.89e-05, 1.40805e-05, 6.9195e-06), (0.00167218, 0.0016161, 0.000217621))
+G1_LEFT_RANGES = ((-2.7576, 2.7576), (-0.5236, 2.9671), (-2.5307, 2.8798), (-0.087267, 2.8798),
+                  (-0.87267, 0.5236), (-0.2618, 0.2618))
+# whole-robot inertia about the CoM (roll, pitch, yaw) at the G1's stand keyframe, and its waist,
+# torso and arms as one body, computed from Menagerie's inertials
+G1_INERTIA = (3.717, 3.293, 0.492)
+G1_UPPER_INERTIA = (0.5442, 0.2982, 0.2691)
+G1_PELVIS_INERTIA = (0.010549, 0.0093089, 0.0079184)
 
 
 def within(value, reference, tol):
@@ -86,7 +97,8 @@ def test_biped_masses_lengths_limits_and_sole_follow_the_g1():
 
 
 def _motor_bench(robot: str) -> tuple[mujoco.MjModel, object]:
-    """The robot with its base fixed, no gravity and no joint limits: every motor runs unloaded."""
+    """The robot with its base fixed, no gravity, no joint limits and no contacts (a spinning leg
+    would strike the other): every motor runs unloaded."""
     spec = load_robot(robot)
     ms = spec.mjspec()
     base = ms.body(spec.torso_body)
@@ -97,6 +109,7 @@ def _motor_bench(robot: str) -> tuple[mujoco.MjModel, object]:
     for key in ms.keys:
         ms.delete(key)
     ms.option.gravity = [0.0, 0.0, 0.0]
+    ms.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
     return ms.compile(), spec
 
 
@@ -146,3 +159,20 @@ def test_at_half_the_rated_speed_the_motor_gives_half_its_torque(robot):
         ctrl[spec.actuator_idx, 2] *= -1  # braking
         mujoco.mj_forward(model, d)
         np.testing.assert_allclose(np.abs(d.actuator_force[spec.actuator_idx]), spec.torque_limit, rtol=1e-9)
+
+
+def test_biped_link_inertias_and_joint_ranges_are_the_g1s_within_15_percent():
+    spec = load_robot("biped")
+    m = spec.model
+    for leg, joints in zip(spec.leg_names, spec.leg_joint_slices, strict=True):
+        bodies = m.jnt_bodyid[spec.joint_ids[joints]]
+        for body, reference in zip(bodies, G1_LINK_INERTIA, strict=True):
+            assert within(sorted(m.body_inertia[body]), sorted(reference), 0.15), m.body(body).name
+        ranges = spec.joint_range[joints]
+        mirror = 1.0 if leg == "L" else -1.0
+        for k, (low, high) in enumerate(G1_LEFT_RANGES):
+            want = (low, high) if k not in (1, 5) or mirror > 0 else (-high, -low)  # roll mirrored on the right
+            assert within(ranges[k], want, 0.15), (leg, k, ranges[k], want)
+    assert within(sorted(m.body("pelvis").inertia), sorted(G1_PELVIS_INERTIA), 0.15)
+    assert within(m.body("upper_body").inertia.sum(), sum(G1_UPPER_INERTIA), 0.15)
+    assert within(np.diag(spec.composite_inertia_home), G1_INERTIA, 0.15), np.diag(spec.composite_inertia_home)
