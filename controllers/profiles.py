@@ -18,18 +18,13 @@ from dataclasses import dataclass, field
 from locobench.controllers.gait import GAIT_TABLES, default_table
 from locobench.controllers.leg_control import SwingGains
 from locobench.controllers.options import check, check_each
-from locobench.envs.robots import RobotSpec, load_robot, own_or_scaled, size_scale
+from locobench.envs.robots import RobotSpec, load_robot, own_or_scaled, robot_part, size_scale
 
 # what a gait's entry may set; each is overridden by the controller's own option where given
 GAIT_KEYS = ("period", "duty", "stance_width", "feedback_gain", "period_per_speed", "velocity_ki",
              "quick_steps_above", "swing_height")
 LIP_SCHEMES = ("dcm", "lip_zmp")
-# the Go1's, what a robot without a profile starts from (scaled to its size)
-REFERENCE_LEG_MASS_KG = 1.885  # hip 0.68, thigh 1.009, calf 0.196
-REFERENCE_SWING = SwingGains(kp=(700.0, 700.0, 400.0), kd=(10.0, 10.0, 15.0))
-REFERENCE_WEIGHTS = {"convex_mpc": (0.25, 0.25, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
-                     "nmpc": (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1),
-                     "ilqg": (1.0, 1.0, 10.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 0.5, 0.5, 0.1)}
+REFERENCE_ROBOT = "quadruped"  # whose tuning a robot without a profile starts from (the Go1's)
 
 
 @dataclass(frozen=True)
@@ -89,24 +84,38 @@ def scaled_profile(spec: RobotSpec) -> ControllerProfile:
     """The Go1's tuning for a robot without a profile, scaled to it: swing gains by its leg mass
     over the Go1's (the same swing accelerations), swing height, foothold limit and reach by its
     leg length, gait periods and the quick-step speed by the square root of that (equal Froude
-    numbers); the gait table its legs fit, and the LIP scheme its feet allow."""
-    s, m = size_scale(spec), spec.leg_mass / REFERENCE_LEG_MASS_KG
+    numbers). On the Go1's gait table the Go1's gait settings come along; on another (the one its
+    legs fit) only the table's periods, scaled. The LIP scheme is the one its feet allow."""
+    reference = load_robot(REFERENCE_ROBOT)
+    go1 = robot_part(reference, "control")
+    s, m = size_scale(spec), spec.leg_mass / reference.leg_mass
+    f = math.sqrt(s)
     table = default_table(spec.n_legs)
-    gaits = {name: {"period": gait.period * math.sqrt(s)} for name, gait in GAIT_TABLES[table].items()
-             if name != "stand"}
+    gaits: dict[str, dict[str, float]] = {}
+    for name, gait in GAIT_TABLES[table].items():
+        if name == "stand":
+            continue
+        settings = dict(go1.gait_settings(name)) if table == go1.gait_table else {}
+        settings["period"] = settings.get("period", gait.period) * f
+        if "swing_height" in settings:
+            settings["swing_height"] *= s
+        if "quick_steps_above" in settings:
+            settings["quick_steps_above"] *= f
+        gaits[name] = settings
+    swing = go1.swing
     return ControllerProfile(
         gait_table=table,
-        default_gait=next(iter(gaits)),
+        default_gait=go1.default_gait if table == go1.gait_table else next(iter(gaits)),
         gaits=gaits,
-        state_weights=REFERENCE_WEIGHTS,
+        state_weights=dict(go1.state_weights),
         lip_scheme="dcm" if spec.foot_type == "flat" else "lip_zmp",
-        swing=SwingGains(kp=tuple(k * m for k in REFERENCE_SWING.kp), kd=tuple(k * m for k in REFERENCE_SWING.kd),
-                         kp_rot=REFERENCE_SWING.kp_rot * m, kd_rot=REFERENCE_SWING.kd_rot * m),
-        swing_height=min(0.08 * s, 0.5),
-        quick_steps_above=0.5 * math.sqrt(s),
-        foothold_limit=min(0.3 * s, 2.0),
-        late_reach=min(0.02 * s, 0.2),
-        crossing_margin=min(0.02 * s, 0.5),
+        swing=SwingGains(kp=tuple(k * m for k in swing.kp), kd=tuple(k * m for k in swing.kd),
+                         kp_rot=swing.kp_rot * m, kd_rot=swing.kd_rot * m),
+        swing_height=min(go1.swing_height * s, 0.5),
+        quick_steps_above=go1.quick_steps_above * f,
+        foothold_limit=min(go1.foothold_limit * s, 2.0),
+        late_reach=min(go1.late_reach * s, 0.2),
+        crossing_margin=min(go1.crossing_margin * s, 0.5),
     )
 
 

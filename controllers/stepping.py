@@ -393,8 +393,8 @@ class SteppingStack:
                 continue
             across = -s * (footholds[i, 0] - footholds[j, 0]) + c * (footholds[i, 1] - footholds[j, 1])
             short = self._crossing_gap - side * across
-            if short > 0.0:
-                footholds[i, 0] -= -s * side * short
+            if short > 0.0:  # move it along the heading's left axis (-sin yaw, cos yaw)
+                footholds[i, 0] -= s * side * short
                 footholds[i, 1] += c * side * short
 
     def _site_z(self, state: RobotState, foothold: np.ndarray, leg: int) -> float:

@@ -390,7 +390,7 @@ class LocomotionCore:
         d.qpos[2] = spec.nominal_height + float(slot.terrain.height(0.0, 0.0, include_hidden=True))
         if cfg.init_joint_noise > 0:
             d.qpos[self._qi] += rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, spec.n_joints)
-            _lift_out_of_ground(m, d)
+            _lift_out_of_ground(m, d, slot.index.terrain_list)
         mujoco.mj_forward(m, d)
         slot.step, slot.energy = 0, 0.0
         if cfg.measure_energy:
@@ -761,6 +761,8 @@ class LocomotionCore:
         frames = contacts.frame
         foot_of, is_terrain = idx.foot_list, idx.terrain_list
         for c, (g1, g2) in enumerate(contacts.geom.tolist()):
+            if not (is_terrain[g1] or is_terrain[g2]):  # two legs touching: no ground force
+                continue
             foot, sign = (foot_of[g2], 1.0) if is_terrain[g1] else (foot_of[g1], -1.0)
             if foot < 0:
                 continue
@@ -782,14 +784,15 @@ def _zero_diverged(obs: np.ndarray, diverged: np.ndarray) -> np.ndarray:
     return out
 
 
-def _lift_out_of_ground(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """Raise the base by the deepest contact penetration, so that noisy joint angles start the robot
-    touching the ground rather than inside it (a buried foot is an impact at t = 0)."""
+def _lift_out_of_ground(m: mujoco.MjModel, d: mujoco.MjData, terrain: list[bool]) -> None:
+    """Raise the base by the deepest terrain contact's penetration, so that noisy joint angles start
+    the robot touching the ground rather than inside it (a buried foot is an impact at t = 0); two
+    legs touching each other lift nothing."""
     mujoco.mj_forward(m, d)
-    if d.ncon:
-        depth = -float(d.contact.dist[: d.ncon].min())
-        if depth > 0:
-            d.qpos[2] += depth
+    depths = [-dist for (g1, g2), dist in zip(d.contact.geom[: d.ncon].tolist(), d.contact.dist[: d.ncon].tolist(),
+                                               strict=True) if terrain[g1] or terrain[g2]]
+    if depths and max(depths) > 0:
+        d.qpos[2] += max(depths)
 
 
 def _fast_index(idx: np.ndarray) -> slice | np.ndarray:

@@ -120,7 +120,8 @@ class RobotSpec:
 
     def with_changes(self, **changes) -> RobotSpec:
         """A copy with some fields replaced (e.g. another MJCF for a heavier variant). The copy is no
-        longer what its `ref` loads, so it has none unless one is given."""
+        longer what its `ref` loads, so it has none unless one is given; its controller, training
+        and benchmark settings are still those of its name (robot_part)."""
         return dataclasses.replace(self, **{"ref": "", **changes})
 
     # ---- indices into the compiled model ------------------------------------------------------
@@ -283,9 +284,8 @@ class RobotSpec:
 
 # the shipped robots: name -> the factory in its module (locobench.robots), imported when first loaded
 ROBOTS: dict[str, str] = {name: f"locobench.robots.{name}:spec" for name in ("quadruped", "biped", "go2")}
-# the Go1's straight leg, hip abduction axis to foot site (0.21 m thigh and calf, 0.08 m hip offset):
-# what size-scaled defaults are scaled from (RobotSpec.leg_length)
-REFERENCE_LEG_M = 0.4276
+# whose straight leg size-scaled defaults are scaled from (the Go1's: RobotSpec.leg_length)
+REFERENCE_ROBOT = "quadruped"
 def in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
     """Whether `body` is `root` or one of its descendants."""
     while body > 0:
@@ -321,7 +321,11 @@ def load_robot(robot: str | RobotSpec) -> RobotSpec:
     if not isinstance(robot, str):
         raise TypeError(f"robot must be a name, a package.module:factory path or a RobotSpec, got "
                         f"{type(robot).__name__}")
-    return _robot_by_text(robot.strip())
+    text = robot.strip()
+    file = robot_file(text)
+    if file is not None:  # one string per file wherever it is read from (caches, records, workers)
+        text = f"{file}:{text.rpartition(':')[2]}"
+    return _robot_by_text(text)
 
 
 def robot_factory_path(robot: str) -> str | None:
@@ -413,7 +417,7 @@ def robot_part(spec: RobotSpec, part: str) -> Any | None:
     """What the robot's own module says of `part` ("control", "training", "benchmark"): its function
     of that name, called once per process; None where the module has none, or the spec was built in
     place (the layer then scales a default from the spec)."""
-    factory = robot_factory_path(spec.ref) if spec.ref else None
+    factory = robot_factory_path(spec.ref or spec.name)  # a changed copy keeps its name's settings
     return None if factory is None else _part_of(factory, part)
 
 
@@ -429,11 +433,14 @@ def own_or_scaled(spec: RobotSpec, part: str, kind: type[T], scaled: Callable[[R
 
 @cache
 def _part_of(factory: str, part: str) -> Any | None:
-    module = sys.modules[_import_attr(factory).__module__] if ":" in factory else None
+    """`part()` of the module the factory path names (not of the module a re-exported factory was
+    defined in)."""
+    file = robot_file(factory)
+    module = _import_file(file) if file else importlib.import_module(factory.partition(":")[0])
     make = getattr(module, part, None)
     return make() if callable(make) else None
 
 
 def size_scale(spec: RobotSpec) -> float:
     """The robot's straight leg over the Go1's: the factor size-dependent defaults are scaled by."""
-    return spec.leg_length / REFERENCE_LEG_M
+    return spec.leg_length / load_robot(REFERENCE_ROBOT).leg_length

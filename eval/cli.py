@@ -96,7 +96,9 @@ def _eval(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file; give a directory for results.jsonl and the summaries")
-    robots = list(args.robot or preset.robots)
+    # each robot by the string that loads it (a relative file.py:factory path made absolute), which
+    # records, workers and Ray tasks are handed
+    robots = list(dict.fromkeys(load_robot(r).ref for r in args.robot or preset.robots))
     specs = {r: load_robot(r) for r in robots}
     everything = args.controller == ["all"]
     parts = []  # (robot, controller, terrain offered, timing) and what it runs; fail fast on a bad name or option
@@ -334,11 +336,12 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from locobench.envs.robots import load_robot
     from locobench.training.config import PPOConfig
     from locobench.training.train import TrainConfig, train
 
-    cfg = TrainConfig(robot=args.robot, framework=args.framework, task=args.task, steps=args.steps, seed=args.seed,
-                      ppo=PPOConfig(num_envs=args.num_envs), overrides=tuple(args.set))
+    cfg = TrainConfig(robot=load_robot(args.robot).ref, framework=args.framework, task=args.task, steps=args.steps,
+                      seed=args.seed, ppo=PPOConfig(num_envs=args.num_envs), overrides=tuple(args.set))
     signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops training the way Ctrl-C does: checkpointed, exported
     summary = train(cfg, Path(args.out), resume=Path(args.resume) if args.resume else None,
                     evaluate=not args.no_eval)

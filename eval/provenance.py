@@ -46,9 +46,9 @@ def _module_file(name: str) -> Path | None:
     return Path(found.origin)
 
 
-def _imports(path: Path, name: str, is_package: bool) -> set[str]:
-    """The locobench modules a module's import statements name (anywhere in it), and the
-    `from X import y` names that are themselves modules."""
+def _imports(path: Path, name: str, is_package: bool, packages: tuple[str, ...] = (PACKAGE,)) -> set[str]:
+    """The modules of `packages` (locobench's) a module's import statements name (anywhere in it),
+    and the `from X import y` names that are themselves modules."""
     tree = ast.parse(path.read_text(), filename=str(path))
     out: set[str] = set()
     package = name if is_package else name.rpartition(".")[0]
@@ -62,13 +62,13 @@ def _imports(path: Path, name: str, is_package: bool) -> set[str]:
                 base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
             out.add(base)
             out |= {f"{base}.{a.name}" for a in node.names}
-    return {m for m in out if m == PACKAGE or m.startswith(PACKAGE + ".")}
+    return {m for m in out if any(m == p or m.startswith(p + ".") for p in packages)}
 
 
 @cache
-def module_closure(roots: tuple[str, ...]) -> tuple[tuple[str, Path], ...]:
-    """(module name, file) of every locobench module reachable from `roots` by imports, with the
-    `__init__` of every package on the way, sorted by name."""
+def module_closure(roots: tuple[str, ...], packages: tuple[str, ...] = (PACKAGE,)) -> tuple[tuple[str, Path], ...]:
+    """(module name, file) of every module of `packages` (locobench's) reachable from `roots` by
+    imports, with the `__init__` of every package on the way, sorted by name."""
     found: dict[str, Path] = {}
     todo = list(roots)
     while todo:
@@ -81,7 +81,7 @@ def module_closure(roots: tuple[str, ...]) -> tuple[tuple[str, Path], ...]:
         if path is None:  # a name imported from a module (not a module), or the namespace package itself
             continue
         found[name] = path
-        todo += sorted(_imports(path, name, path.name == "__init__.py") - set(found))
+        todo += sorted(_imports(path, name, path.name == "__init__.py", packages) - set(found))
     return tuple(sorted(found.items()))
 
 
@@ -136,13 +136,14 @@ def plugin_files(path: str) -> list[Path]:
 
 
 def robot_source_files(factory: str) -> list[Path]:
-    """The files a robot factory (`module:factory` or `file.py:factory`) runs: its module and the
-    locobench modules it imports."""
+    """The files a robot factory (`module:factory` or `file.py:factory`) runs: its module, the
+    modules of its own top-level package it imports, and the locobench modules."""
     from locobench.envs.robots import robot_file
 
     file = robot_file(factory)
-    if file is None:
-        return [p for _, p in module_closure((factory.partition(":")[0],))] + plugin_files(factory)
+    if file is None:  # its own package's modules too: a spec's gains may live in a helper module
+        module = factory.partition(":")[0]
+        return [p for _, p in module_closure((module,), (PACKAGE, module.split(".")[0]))] + plugin_files(factory)
     imported = tuple(sorted(_imports(file, file.stem, False)))
     return [file] + [p for _, p in module_closure(imported)]
 

@@ -43,11 +43,19 @@ class RobotBenchmark:
 
 def scaled_benchmark(spec: RobotSpec) -> RobotBenchmark:
     """The Go1's settings for a robot without its own: lengths by its leg length over the Go1's,
-    speeds and the gait cycle by the square root of that (equal Froude numbers)."""
+    speeds by the square root of that (equal Froude numbers); the gait cycle is its controllers'
+    (the default gait's period in its controller profile), which the push timing and the tracking
+    windows must follow."""
+    from locobench.controllers.gait import GAIT_TABLES
+    from locobench.controllers.profiles import profile_for
+
     s = size_scale(spec)
     f = math.sqrt(s)
+    profile = profile_for(spec)
+    gait = profile.default_gait
+    cycle = profile.gait_settings(gait).get("period", GAIT_TABLES[profile.gait_table][gait].period)
     return RobotBenchmark(
-        gait_cycle_s=0.5 * f, push_vx=0.3 * f, terrain_vx=0.4 * f, mismatch_vx=0.5 * f, stair_tread=0.30 * s,
+        gait_cycle_s=float(cycle), push_vx=0.3 * f, terrain_vx=0.4 * f, mismatch_vx=0.5 * f, stair_tread=0.30 * s,
         terrain_highs={k: v if k in UNSCALED_KEYS else v * s for k, v in REFERENCE_TERRAIN_HIGHS.items()})
 
 

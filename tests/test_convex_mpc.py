@@ -23,9 +23,9 @@ def test_heavier_copy_of_the_quadruped_still_trots(tmp_path):
     path.write_text(xml)
     heavy = spec.with_changes(name="heavy_quadruped", mjcf=str(path))
     assert heavy.total_mass == pytest.approx(1.2 * spec.total_mass)
-    with pytest.raises(ValueError, match="no controller profile for robot 'heavy_quadruped'"):
-        make_controller("convex_mpc", heavy)  # never the Go1's tuning in silence
-    ctrl = make_controller("convex_mpc", heavy, profile="quadruped")  # ... but on purpose
+    scaled = make_controller("convex_mpc", heavy)  # a robot of its own: the Go1's tuning scaled to its legs
+    assert scaled.profile.swing.kp[0] == pytest.approx(1.2 * 700.0, rel=1e-3)  # 20 % heavier legs
+    ctrl = make_controller("convex_mpc", heavy, profile="quadruped")  # the Go1's own, on purpose
     assert ctrl.srb.params.mass == pytest.approx(1.2 * spec.total_mass)
     r = run_episode(heavy, ctrl, "flat:vx=0.5,duration=6", seed=0)
     assert r["success"] and r["vel_rmse"] < 0.15 and r["distance_m"] > 2.0

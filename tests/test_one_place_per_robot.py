@@ -7,6 +7,8 @@ import re
 from pathlib import Path
 
 import pytest
+from locobench.controllers.gait import BIPED_GAITS
+from locobench.controllers.profiles import profile_for
 from locobench.envs.robots import load_robot, robot_part
 from locobench.eval.robot_benchmark import benchmark_of, scaled_benchmark
 from locobench.training.recipe import scaled_training, training_of
@@ -38,9 +40,21 @@ def test_each_shipped_robot_gives_every_part(robot):
         assert robot_part(spec, part) is not None, part
 
 
-def test_a_robot_of_the_go1s_size_gets_the_go1s_benchmark_and_recipe():
+def test_a_changed_copy_keeps_its_names_settings_and_a_renamed_one_gets_the_scaled_default():
+    heavier = load_robot("biped").with_changes(kp=(120.0,) * 12)  # still the biped
+    assert benchmark_of(heavier) == benchmark_of(load_robot("biped"))
+    assert robot_part(load_robot("biped").with_changes(name="tall"), "benchmark") is None
+
+
+def test_a_robot_of_the_go1s_size_gets_the_go1s_benchmark_recipe_and_tuning():
     copy = load_robot("quadruped").with_changes(name="copy")  # built in place: no module
     assert robot_part(copy, "benchmark") is None
+    go1 = profile_for(load_robot("quadruped"))
+    scaled = profile_for(copy)
+    assert scaled.default_gait == go1.default_gait and scaled.swing == go1.swing
+    for gait, settings in go1.gaits.items():  # the Go1's gait settings, periods at its own size
+        assert {k: v for k, v in scaled.gaits[gait].items() if k != "period"} == pytest.approx(
+            {k: v for k, v in settings.items() if k != "period"}), gait
     ours, scaled = benchmark_of(load_robot("quadruped")), benchmark_of(copy)
     for name in ("gait_cycle_s", "push_vx", "terrain_vx", "mismatch_vx", "stair_tread"):
         assert getattr(scaled, name) == pytest.approx(getattr(ours, name), rel=0.01), name
@@ -54,6 +68,7 @@ def test_a_bigger_robot_gets_longer_cycles_and_larger_terrain():
     tall = load_robot("biped").with_changes(name="tall")
     s = tall.leg_length / load_robot("quadruped").leg_length
     b = scaled_benchmark(tall)
-    assert b.gait_cycle_s == pytest.approx(0.5 * s ** 0.5, rel=1e-3)
+    walk = profile_for(tall).gaits["walk"]["period"]  # the cycle its controllers walk
+    assert b.gait_cycle_s == pytest.approx(walk) and walk == pytest.approx(BIPED_GAITS["walk"].period * s ** 0.5)
     assert b.terrain_highs["rise"] == pytest.approx(0.25 * s, rel=1e-3) and b.terrain_highs["deg"] == 45.0
     assert scaled_training(tall).gait == "walk"

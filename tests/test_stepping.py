@@ -1,5 +1,7 @@
 """The stepping stack on its own: any ForcePlanner runs on it, failures fall back, profiles are per robot."""
 
+import math
+
 import numpy as np
 import pytest
 from locobench.controllers import make_controller
@@ -19,6 +21,7 @@ from locobench.controllers.stepping import (
     PlanRequest,
     SteppingConfig,
     SteppingStack,
+    lateral_partners,
 )
 from locobench.envs import load_robot
 from locobench.eval.runner import run_episode
@@ -241,3 +244,21 @@ def test_a_plan_with_bad_foothold_offsets_is_refused():
     ctrl.planner.plan = wrong_shape
     record = run_episode("quadruped", ctrl, "flat:vx=0.3,duration=0.5", seed=0)  # the runner records a bug
     assert "foothold_offsets must have shape (4, 2), got (3,)" in record["error"]
+
+
+@pytest.mark.parametrize("yaw", [0.0, math.pi / 2, -2.5])
+def test_a_swing_foothold_across_its_partner_is_moved_back_to_its_own_side(yaw):
+    ctrl = make_controller("convex_mpc", "biped")
+    assert lateral_partners(ctrl.spec) == [(0, 1, 1.0), (1, 0, -1.0)]
+    left_axis = np.array([-math.sin(yaw), math.cos(yaw)])
+    forward = np.array([math.cos(yaw), math.sin(yaw)])
+    footholds = np.zeros((2, 3))
+    footholds[0, :2] = 0.1 * forward - 0.05 * left_axis  # the left foot planned 5 cm right of the right one
+    stance = np.array([False, True])
+    ctrl._keep_sides(yaw, footholds, stance)
+    across = footholds[0, :2] @ left_axis
+    assert across == pytest.approx(ctrl._crossing_gap)  # on its side, the gap apart
+    assert footholds[0, :2] @ forward == pytest.approx(0.1)  # fore and aft untouched
+    ok = footholds.copy()
+    ctrl._keep_sides(yaw, ok, stance)
+    assert np.allclose(ok, footholds)  # a foothold already on its side stays where it is

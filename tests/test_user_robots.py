@@ -108,3 +108,24 @@ def test_a_user_robot_s_code_is_in_its_records_identity(user_robot, plugin_packa
     _forget_user_modules()
     after = code_identity(user_robot, "stand")
     assert after.source != before.source  # an edited spec is other code: its episodes run again
+
+
+def test_a_helper_module_of_the_robots_package_is_in_its_identity_too(plugin_package):
+    _forget_user_modules()
+    light = LIGHT_GO1.replace("KP = 30.0", "from userbots.gains import KP")
+    plugin_package("userbots", light=light, gains="KP = 30.0\n")
+    before = code_identity("userbots.light:light_go1", "stand").source
+    plugin_package("userbots", light=light, gains="KP = 31.0\n")
+    _forget_user_modules()
+    assert code_identity("userbots.light:light_go1", "stand").source != before
+    _forget_user_modules()
+
+
+def test_a_file_robot_is_named_by_its_absolute_path(tmp_path, monkeypatch):
+    (tmp_path / "mybot.py").write_text(LIGHT_GO1)
+    monkeypatch.chdir(tmp_path)
+    robots._robot_by_text.cache_clear()
+    spec = load_robot("mybot.py:light_go1")
+    assert spec.ref == f"{tmp_path / 'mybot.py'}:light_go1" and spec.kp == (30.0,) * 12
+    assert load_robot(spec.ref) is spec  # the same robot from anywhere
+    robots._robot_by_text.cache_clear()
