@@ -171,6 +171,10 @@ def _leg_order(spec: RobotSpec, out: RobotCheck) -> None:
         out.errors.append(f"no gait table for the robot's legs: {exc}")
         return
     rule = LEG_PLACES[table]
+    if len(rule) != spec.n_legs:
+        out.errors.append(f"the controller profile's gait table {table!r} is for {len(rule)} legs; the robot has "
+                          f"{spec.n_legs}")
+        return
     for (where, sx, sy), name, hip in zip(rule, spec.leg_names, spec.hip_pos, strict=True):
         if (sx and np.sign(hip[0]) != sx) or np.sign(hip[1]) != sy:
             expected = ", ".join(w for w, _, _ in rule)

@@ -81,9 +81,10 @@ class BatchedTask:
         done = fell | truncated
         self.returns += reward
         self.lengths += 1
-        if self._term_scale is not None:
-            self.term_sums += core.reward_terms * self._term_scale
-        np.maximum(self.max_x, core.qpos[:, 0], out=self.max_x)
+        diverged = core.diverged.copy()
+        if self._term_scale is not None:  # a diverged row's terms are the blown-up state's: not logged
+            self.term_sums += np.where(diverged[:, None], 0.0, core.reward_terms * self._term_scale)
+        np.maximum(self.max_x, np.where(diverged, self.max_x, core.qpos[:, 0]), out=self.max_x)
         finished: list[tuple[int, float, int]] = []
         finished_terms = None
         final = {k: v[done].copy() for k, v in obs.items()}
@@ -92,7 +93,7 @@ class BatchedTask:
             finished_terms = self.term_sums[ended].copy()
             for i in ended:
                 finished.append((int(i), float(self.returns[i]), int(self.lengths[i])))
-                if self.curriculum is not None:
+                if self.curriculum is not None and not diverged[i]:  # a blow-up says nothing of the level
                     self.curriculum.episode_ended(i, bool(fell[i]), float(self.max_x[i]))
                 self._reset_env(i)
                 self.returns[i], self.lengths[i] = 0.0, 0
