@@ -182,7 +182,7 @@ class RobotSpec:
         return self.home_qpos[self.qpos_idx].copy()
 
     @property
-    def _home_data(self) -> mujoco.MjData:
+    def home_data(self) -> mujoco.MjData:
         """A fresh MjData at `home`, for the properties read from it (each cached, the data not:
         a spec holds no simulation state, so handing one to a plug-in's process hands it none)."""
         d = mujoco.MjData(self.model)
@@ -202,13 +202,13 @@ class RobotSpec:
     @cached_property
     def com_offset_home(self) -> np.ndarray:
         """Whole-robot CoM at `home`, in the base frame (m)."""
-        d = self._home_data
+        d = self.home_data
         return d.xmat[self.torso_id].reshape(3, 3).T @ (d.subtree_com[self.torso_id] - d.xpos[self.torso_id])
 
     @cached_property
     def composite_inertia_home(self) -> np.ndarray:
         """Whole-robot rotational inertia at `home` about its CoM, in the base frame (kg m^2)."""
-        m, d = self.model, self._home_data
+        m, d = self.model, self.home_data
         com = d.subtree_com[self.torso_id]
         inertia = np.zeros((3, 3))
         for b in range(1, m.nbody):
@@ -221,7 +221,7 @@ class RobotSpec:
     @cached_property
     def hip_pos(self) -> np.ndarray:
         """(n_legs, 3) position of each leg's first joint in the base frame (m)."""
-        d = self._home_data
+        d = self.home_data
         first = self.joint_ids[[s.start for s in self.leg_joint_slices]]
         rot, pos = d.xmat[self.torso_id].reshape(3, 3), d.xpos[self.torso_id]
         return np.array([rot.T @ (d.xanchor[j] - pos) for j in first])
@@ -229,7 +229,7 @@ class RobotSpec:
     @cached_property
     def foot_pos_home(self) -> np.ndarray:
         """(n_legs, 3) foot site positions at `home`, in the base frame (m)."""
-        d = self._home_data
+        d = self.home_data
         rot, pos = d.xmat[self.torso_id].reshape(3, 3), d.xpos[self.torso_id]
         return (d.site_xpos[self.foot_site_ids] - pos) @ rot
 
@@ -244,14 +244,16 @@ class RobotSpec:
         return float(np.mean(np.linalg.norm(d.site_xpos[self.foot_site_ids] - d.xanchor[first], axis=1)))
 
     @cached_property
+    def leg_bodies(self) -> tuple[frozenset[int], ...]:
+        """Each leg's bodies: the subtree of the body its first joint moves."""
+        m = self.model
+        roots = [int(m.jnt_bodyid[self.joint_ids[legs.start]]) for legs in self.leg_joint_slices]
+        return tuple(frozenset(b for b in range(m.nbody) if in_subtree(m, b, root)) for root in roots)
+
+    @cached_property
     def leg_mass(self) -> float:
         """Mean mass of a leg (every body below its first joint), kg."""
-        m = self.model
-        masses = []
-        for legs in self.leg_joint_slices:
-            root = int(m.jnt_bodyid[self.joint_ids[legs.start]])
-            masses.append(sum(float(m.body_mass[b]) for b in range(m.nbody) if in_subtree(m, b, root)))
-        return float(np.mean(masses))
+        return float(np.mean([self.model.body_mass[list(bodies)].sum() for bodies in self.leg_bodies]))
 
     @cached_property
     def torque_limit(self) -> np.ndarray:
@@ -334,22 +336,18 @@ def robot_factory_path(robot: str) -> str | None:
     text = robot.strip()
     if text in ROBOTS:
         return ROBOTS[text]
+    if ROBOT_PATH.match(text) or ROBOT_FILE.match(text):  # no entry point's name has a colon
+        return text
     registered = [ep.value for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == text]
-    if registered:
-        return registered[0]
-    return text if ROBOT_PATH.match(text) or ROBOT_FILE.match(text) else None
+    return registered[0] if registered else None
 
 
 @cache
 def _robot_by_text(text: str) -> RobotSpec:
     """One spec per robot string per process, so its compiled model and properties are shared."""
-    if text in ROBOTS:
-        return _checked(_call_factory(ROBOTS[text], lambda: _import_attr(ROBOTS[text])), text)
-    registered = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == text]
-    if registered:
-        return _checked(_call_factory(registered[0].value, registered[0].load), text)
-    if ROBOT_PATH.match(text) or ROBOT_FILE.match(text):
-        return _checked(_call_factory(text, lambda: _import_attr(text)), text)
+    factory = robot_factory_path(text)
+    if factory is not None:
+        return _checked(_call_factory(factory, lambda: _import_attr(factory)), text)
     raise ValueError(f"unknown robot {text!r}; expected one of: {', '.join(robot_names())}, "
                      f"package.module:factory or path/to/file.py:factory (a function returning a RobotSpec)")
 
@@ -368,7 +366,9 @@ def _import_attr(path: str) -> Callable[[], RobotSpec]:
     except ImportError as exc:
         raise ValueError(f"cannot import robot module {module_name!r} ({exc}); is it installed or on "
                          f"PYTHONPATH?") from exc
-    factory = getattr(module, attr, None)
+    factory: Any = module
+    for name in attr.split("."):
+        factory = getattr(factory, name, None)
     if factory is None or not callable(factory):
         raise ValueError(f"module {module_name!r} has no callable {attr!r} (robot path {path!r})")
     return factory

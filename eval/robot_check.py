@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from locobench.envs.metering import MeterSummary
 from locobench.envs.motors import VMAX, K, R
-from locobench.envs.robots import RobotSpec, in_subtree
+from locobench.envs.robots import RobotSpec
 from locobench.envs.terrain import TERRAIN_PRIORITY
 
 FOOT_IN_FLOOR_M = 0.002  # a foot this far below z = 0 at `home` starts the episode in the ground
@@ -88,16 +88,9 @@ def check_robot(spec: RobotSpec, seed: int = 0) -> RobotCheck:
     return out
 
 
-def leg_bodies(spec: RobotSpec, model: mujoco.MjModel) -> list[set[int]]:
-    """Each leg's bodies: the subtree of the body its first joint moves."""
-    roots = [int(model.jnt_bodyid[spec.joint_ids[legs.start]]) for legs in spec.leg_joint_slices]
-    return [{b for b in range(model.nbody) if in_subtree(model, b, root)} for root in roots]
-
-
 def _facts(spec: RobotSpec, model: mujoco.MjModel, out: RobotCheck) -> None:
     mass = spec.total_mass
-    legs = leg_bodies(spec, model)
-    leg_mass = [float(model.body_mass[list(b)].sum()) for b in legs]
+    leg_mass = [float(model.body_mass[list(b)].sum()) for b in spec.leg_bodies]
     inertia = np.diag(spec.composite_inertia_home)
     out.facts += [
         ("MJCF", spec.mjcf),
@@ -141,15 +134,8 @@ def _lowest_point(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> floa
     return float(pos[2] - model.geom_rbound[geom])
 
 
-def _home_data(spec: RobotSpec, model: mujoco.MjModel) -> mujoco.MjData:
-    data = mujoco.MjData(model)
-    data.qpos[:] = spec.home_qpos
-    mujoco.mj_forward(model, data)
-    return data
-
-
 def _feet_at_ground(spec: RobotSpec, model: mujoco.MjModel, out: RobotCheck) -> None:
-    data = _home_data(spec, model)
+    data = spec.home_data
     for name, geom in zip(spec.foot_geoms, spec.foot_geom_ids, strict=True):
         z = _lowest_point(model, data, int(geom))
         if z < -FOOT_IN_FLOOR_M:
@@ -248,7 +234,7 @@ def _legs_collide(spec: RobotSpec, model: mujoco.MjModel, out: RobotCheck, seed:
     """Legs that interpenetrate in sampled joint configurations can reach each other; if the model
     lets no geom of one collide with a geom of the other, a controller may pass a leg through the
     other and be scored as if it had not."""
-    legs = leg_bodies(spec, model)
+    legs = spec.leg_bodies
     geoms = [[g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in bodies] for bodies in legs]
     test = copy.deepcopy(model)  # every geom colliding with every other (parent and child still excluded)
     for mask in (test.geom_contype, test.geom_conaffinity, test.body_contype, test.body_conaffinity):
