@@ -13,13 +13,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 from locobench.envs.core import LocomotionCore
 from locobench.envs.locomotion_env import LocomotionEnv
-from locobench.envs.registration import ENV_IDS
 from locobench.envs.types import JointCommand
+from locobench.envs.vector_env import LocomotionVectorEnv
 
 
 @dataclass
@@ -79,12 +78,11 @@ def _single(robot: str, action_mode: str, control_dt: float, loop: bool = False
 
 def bench_robot(robot: str, num_envs: int = 64, repeats: int = 5, scale: float = 1.0) -> dict[str, float]:
     """The three env costs with targets (README, BENCHMARKS.md) and the runner's loop, for one robot."""
-    env_id = next(k for k, v in ENV_IDS.items() if v["robot"] == robot and v["task"] == "flat")
-    vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", command={"vx": 0.0})
+    vec = LocomotionVectorEnv(num_envs=num_envs, robot=robot, task="flat", command={"vx": 0.0})  # any robot
     vec.reset(seed=0)
     vzero = np.zeros(vec.action_space.shape)
     cases = {
-        "vec": (vec.unwrapped.core, lambda: vec.step(vzero), int(20 * scale)),
+        "vec": (vec.core, lambda: vec.step(vzero), int(20 * scale)),
         "single": (*_single(robot, "position", 0.02), int(300 * scale)),
         "motor": (*_single(robot, "motor", 0.002), int(3000 * scale)),
         "loop": (*_single(robot, "motor", 0.002, loop=True), int(3000 * scale)),
@@ -122,28 +120,24 @@ def bench_markdown(results: dict[str, dict[str, float]], num_envs: int) -> str:
     return "\n".join(lines)
 
 
-# (robot, controller, scenario) cases of the controller table
-CONTROLLER_CASES = (
-    ("quadruped", "convex_mpc", "flat:vx=0.5,duration=10"),
-    ("biped", "convex_mpc", "flat:vx=0.3,duration=10"),
-    ("quadruped", "lip_dcm", "flat:vx=0.5,duration=10"),
-    ("biped", "lip_dcm", "flat:vx=0.3,duration=10"),
-    ("quadruped", "nmpc", "flat:vx=0.5,duration=10"),
-    ("biped", "nmpc", "flat:vx=0.3,duration=10"),
-    ("quadruped", "ilqg", "flat:vx=0.5,duration=10"),
-    ("biped", "ilqg", "flat:vx=0.3,duration=10"),
-    ("quadruped", "ppo", "flat:vx=0.5,duration=10"),  # the shipped policies (skipped where none ships)
-    ("biped", "ppo", "flat:vx=0.3,duration=10"),
-)
+# the controllers of the controller table, each timed walking on flat ground at its robot's
+# nominal speed (RobotBenchmark.mismatch_vx); `ppo` only where a default policy ships
+BENCH_CONTROLLERS = ("convex_mpc", "lip_dcm", "nmpc", "ilqg", "ppo")
 
 
 def controller_cases(robots: list[str]) -> list[tuple[str, str, str]]:
-    """CONTROLLER_CASES for these robots, leaving out `ppo` where no default policy ships."""
+    """The (robot, controller, scenario) cases of the controller table for these robots (shipped or
+    a user's), robot by robot."""
     from locobench.controllers.ppo import shipped_policy
     from locobench.envs.robots import load_robot
+    from locobench.eval.robot_benchmark import benchmark_of
 
-    return [c for c in CONTROLLER_CASES
-            if c[0] in robots and (c[1] != "ppo" or shipped_policy(load_robot(c[0])).exists())]
+    cases = []
+    for robot in robots:
+        spec = load_robot(robot)
+        scenario = f"flat:vx={benchmark_of(spec).mismatch_vx:g},duration=10"
+        cases += [(robot, c, scenario) for c in BENCH_CONTROLLERS if c != "ppo" or shipped_policy(spec).exists()]
+    return cases
 
 
 def _controller_run(robot: str, controller: str, scenario: str, seed: int) -> dict[str, float]:

@@ -46,6 +46,14 @@ def record_key(record: dict[str, Any]) -> EpisodeKey:
             int(record.get("protocol", 1)), code.source, code.model, code.policy)
 
 
+# what an episode measured of the robot (EpisodeRecord.unmeasured empties them)
+MOTION_FIELDS = ("distance_m", "achieved", "progress", "yaw_progress", "vel_rmse", "yaw_rate_rmse", "vel_rmse_cycle",
+                 "yaw_rate_rmse_cycle", "cost_of_transport", "electrical_cost_of_transport", "touchdown_count",
+                 "touchdown_speed_median", "touchdown_speed_max", "touchdown_impulse_median", "peak_force_bw",
+                 "penetration_p95_mm", "penetration_max_mm", "leg_penetration_max_mm", "slip_speed_median",
+                 "slip_speed_p95", "slip_events", "envelope_frac")
+
+
 @dataclass
 class EpisodeRecord:
     """What one episode measured (README "Outputs" lists every field). `success` is the scenario's
@@ -124,6 +132,13 @@ class EpisodeRecord:
     command_start_s: float | None = None
     # what the scenario adds (push: impulse_Ns, resume_error, recovery_time_s; terrain: reached_goal, goal_x)
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def unmeasured(self) -> EpisodeRecord:
+        """This record with every measurement of the robot's motion, energy and contact back at its
+        empty value: after a diverged simulation those numbers describe a broken state, not the
+        controller. What ran, the outcome, the clock, the controller's own stats and the draws stay."""
+        empty = EpisodeRecord(self.robot, self.controller, self.scenario, self.seed)
+        return replace(self, **{name: getattr(empty, name) for name in MOTION_FIELDS}, extra={})
 
     def as_dict(self) -> dict[str, Any]:
         """The results.jsonl line: every field, with the scenario's own ones at the top level."""

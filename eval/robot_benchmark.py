@@ -23,7 +23,7 @@ class RobotBenchmark:
     gait_cycle_s: float
     push_vx: float  # m/s walked while pushed, where a push scenario gives no vx
     terrain_vx: float  # m/s of a crossing, where a terrain scenario gives no vx
-    mismatch_vx: float  # m/s walked under a model mismatch, where the family gives no vx
+    mismatch_vx: float  # m/s: its nominal walk (under a model mismatch where the family gives no vx; the timing bench)
     stair_tread: float  # m
     # per terrain size key, the largest a robot of the class could meet (beyond it a stair is a
     # climb, rough ground rubble, a gap a jump): scenarios beyond it are refused

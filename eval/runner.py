@@ -136,7 +136,7 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
     busy_until, held = 0, 0  # realtime: the physics step the controller's last computation ends at
     start = state.base_pos.copy()
     trace = EpisodeTrace()
-    fell, reached, error = False, False, None
+    fell, reached, diverged, error = False, False, False, None
     next_frame = 0.0
     goal_x = scen.goal_x
     try:
@@ -164,7 +164,8 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
                 frames.append(env.render())
                 next_frame += frame_dt
             if terminated:
-                if env.core.diverged[0]:  # not the controller's fall: the numbers after it mean nothing
+                diverged = bool(env.core.diverged[0])
+                if diverged:  # not the controller's fall: the numbers after it mean nothing
                     error = (f"SimulationDiverged: MuJoCo found a NaN, Inf or huge value in the state at "
                              f"t={state.time:.3f} s")
                 else:
@@ -191,7 +192,7 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
     progress, yaw_progress = trace.progress(ramp_end)
     achieved = trace.achieved(ramp_end)
     sim_t = env.time
-    return EpisodeRecord(
+    record = EpisodeRecord(
         robot=spec.robot, controller=spec.controller, scenario=scen.text, seed=spec.seed, controller_options=options,
         params=scen.params, quick=spec.quick, state_source=state.source, terrain_info=info,
         terrain_offered=spec.terrain_info, timing=spec.timing, code=spec.code.as_dict(),
@@ -219,6 +220,7 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
         ticks_held=held, friction=draws["friction"], push_start_s=list(draws["push_start_s"]),
         command_start_s=draws["command_start_s"], extra=scen.measures(end, robot),
     )
+    return record.unmeasured() if diverged else record
 
 
 def failed_record(spec: EpisodeSpec, error: str, lost: bool = False) -> dict[str, Any]:

@@ -144,3 +144,6 @@ def test_a_diverged_episode_is_an_error_in_its_record(tmp_path, monkeypatch):
     r = run_episode("quadruped", "stand", "flat:vx=0,duration=2", seed=0)
     assert r["error"].startswith("SimulationDiverged") and not r["fell"] and not r["success"]
     assert r["failure"] == "error"
+    # what was measured after the blow-up describes a broken state: nothing of it is kept
+    assert r["vel_rmse"] is None and r["cost_of_transport"] is None and r["touchdown_count"] == 0
+    assert r["distance_m"] == 0.0 and r["duration_s"] > 0.2

@@ -1,5 +1,7 @@
 """The policy checkpoint format and the `ppo` controller: exported policies act like the trained ones."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -207,3 +209,15 @@ def test_a_shipped_policy_in_a_gym_make_env_sees_what_the_controller_sees(robot,
         obs, *_ = env.step(network.act(obs))
     np.testing.assert_allclose(motor.data.qpos, env.data.qpos, atol=1e-6)
     assert env.data.qpos[0] > 0.3  # it walked
+
+
+def test_controller_bench_has_cases_for_every_robot_at_its_own_speed(monkeypatch):
+    from locobench.controllers import ppo
+    from locobench.eval.bench import controller_cases
+
+    monkeypatch.setattr(ppo, "shipped_policy", lambda spec: Path("/nonexistent.pt"))
+    cases = controller_cases(["go2", "biped"])
+    assert [(r, c) for r, c, _ in cases] == [("go2", c) for c in ("convex_mpc", "lip_dcm", "nmpc", "ilqg")] + [
+        ("biped", c) for c in ("convex_mpc", "lip_dcm", "nmpc", "ilqg")]
+    assert {s for r, _, s in cases if r == "biped"} == {"flat:vx=0.3,duration=10"}
+    assert {s for r, _, s in cases if r == "go2"} == {"flat:vx=0.5,duration=10"}
