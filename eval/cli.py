@@ -9,6 +9,10 @@ import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from locobench.envs.robots import RobotSpec
 
 DEMO_SCENARIOS = ["flat:vx=0", "flat:vx=0.5", "push:dv=0.5,dir=90", "terrain:type=rough,amp=0.02"]
 
@@ -350,7 +354,12 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-SMOKE_EPISODES = (("stand", "flat:vx=0,duration=3"), ("convex_mpc", "flat:vx=0.3,duration=6"))
+def smoke_episodes(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
+    """(controller, scenario) of robot check's episodes: stand, then a gentle walk at the robot's own
+    scale (the speed its push cases walk at, RobotBenchmark.push_vx)."""
+    from locobench.eval.robot_benchmark import benchmark_of
+
+    return (("stand", "flat:vx=0,duration=3"), ("convex_mpc", f"flat:vx={benchmark_of(spec).push_vx:.2g},duration=6"))
 
 
 def _robot_check(args: argparse.Namespace) -> int:
@@ -375,7 +384,7 @@ def _robot_check(args: argparse.Namespace) -> int:
         print(f"warning: {text}")
     failed = len(found.errors)
     if found.passed and not args.no_smoke:
-        for controller, scenario in SMOKE_EPISODES:
+        for controller, scenario in smoke_episodes(spec):
             r = run_episode(args.robot, controller, scenario, seed=args.seed)
             verdict = "ok" if r["success"] else f"FAILED ({r['error'] or r['failure']})"
             speed = f", {r['achieved'][0]:.2f} m/s" if r.get("achieved") else ""

@@ -98,3 +98,10 @@ def test_the_cli_passes_a_shipped_robot_and_fails_a_broken_one(tmp_path, capsys)
     out = capsys.readouterr().out
     assert re.search(r"error: foot 'FL_foot' is 1[67]\.\d mm in the floor", out) and "FAIL" in out
     assert "smoke" not in out
+
+
+def test_the_smoke_walk_is_at_the_robots_own_scale():
+    from locobench.eval.cli import smoke_episodes
+
+    walks = {r: dict(smoke_episodes(load_robot(r)))["convex_mpc"] for r in ("quadruped", "biped")}
+    assert walks == {"quadruped": "flat:vx=0.3,duration=6", "biped": "flat:vx=0.2,duration=6"}
