@@ -15,8 +15,10 @@ def _pushed_into_a_riser(reward: RewardConfig, steps: int = 150) -> tuple[Locomo
     env.reset(seed=0)
     flags = []
     for _ in range(steps):
-        # N, forward: above the feet's friction (0.9 x 125 N), so the standing robot slides into it
-        env.core.slots[0].data.xfrc_applied[env.robot.torso_id, 0] = 130.0
+        # N, forward: well above the feet's friction (0.9 x 125 N), so the standing robot slides into it
+        # and presses its front feet against the face (at 130 N they bounce off the stiff riser
+        # between two control steps, where the flags are read, and ride up the stairs unflagged)
+        env.core.slots[0].data.xfrc_applied[env.robot.torso_id, 0] = 150.0
         env.step(np.zeros(12))
         flags.append(env.core.foot_stumble[0].copy())
     return env, flags
