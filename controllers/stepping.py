@@ -157,6 +157,11 @@ class ForcePlan:
     foothold_offsets: np.ndarray | None = None
 
 
+def _finite(command: JointCommand) -> bool:
+    return all(bool(np.all(np.isfinite(a))) for a in (command.q_des, command.dq_des, command.kp, command.kd,
+                                                        command.tau_ff))
+
+
 class PlanFailed(RuntimeError):
     """Raised by a planner whose solver diverged: the stack counts it like a plan that is not ok
     and answers with its fallback. Any other exception from a planner is a bug and propagates."""
@@ -300,6 +305,11 @@ class SteppingStack:
         if self._foothold_offsets is not None:  # the planner's choice, about the stack's own footholds
             footholds = self._moved_footholds(state, footholds, stance)
         out = self._leg_commands(state, stance, progress, footholds)
+        if not _finite(out):  # a plan that passed its checks still led to NaN: answered as a failed plan
+            self.stats.solver_failures += 1
+            self._forces = self._static_forces(stance & self._landed())
+            self._feedback = self._foothold_offsets = None
+            out = self._leg_commands(state, stance, progress, footholds)
         ms = (time.perf_counter() - t0) * 1e3
         self.stats.act_ms.append(ms)
         if planning:
@@ -470,6 +480,8 @@ class SteppingStack:
                     raise ValueError(f"{self.name}: foothold_offsets must have shape ({self.spec.n_legs}, 2), "
                                      f"got {np.shape(plan.foothold_offsets)}")
                 ok = ok and bool(np.all(np.isfinite(plan.foothold_offsets)))  # a NaN target is a failed plan
+            if plan.gains is not None and plan.x_pred is not None:
+                ok = ok and bool(np.all(np.isfinite(plan.gains)) and np.all(np.isfinite(plan.x_pred)))
         except PlanFailed:  # a planner's own word that it diverged; any other exception is a bug and propagates
             plan, ok = None, False
         if ok:

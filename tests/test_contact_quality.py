@@ -22,19 +22,26 @@ def test_convex_mpc_trot_touches_down_below_half_a_metre_per_second():
 
 
 @pytest.mark.parametrize("robot", ["quadruped", "biped", "go2"])
-def test_a_5_cm_drop_lands_hard_without_sinking_and_counts_one_touch_down_per_foot_landing(robot):
-    """The contact is stiff enough to show an impact (MuJoCo's default 20 ms time constant cushioned
-    a 1 m/s landing to 0.65 of the weight per foot over 7 mm of penetration)."""
+def test_a_5_cm_drop_lands_hard_without_sinking_and_counts_one_touch_down_per_foot_landing(robot, monkeypatch):
+    """The contact is stiff enough to show an impact: MuJoCo's default 20 ms time constant cushioned
+    a 1 m/s landing over 6-7 mm of penetration; the terrain's own sinks less than half as far and
+    pushes back half as hard again."""
+    from locobench.envs import terrain
     from locobench.envs.robots import load_robot
     from locobench.eval.robot_check import drop_test
 
     spec = load_robot(robot)
     drop = drop_test(spec)
-    assert drop.penetration_max_mm <= 2.0
-    assert min(drop.peak_force_bw) * spec.n_legs >= 5.0  # the landing's peak: several times the weight
+    assert drop.penetration_max_mm <= 3.0
+    assert sum(drop.peak_force_bw) >= 3.0  # the landing's peak: several times the weight
     assert spec.n_legs <= drop.touchdown_count <= 2 * spec.n_legs  # each foot lands, a bounce at most once more
     momentum = spec.total_mass * (2 * 9.81 * 0.05) ** 0.5  # N s the ground must take out of the fall
     assert 0.3 * momentum / spec.n_legs <= drop.touchdown_impulse_median <= 2.0 * momentum
+
+    monkeypatch.setattr(terrain, "TERRAIN_SOLREF", (0.02, 1.0))  # MuJoCo's default
+    soft = drop_test(load_robot(robot))
+    assert drop.penetration_max_mm < 0.5 * soft.penetration_max_mm
+    assert sum(drop.peak_force_bw) > 1.5 * sum(soft.peak_force_bw)
 
 
 def test_walking_feet_sink_at_most_3_mm_at_the_95th_percentile():

@@ -86,6 +86,17 @@ def test_a_planner_that_raises_is_counted_and_answered_with_the_weight_shared():
     assert r["success"]
 
 
+def test_a_plan_whose_feedback_gains_are_not_finite_is_a_failed_plan():
+    """NaN gains would put NaN in every tick's forces and end the episode in an error: the stack
+    counts the plan as failed and walks on with the weight shared."""
+    spec = load_robot("quadruped")
+    gains = np.full((12, 13), np.nan)
+    stack = SteppingStack(spec, WeightSharing(gains=gains), SteppingConfig(gait="stand"))
+    r = run_episode(spec, stack, "flat:vx=0,duration=1", seed=0)
+    assert r["error"] is None and r["success"]
+    assert r["solver_failures"] == len(stack.planner.requests) > 0
+
+
 def test_feedback_gains_correct_the_forces_between_plans():
     """u = u_plan + K (x - x_pred): a gain on the CoM height pushes harder when the body sits low,
     within the friction pyramid and never pulling."""
