@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from locobench.envs.gait_clock import GaitClock
 from locobench.envs.metering import ContactMeter
-from locobench.envs.motors import INPUTS, KD, KP
+from locobench.envs.motors import INPUTS, KD, KP, flat_torque_to
 from locobench.envs.observations import (
     ObservationConfig,
     actor_obs,
@@ -39,6 +39,7 @@ ACTION_MODES = ("position", "motor")
 TERRAIN_INFO = ("map", "blind")  # what robot_state() carries of the terrain
 MAX_FRICTION_JITTER = 0.5
 MAX_COMMAND_LATENCY_S = 1.0
+MAX_MOTOR_FLAT_TO = 0.9  # of the no-load speed: a steeper fall than a tenth of it is no motor's
 STUMBLE_NORMAL_Z = 0.5  # a foot contact whose normal is within 60 deg of horizontal: the foot hit a riser
 FALL_HEIGHT_FRACTION = 0.5  # a fall: base height above the terrain under 50 % of nominal
 FALL_TILT_RAD = math.radians(60.0)  # ... or roll or pitch beyond 60 degrees
@@ -80,6 +81,9 @@ class EnvConfig:
     # `friction` is not given (an evaluation seed varies it as a real trial's floor would)
     friction_jitter: float = 0.0
     command_latency_s: float = 0.0  # s: an action acts this long after step() (rounded up to physics steps)
+    # the motors' torque-speed shape: full torque up to this fraction of the no-load speed, then the
+    # line down to zero at it (0: the MJCF's line from the stall torque; envs/motors.py flat_torque_to)
+    motor_flat_to: float = 0.0
     terrain_info: str = "map"  # robot_state(): "map" carries the known terrain map, "blind" none
     reward: RewardConfig | None = field(default_factory=RewardConfig)  # None: reward 0, not computed
     observation: ObservationConfig = field(default_factory=ObservationConfig)
@@ -113,6 +117,9 @@ class EnvConfig:
         if not (math.isfinite(cfg.command_latency_s) and 0 <= cfg.command_latency_s <= MAX_COMMAND_LATENCY_S):
             raise ValueError(f"command_latency_s must be in [0, {MAX_COMMAND_LATENCY_S}] s, "
                              f"got {cfg.command_latency_s!r}")
+        if not (math.isfinite(cfg.motor_flat_to) and 0 <= cfg.motor_flat_to <= MAX_MOTOR_FLAT_TO):
+            raise ValueError(f"motor_flat_to must be in [0, {MAX_MOTOR_FLAT_TO}] of the no-load speed, "
+                             f"got {cfg.motor_flat_to!r}")
         if cfg.terrain_info not in TERRAIN_INFO:
             raise ValueError(f"unknown terrain_info {cfg.terrain_info!r}; expected one of: {', '.join(TERRAIN_INFO)}")
         added_mass = _episode_value("added_mass", cfg.added_mass, allow_negative=True)
@@ -346,6 +353,7 @@ class LocomotionCore:
         model = mjspec.compile()
         model.opt.timestep = self.physics_dt
         _install_motor_model(model, self.spec)
+        flat_torque_to(model, self.spec.actuator_idx, self.config.motor_flat_to)
         index = _index(model, self.spec, terrain)
         if seeded:
             return model, terrain, index, key

@@ -82,6 +82,16 @@ class MotorEnvelope:
         return negated
 
 
+def flat_torque_to(model: mujoco.MjModel, actuators: np.ndarray, fraction: float) -> None:
+    """Give the motors full torque up to `fraction` of their no-load speed, then the line down to
+    zero torque at it (in place). Where only the peak torque and the no-load speed are published
+    the MJCF keeps the line from the stall torque (fraction 0); a current-limited drive is flat
+    until its back-EMF runs out of voltage, which this models as a lower winding resistance,
+    R (1 - fraction), at the same K and voltage: its copper loss is lower by the same factor."""
+    if fraction:
+        model.actuator_gainprm[actuators, R] *= 1.0 - fraction
+
+
 def heating_coefficient(model: mujoco.MjModel, actuators: np.ndarray) -> np.ndarray:
     """R / K^2 of each motor (W per (N m)^2): copper loss is this times tau^2."""
     g = model.actuator_gainprm[actuators]

@@ -40,6 +40,7 @@ MISMATCH_LEVELS: dict[str, tuple[float, ...]] = {  # the severities of the misma
     "latency": (0.0, 0.004, 0.01, 0.016, 0.02),  # whole 2 ms physics steps: what the env applies
     "noise": (0.0, 0.5, 1.0, 2.0),
     "friction": (1.0, 0.7, 0.5, 0.3),
+    "flat_to": (0.0, 0.7),  # the published line, and a current-limited drive's shape
 }
 
 
@@ -200,7 +201,8 @@ def _mismatch(text: str, p: dict[str, Any], spec: RobotSpec, quick: bool) -> lis
         values = MISMATCH_LEVELS[k]
         scen = tuple(f"flat:vx={vx:g},duration={duration:g}" + (f",{k}={v:g}" if v != MISMATCH_KEYS[k][0] else "")
                      for v in values)
-        unit = {"payload": "of mass", "strength": "of torque", "latency": "s", "noise": "x", "friction": "x mu"}[k]
+        unit = {"payload": "of mass", "strength": "of torque", "latency": "s", "noise": "x", "friction": "x mu",
+                "flat_to": "of no-load speed"}[k]
         out.append(LevelSearch(text, k, unit, values, scen, _search_of(text, p, "grid")))
     return out
 

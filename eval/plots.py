@@ -15,6 +15,7 @@ from collections import defaultdict
 from typing import Any
 
 import numpy as np
+from locobench.eval.scenarios import MISMATCH_KEYS
 from locobench.eval.stats import bootstrap_interval
 
 DPI = 110
@@ -184,7 +185,7 @@ def cost_of_transport(records: list[dict[str, Any]], robot: str, colors: dict[st
         p = r.get("params") or {}
         if (r["robot"] != robot or not r["success"] or not r["scenario"].startswith("flat:")
                 or not p.get("vx") or p.get("vy") or p.get("yaw") or r.get("cost_of_transport") is None
-                or any(k in p for k in ("payload", "strength", "latency", "noise", "friction"))):
+                or any(k in p for k in MISMATCH_KEYS)):
             continue
         points[row_label(r)].append((p["vx"], r["cost_of_transport"], r.get("electrical_cost_of_transport")))
     if not points:

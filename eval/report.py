@@ -13,6 +13,7 @@ import numpy as np
 from locobench.eval.benchmark import Planned, family_results
 from locobench.eval.code_identity import CodeIdentity
 from locobench.eval.episode import record_key
+from locobench.eval.scenarios import MISMATCH_KEYS
 from locobench.eval.stats import bootstrap_interval, wilson_interval
 
 # means over a row's episodes (None where no episode has the value)
@@ -188,7 +189,7 @@ def contact_tables(records: list[dict[str, Any]]) -> list[tuple[str, list[str], 
         for r in records:
             p = r.get("params") or {}
             if (r["robot"] == robot and r["success"] and r["scenario"].startswith("flat:") and
-                    not any(k in p for k in ("payload", "strength", "latency", "noise", "friction"))):
+                    not any(k in p for k in MISMATCH_KEYS)):
                 groups[row_name(r)].append(r)
         body = []
         for name, rs in groups.items():

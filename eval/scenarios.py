@@ -199,6 +199,8 @@ MISMATCH_KEYS: dict[str, tuple[float, float, float, str]] = {
     "latency": (0.0, 0.0, 0.1, "s between a command and the motors acting on it"),
     "noise": (0.0, 0.0, 5.0, "sensor noise on what the controller reads, in units of eval/sensor_noise.py's"),
     "friction": (1.0, 0.05, 2.0, "the ground's friction, as a fraction of the modelled 0.9"),
+    "flat_to": (0.0, 0.0, 0.9, "the fraction of no-load speed up to which every motor keeps its full torque "
+                "(0: the modelled line from the stall torque)"),
 }
 
 
@@ -233,6 +235,8 @@ def _mismatch(p: dict[str, Any], spec: RobotSpec) -> dict[str, Any]:
         out["command_latency_s"] = p["latency"]
     if p["friction"] != 1.0:
         out["friction"] = p["friction"] * TerrainConfig().friction
+    if p["flat_to"] > 0:
+        out["motor_flat_to"] = p["flat_to"]
     return out
 
 

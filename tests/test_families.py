@@ -17,6 +17,7 @@ from locobench.eval.benchmark import Refinement, Row, family_results, read_famil
 from locobench.eval.episode import EpisodeRecord
 from locobench.eval.families import LevelSearch, expand_family, search_state
 from locobench.eval.report import write_reports
+from locobench.eval.scenarios import parse_scenario
 
 QUAD = load_robot("quadruped")
 
@@ -152,7 +153,11 @@ def test_family_strings_are_checked():
     biped_stairs = next(s for s in expand_family("terrain_ladder", load_robot("biped")) if s.axis == "stairs_up")
     assert biped_stairs.values[0] == 0.01  # the biped's stairs start at 1 cm
     assert [s.axis for s in expand_family("mismatch", QUAD)] == ["payload", "strength", "latency", "noise",
-                                                                  "friction"]
+                                                                  "friction", "flat_to"]
+    shape = expand_family("mismatch:kind=flat_to", QUAD)[0]
+    assert shape.scenarios == ("flat:vx=0.5,duration=10", "flat:vx=0.5,duration=10,flat_to=0.7")
+    assert parse_scenario(shape.scenarios[1], QUAD).env_kwargs["motor_flat_to"] == 0.7
+    assert "motor_flat_to" not in parse_scenario(shape.scenarios[0], QUAD).env_kwargs
     assert expand_family("speed_sweep:res=0.5", QUAD)[0].values[-1] == 3.0  # up to the forward command limit
     with pytest.raises(ValueError, match="unknown key"):
         expand_family("push_sweep:resolution=0.1", QUAD)

@@ -47,3 +47,29 @@ def test_env_step_applies_the_command_it_was_given(robot):
         env.advance(cmd)
         want = np.clip(cmd.kp * (cmd.q_des - q) - cmd.kd * dq + cmd.tau_ff, *spec.torque_envelope(dq))
         np.testing.assert_allclose(d.actuator_force[spec.actuator_idx], want, atol=1e-9)
+
+
+@pytest.mark.parametrize("flat_to", [0.0, 0.7])
+def test_the_torque_speed_shape_is_the_line_or_flat_to_a_fraction_of_no_load_speed(flat_to):
+    """Asked for more than any motor gives, at a fraction s of each motor's no-load speed: the
+    published line gives (1 - s) of the peak torque, the flat shape the whole peak up to flat_to
+    and the line from there to zero at the no-load speed."""
+    from locobench.envs.motors import INPUTS, KD, KP, rated_speed
+
+    env = LocomotionEnv(robot="quadruped", action_mode="motor", motor_flat_to=flat_to)
+    env.reset(seed=0)
+    m, d, a = env.model, env.data, env.robot.actuator_idx
+    m.actuator_gainprm[a, KP] = m.actuator_gainprm[a, KD] = 0.0  # the feed-forward torque alone
+    peak, no_load = m.actuator_forcerange[a, 1], rated_speed(m, a)
+    d.ctrl[:] = 0.0
+    d.ctrl[INPUTS * a + 2] = 10.0 * peak
+    for s in (0.5, 0.85):
+        d.qvel[env.robot.dof_idx] = s * no_load
+        mujoco.mj_forward(m, d)
+        line = np.clip((1.0 - s) / (1.0 - flat_to), 0.0, 1.0) * peak
+        np.testing.assert_allclose(d.actuator_force[a], line, rtol=1e-9)
+
+
+def test_a_motor_shape_past_the_no_load_speed_is_refused():
+    with pytest.raises(ValueError, match="motor_flat_to must be in"):
+        LocomotionEnv(robot="quadruped", motor_flat_to=0.95)
