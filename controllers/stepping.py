@@ -302,18 +302,33 @@ class SteppingStack:
         if planning:
             self._plan(state, command, footholds, stance)
         self._tick += 1
+        planned = footholds
         if self._foothold_offsets is not None:  # the planner's choice, about the stack's own footholds
             footholds = self._moved_footholds(state, footholds, stance)
         out = self._leg_commands(state, stance, progress, footholds)
-        if not _finite(out):  # a plan that passed its checks still led to NaN: answered as a failed plan
-            self.stats.solver_failures += 1
-            self._forces = self._static_forces(stance & self._landed())
-            self._feedback = self._foothold_offsets = None
-            out = self._leg_commands(state, stance, progress, footholds)
+        if not _finite(out):
+            out = self._without_plan_extras(state, stance, progress, planned)
         ms = (time.perf_counter() - t0) * 1e3
         self.stats.act_ms.append(ms)
         if planning:
             self.stats.solve_tick_act_ms.append(ms)
+        return out
+
+    def _without_plan_extras(self, state: RobotState, stance: np.ndarray, progress: np.ndarray,
+                             footholds: np.ndarray) -> JointCommand:
+        """A plan that passed its checks can still make the commands non-finite through its feedback
+        gains or moved footholds (an overflow between plans): that plan is counted as failed and
+        answered by the weight shared, on the stack's own footholds. Non-finite commands without
+        either are a bug, and raise."""
+        if self._feedback is None and self._foothold_offsets is None:
+            raise RuntimeError(f"{self.name}: non-finite leg commands at t={state.time:.3f} s without a plan's "
+                               "feedback or footholds")
+        self.stats.solver_failures += 1
+        self._forces = self._static_forces(stance & self._landed())
+        self._feedback = self._foothold_offsets = None
+        out = self._leg_commands(state, stance, progress, footholds)
+        if not _finite(out):
+            raise RuntimeError(f"{self.name}: non-finite leg commands at t={state.time:.3f} s with the weight shared")
         return out
 
     def set_gait(self, name: str) -> None:

@@ -83,13 +83,26 @@ class MotorEnvelope:
 
 
 def flat_torque_to(model: mujoco.MjModel, actuators: np.ndarray, fraction: float) -> None:
-    """Give the motors full torque up to `fraction` of their no-load speed, then the line down to
-    zero torque at it (in place). Where only the peak torque and the no-load speed are published
-    the MJCF keeps the line from the stall torque (fraction 0); a current-limited drive is flat
-    until its back-EMF runs out of voltage, which this models as a lower winding resistance,
-    R (1 - fraction), at the same K and voltage: its copper loss is lower by the same factor."""
-    if fraction:
-        model.actuator_gainprm[actuators, R] *= 1.0 - fraction
+    """Give the motors their full (current-limited) torque up to `fraction` of their no-load speed,
+    then the line down to zero torque at it (in place; 0 leaves the MJCF's motors as they are).
+    Where only the peak torque and the no-load speed are published the MJCF keeps the line from
+    the peak torque at rest; a current-limited drive is flat until its back-EMF runs out of
+    voltage, which this models as the winding resistance R = (1 - fraction) K Vmax / tau_max at the
+    same K and voltage (the shipped motors' R is K Vmax / tau_max: their copper loss falls by the
+    same factor). A shape flatter than the MJCF's own motor already is would raise R: refused."""
+    if not fraction:
+        return
+    if not 0.0 < fraction < 1.0:
+        raise ValueError(f"the flat part of a torque-speed shape must be in [0, 1) of the no-load speed, "
+                         f"got {fraction!r}")
+    g = model.actuator_gainprm[actuators]
+    resistance = (1.0 - fraction) * g[:, K] * g[:, VMAX] / model.actuator_forcerange[actuators, 1]
+    higher = resistance > g[:, R] * (1.0 + 1e-9)
+    if higher.any():
+        own = 1.0 - g[higher, R] * model.actuator_forcerange[actuators[higher], 1] / (g[higher, K] * g[higher, VMAX])
+        raise ValueError(f"motor_flat_to {fraction!r}: actuator {int(actuators[higher][0])}'s own motor is "
+                         f"already flat to {float(own[0]):.2f} of its no-load speed; give a larger fraction")
+    model.actuator_gainprm[actuators, R] = resistance
 
 
 def heating_coefficient(model: mujoco.MjModel, actuators: np.ndarray) -> np.ndarray:

@@ -64,7 +64,7 @@ _JITTER_GAP_FRACTION = 0.4  # stones move at most this fraction of their gap, so
 TERRAIN_PRIORITY = 1
 # the terrain's contact (it wins, by priority): a 10 ms time constant, critically damped (5 physics
 # steps; MuJoCo asks for at least two). MuJoCo's default 20 ms acted as a 1-2.5 cm suspension under
-# impacts: a 5 cm drop of the Go1 sank 6.5 mm and its four feet peaked at 2.3x the weight together;
+# impacts: a 5 cm drop of the Go1 sank 6.5 mm, its four feet's peak forces summing to 2.3x the weight;
 # at 10 ms, 2.7 mm and 3.8x (the biped's soles 4.1x -> 7.9x), and walking feet sink 0.6 mm (quadruped) and
 # 1.7-2.1 mm (biped) at the 95th percentile. 5 ms sank less still but made walking soles ring at 3-5x
 # the weight, stiffer than a rubber-soled foot, and lost the biped's DCM walk on a 3 cm hidden step.

@@ -34,6 +34,8 @@ PUSH_DIRECTIONS = 8
 # a G1's) leaves the robot faster than any of its gaits can catch; every controller's sweep ends at
 # its first failing level below it.
 PUSH_SWEEP_MAX = 4.0
+MISMATCH_UNITS = {"payload": "of mass", "strength": "of torque", "latency": "s", "noise": "x", "friction": "x mu",
+                  "flat_to": "of no-load speed"}
 MISMATCH_LEVELS: dict[str, tuple[float, ...]] = {  # the severities of the mismatch family, as modelled first
     "payload": (0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
     "strength": (1.0, 0.9, 0.8, 0.7),
@@ -201,8 +203,7 @@ def _mismatch(text: str, p: dict[str, Any], spec: RobotSpec, quick: bool) -> lis
         values = MISMATCH_LEVELS[k]
         scen = tuple(f"flat:vx={vx:g},duration={duration:g}" + (f",{k}={v:g}" if v != MISMATCH_KEYS[k][0] else "")
                      for v in values)
-        unit = {"payload": "of mass", "strength": "of torque", "latency": "s", "noise": "x", "friction": "x mu",
-                "flat_to": "of no-load speed"}[k]
+        unit = MISMATCH_UNITS[k]
         out.append(LevelSearch(text, k, unit, values, scen, _search_of(text, p, "grid")))
     return out
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from locobench.controllers.registry import parse_spec_string
+from locobench.envs.core import MAX_MOTOR_FLAT_TO
 from locobench.envs.robots import RobotSpec
 from locobench.envs.tasks import CommandConfig, Push, PushConfig
 from locobench.envs.terrain import TERRAIN_KEYS, TERRAIN_LADDERS, TERRAIN_TYPES, TerrainConfig, generate_terrain
@@ -199,8 +200,8 @@ MISMATCH_KEYS: dict[str, tuple[float, float, float, str]] = {
     "latency": (0.0, 0.0, 0.1, "s between a command and the motors acting on it"),
     "noise": (0.0, 0.0, 5.0, "sensor noise on what the controller reads, in units of eval/sensor_noise.py's"),
     "friction": (1.0, 0.05, 2.0, "the ground's friction, as a fraction of the modelled 0.9"),
-    "flat_to": (0.0, 0.0, 0.9, "the fraction of no-load speed up to which every motor keeps its full torque "
-                "(0: the modelled line from the stall torque)"),
+    "flat_to": (0.0, 0.0, MAX_MOTOR_FLAT_TO, "the fraction of no-load speed up to which every motor keeps its "
+                "full torque (0: the modelled line from the stall torque)"),
 }
 
 

@@ -15,9 +15,9 @@ from locobench.envs.robots import load_robot
 from locobench.eval import sweep
 from locobench.eval.benchmark import Refinement, Row, family_results, read_families, run_benchmark
 from locobench.eval.episode import EpisodeRecord
-from locobench.eval.families import LevelSearch, expand_family, search_state
+from locobench.eval.families import MISMATCH_LEVELS, MISMATCH_UNITS, LevelSearch, expand_family, search_state
 from locobench.eval.report import write_reports
-from locobench.eval.scenarios import parse_scenario
+from locobench.eval.scenarios import MISMATCH_KEYS, parse_scenario
 
 QUAD = load_robot("quadruped")
 
@@ -154,6 +154,7 @@ def test_family_strings_are_checked():
     assert biped_stairs.values[0] == 0.01  # the biped's stairs start at 1 cm
     assert [s.axis for s in expand_family("mismatch", QUAD)] == ["payload", "strength", "latency", "noise",
                                                                   "friction", "flat_to"]
+    assert MISMATCH_UNITS.keys() == MISMATCH_LEVELS.keys() == MISMATCH_KEYS.keys()  # one entry per mismatch
     shape = expand_family("mismatch:kind=flat_to", QUAD)[0]
     assert shape.scenarios == ("flat:vx=0.5,duration=10", "flat:vx=0.5,duration=10,flat_to=0.7")
     assert parse_scenario(shape.scenarios[1], QUAD).env_kwargs["motor_flat_to"] == 0.7

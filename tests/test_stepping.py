@@ -97,6 +97,24 @@ def test_a_plan_whose_feedback_gains_are_not_finite_is_a_failed_plan():
     assert r["solver_failures"] == len(stack.planner.requests) > 0
 
 
+def test_feedback_that_turns_non_finite_between_plans_is_a_failed_plan(monkeypatch):
+    """Checked gains can still give NaN forces at a tick between plans (an overflow in the feedback
+    term, here forced): that plan is counted as failed once and the weight shared answers; the
+    episode walks on with finite commands."""
+    spec = load_robot("quadruped")
+    stack = SteppingStack(spec, WeightSharing(gains=np.zeros((12, 13))), SteppingConfig(gait="stand"))
+    forces_now = stack._forces_now
+
+    def overflowing(state, stance):
+        forces = forces_now(state, stance)
+        return np.full_like(forces, np.nan) if stack._feedback is not None else forces
+
+    monkeypatch.setattr(stack, "_forces_now", overflowing)
+    r = run_episode(spec, stack, "flat:vx=0,duration=1", seed=0)
+    assert r["error"] is None and r["success"]
+    assert 0 < r["solver_failures"] <= len(stack.planner.requests)
+
+
 def test_feedback_gains_correct_the_forces_between_plans():
     """u = u_plan + K (x - x_pred): a gain on the CoM height pushes harder when the body sits low,
     within the friction pyramid and never pulling."""
