@@ -158,8 +158,7 @@ class ForcePlan:
 
 
 def _finite(command: JointCommand) -> bool:
-    return all(bool(np.all(np.isfinite(a))) for a in (command.q_des, command.dq_des, command.kp, command.kd,
-                                                        command.tau_ff))
+    return bool(np.isfinite(command.flat()).all())
 
 
 class PlanFailed(RuntimeError):
