@@ -17,13 +17,17 @@
      geoms add a bit of their own to contype and the bits of the legs listed before it to
      conaffinity (leg i: contype 1 + 2^(i+1), conaffinity the sum of 2^(j+1), j < i), so every
      two legs collide and no leg with itself (thighs, shanks and soles: a leg cannot pass through the
-     other); links that cannot reach the ground (hip and ankle housings) do not collide. -->
+     other); links that cannot reach the ground (hip and ankle housings) do not collide. The geoms'
+     own solref and solimp act only where two legs touch (against the terrain, the terrain's win by
+     priority): the stiffest time constant the 2 ms step allows and an impedance of 0.99-0.999 over
+     0.5 mm, hard shells meeting, so a leg pressed into the other yields no more than a fraction of a
+     millimetre. -->
 <mujoco model="locobench_biped">
   <compiler angle="radian" autolimits="true" inertiafromgeom="auto"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="100"/>
 
   <default>
-    <geom contype="1" conaffinity="0" condim="3" friction="0.9 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.55 0.57 0.62 1"/>
+    <geom contype="1" conaffinity="0" condim="3" friction="0.9 0.005 0.0001" solref="0.004 1" solimp="0.99 0.999 0.0005" rgba="0.55 0.57 0.62 1"/>
     <joint damping="0.02" frictionloss="0.3"/>
     <default class="hip_yaw">
       <joint axis="0 0 1" range="-2.7576 2.7576" armature="0.0102"/>

@@ -69,6 +69,9 @@ TERRAIN_PRIORITY = 1
 # 1.7-2.1 mm (biped) at the 95th percentile. 5 ms sank less still but made walking soles ring at 3-5x
 # the weight, stiffer than a rubber-soled foot, and lost the biped's DCM walk on a 3 cm hidden step.
 TERRAIN_SOLREF = (0.01, 1.0)
+# the rest of the terrain's contact, set here so that none of it comes from the robot's MJCF (a geom
+# added to a robot's spec takes that file's default class): impedance 0.95-0.99 over 1 mm, no margin
+TERRAIN_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 _TORSION_ROLLING = (0.005, 0.0001)
 _OBSTACLE_RGBA = (0.62, 0.60, 0.56, 1.0)
 
@@ -297,8 +300,8 @@ class Terrain:
 
 
 def _add_geom(body: mujoco.MjsBody, name: str, mu: float, **attrs: object) -> None:
-    """Static terrain geom: collides with robot geoms only, and its friction wins (a higher priority
-    than any robot geom's)."""
+    """Static terrain geom: collides with robot geoms only, and its friction and contact settings win
+    (a higher priority than any robot geom's); every contact setting is the terrain's own."""
     body.add_geom(
         name=name,
         contype=0,
@@ -307,6 +310,10 @@ def _add_geom(body: mujoco.MjsBody, name: str, mu: float, **attrs: object) -> No
         priority=TERRAIN_PRIORITY,
         friction=[mu, *_TORSION_ROLLING],
         solref=list(TERRAIN_SOLREF),
+        solimp=list(TERRAIN_SOLIMP),
+        solmix=1.0,
+        margin=0.0,
+        gap=0.0,
         **attrs,
     )
 

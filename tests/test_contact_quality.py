@@ -85,3 +85,24 @@ def test_the_electrical_energy_is_mechanical_power_plus_copper_loss_with_no_rege
     regenerating = sum(float(np.minimum(p, 0.0).sum()) for p in power) * dt
     assert regenerating < -0.01 * clipped  # joints do brake: clipping them is a choice that matters
     assert meter.electrical > meter.heat and record["electrical_cost_of_transport"] > 0
+
+
+def test_the_terrains_contact_settings_are_its_own_whatever_the_robots_mjcf_defaults():
+    """A geom added to a robot's spec takes that MJCF's default class: the biped's hard leg shells
+    (its default solimp) must not become the ground's, nor a robot's default margin the floor's."""
+    import mujoco
+    import numpy as np
+    from locobench.envs import LocomotionEnv, terrain
+
+    for robot in ("biped", "quadruped"):
+        env = LocomotionEnv(robot=robot)
+        env.reset(seed=0)
+        model = env.core.slots[0].model
+        floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "terrain_floor")
+        foot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, env.core.spec.foot_geoms[0])
+        np.testing.assert_allclose(model.geom_solimp[floor], terrain.TERRAIN_SOLIMP)
+        np.testing.assert_allclose(model.geom_solref[floor], terrain.TERRAIN_SOLREF)
+        assert model.geom_margin[floor] == 0.0 and model.geom_gap[floor] == 0.0
+        if robot == "biped":  # the legs' own settings differ, so the test can tell where the floor's come from
+            assert not np.allclose(model.geom_solimp[foot], terrain.TERRAIN_SOLIMP)
+        env.close()
