@@ -20,6 +20,7 @@ two-stage LIP/ZMP scheme (controllers/lip_zmp.py). Tuning that differs per robot
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -156,6 +157,10 @@ class ForcePlan:
     foothold_offsets: np.ndarray | None = None
 
 
+def _finite(command: JointCommand) -> bool:
+    return bool(np.isfinite(command.flat()).all())
+
+
 class PlanFailed(RuntimeError):
     """Raised by a planner whose solver diverged: the stack counts it like a plan that is not ok
     and answers with its fallback. Any other exception from a planner is a bug and propagates."""
@@ -185,6 +190,19 @@ class ForcePlanner(Protocol):
 
     def plan(self, request: PlanRequest) -> ForcePlan: ...
 
+def lateral_partners(spec: RobotSpec) -> list[tuple[int, int, float]]:
+    """(leg, its partner across the body, +1 if the leg is the left one else -1): legs whose hips
+    are side by side (within a tenth of the hip spacing fore and aft) on opposite sides."""
+    hips = spec.hip_pos
+    out = []
+    for i in range(spec.n_legs):
+        for j in range(spec.n_legs):
+            wide = abs(hips[i, 1] - hips[j, 1])
+            if i != j and hips[i, 1] * hips[j, 1] < 0 and abs(hips[i, 0] - hips[j, 0]) <= 0.1 * wide:
+                out.append((i, j, 1.0 if hips[i, 1] > 0 else -1.0))
+    return out
+
+
 
 class SteppingStack:
     """The Controller of every stepping planner (module docstring)."""
@@ -206,6 +224,9 @@ class SteppingStack:
         self.per_foot = self.srb.per_foot
         self._use_gait(cfg.gait or self.profile.default_gait)  # an unknown gait is named here
         self._swing = cfg.swing or self.profile.swing
+        self._partners = lateral_partners(spec)
+        widths = 2.0 * (spec.foot_size[:, 1] if self.flat_feet else spec.foot_size[:, 0])
+        self._crossing_gap = float(widths.max()) + self.profile.crossing_margin
 
     @property
     def uses_terrain_map(self) -> bool:
@@ -225,7 +246,8 @@ class SteppingStack:
         def pick(value: float | None, key: str, default: float | None) -> float | None:
             return value if value is not None else tuned.get(key, default)
 
-        self.gait = make_gait(name, spec.n_legs, period=pick(cfg.gait_period, "period", None),
+        profile = self.profile
+        self.gait = make_gait(name, profile.gait_table, period=pick(cfg.gait_period, "period", None),
                               duty=pick(cfg.gait_duty, "duty", None))
         self._stance_width = pick(cfg.stance_width, "stance_width", 1.0)
         # each foot's nominal place relative to the base (xy, base frame): the hip plus its offset
@@ -233,10 +255,11 @@ class SteppingStack:
                           for i in range(spec.n_legs)]
         self._velocity_ki = pick(cfg.velocity_ki, "velocity_ki", 0.0)
         self._period_per_speed = pick(cfg.period_per_speed, "period_per_speed", 0.0)
-        self._quick_above = pick(cfg.quick_steps_above, "quick_steps_above", 0.5)
-        self._swing_height = pick(cfg.swing_height, "swing_height", 0.08)
+        self._quick_above = pick(cfg.quick_steps_above, "quick_steps_above", profile.quick_steps_above)
+        self._swing_height = pick(cfg.swing_height, "swing_height", profile.swing_height)
         gain = pick(cfg.footstep.feedback_gain, "feedback_gain", None)
-        self._footstep = replace(cfg.footstep, feedback_gain=gain)
+        limit = profile.foothold_limit if cfg.footstep.max_offset is None else cfg.footstep.max_offset
+        self._footstep = replace(cfg.footstep, feedback_gain=gain, max_offset=limit)
 
     # ---- Controller protocol ------------------------------------------------------------------
     def reset(self, spec: RobotSpec, state: RobotState) -> None:
@@ -244,7 +267,7 @@ class SteppingStack:
             raise ValueError(f"{self.name} was built for {self.spec.name!r}, reset with {spec.name!r}")
         self.kin = LegKinematics(self.spec)
         # start from a short all-feet-down phase, then the gait (lifting feet at t = 0 tips the robot)
-        stand = make_gait("stand", self.spec.n_legs, period=self.config.start_stand_s)
+        stand = make_gait("stand", self.profile.gait_table, period=self.config.start_stand_s)
         self.scheduler = GaitScheduler(stand, t0=state.time)
         self.scheduler.switch(self.gait)
         self._tick = 0
@@ -278,13 +301,33 @@ class SteppingStack:
         if planning:
             self._plan(state, command, footholds, stance)
         self._tick += 1
+        planned = footholds
         if self._foothold_offsets is not None:  # the planner's choice, about the stack's own footholds
             footholds = self._moved_footholds(state, footholds, stance)
         out = self._leg_commands(state, stance, progress, footholds)
+        if not _finite(out):
+            out = self._without_plan_extras(state, stance, progress, planned)
         ms = (time.perf_counter() - t0) * 1e3
         self.stats.act_ms.append(ms)
         if planning:
             self.stats.solve_tick_act_ms.append(ms)
+        return out
+
+    def _without_plan_extras(self, state: RobotState, stance: np.ndarray, progress: np.ndarray,
+                             footholds: np.ndarray) -> JointCommand:
+        """A plan that passed its checks can still make the commands non-finite through its feedback
+        gains or moved footholds (an overflow between plans): that plan is counted as failed and
+        answered by the weight shared, on the stack's own footholds. Non-finite commands without
+        either are a bug, and raise."""
+        if self._feedback is None and self._foothold_offsets is None:
+            raise RuntimeError(f"{self.name}: non-finite leg commands at t={state.time:.3f} s without a plan's "
+                               "feedback or footholds")
+        self.stats.solver_failures += 1
+        self._forces = self._static_forces(stance & self._landed())
+        self._feedback = self._foothold_offsets = None
+        out = self._leg_commands(state, stance, progress, footholds)
+        if not _finite(out):
+            raise RuntimeError(f"{self.name}: non-finite leg commands at t={state.time:.3f} s with the weight shared")
         return out
 
     def set_gait(self, name: str) -> None:
@@ -359,8 +402,24 @@ class SteppingStack:
                                 yaw, v_des, command.yaw_rate, left[i], g.stance_s)
             out[i, :2] = plan_foothold(hip, state.base_lin_vel_world, v_des, command.yaw_rate, height, g.stance_s,
                                        self._footstep)
+        self._keep_sides(state.yaw, out, stance)
+        for i in np.flatnonzero(~stance):
             out[i, 2] = self._site_z(state, out[i], i)
         return out
+
+    def _keep_sides(self, yaw: float, footholds: np.ndarray, stance: np.ndarray) -> None:
+        """Keep each swing foot's foothold on its own side of its lateral partner's foot, at least
+        `crossing_gap` apart across the heading (in place): the legs collide, and a capture step
+        across the other leg would trip over it (the biped after a sideways push)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        for i, j, side in self._partners:
+            if stance[i]:
+                continue
+            across = -s * (footholds[i, 0] - footholds[j, 0]) + c * (footholds[i, 1] - footholds[j, 1])
+            short = self._crossing_gap - side * across
+            if short > 0.0:  # move it along the heading's left axis (-sin yaw, cos yaw)
+                footholds[i, 0] -= s * side * short
+                footholds[i, 1] += c * side * short
 
     def _site_z(self, state: RobotState, foothold: np.ndarray, leg: int) -> float:
         """The foot site's height standing at the foothold's xy: on the terrain map where allowed,
@@ -375,6 +434,8 @@ class SteppingStack:
         out = footholds.copy()
         for i in np.flatnonzero(~stance):
             out[i, :2] += self._foothold_offsets[i]
+        self._keep_sides(state.yaw, out, stance)
+        for i in np.flatnonzero(~stance):
             out[i, 2] = self._site_z(state, out[i], i)
         return out
 
@@ -433,6 +494,8 @@ class SteppingStack:
                     raise ValueError(f"{self.name}: foothold_offsets must have shape ({self.spec.n_legs}, 2), "
                                      f"got {np.shape(plan.foothold_offsets)}")
                 ok = ok and bool(np.all(np.isfinite(plan.foothold_offsets)))  # a NaN target is a failed plan
+            if plan.gains is not None and plan.x_pred is not None:
+                ok = ok and bool(np.all(np.isfinite(plan.gains)) and np.all(np.isfinite(plan.x_pred)))
         except PlanFailed:  # a planner's own word that it diverged; any other exception is a bug and propagates
             plan, ok = None, False
         if ok:
@@ -505,7 +568,7 @@ class SteppingStack:
                 ramp = 1.0 if cfg.touchdown_ramp_s <= 0 else min(1.0, since / cfg.touchdown_ramp_s)
                 tau[joints] = self.kin.stance_torque(i, ramp * forces[i])
             elif stance[i]:  # late: keep reaching down over the foothold, slowly
-                p = np.array([footholds[i, 0], footholds[i, 1], state.foot_pos[i, 2] - 0.02])
+                p = np.array([footholds[i, 0], footholds[i, 1], state.foot_pos[i, 2] - self.profile.late_reach])
                 tau[joints] = self.kin.swing_torque(i, state, p, np.array([0.0, 0.0, -cfg.reach_speed]), self._swing)
             else:
                 t = progress[i] * g.swing_s

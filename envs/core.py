@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 from locobench.envs.gait_clock import GaitClock
 from locobench.envs.metering import ContactMeter
-from locobench.envs.motors import INPUTS, KD, KP
+from locobench.envs.motors import INPUTS, KD, KP, flat_torque_to
 from locobench.envs.observations import (
     ObservationConfig,
     actor_obs,
@@ -39,11 +39,14 @@ ACTION_MODES = ("position", "motor")
 TERRAIN_INFO = ("map", "blind")  # what robot_state() carries of the terrain
 MAX_FRICTION_JITTER = 0.5
 MAX_COMMAND_LATENCY_S = 1.0
+MAX_MOTOR_FLAT_TO = 0.9  # of the no-load speed: a steeper fall than a tenth of it is no motor's
 STUMBLE_NORMAL_Z = 0.5  # a foot contact whose normal is within 60 deg of horizontal: the foot hit a riser
 FALL_HEIGHT_FRACTION = 0.5  # a fall: base height above the terrain under 50 % of nominal
 FALL_TILT_RAD = math.radians(60.0)  # ... or roll or pitch beyond 60 degrees
 _SITE = mujoco.mjtObj.mjOBJ_SITE  # looked up once: robot_state() passes it for every foot
 _SIN_TILT, _TAN_TILT = math.sin(FALL_TILT_RAD), math.tan(FALL_TILT_RAD)
+_BADQPOS, _BADQVEL, _BADQACC = (int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                                  mujoco.mjtWarning.mjWARN_BADQACC))
 
 
 def task_defaults(task: str) -> tuple[CommandConfig, PushConfig | None, TerrainConfig]:
@@ -78,6 +81,9 @@ class EnvConfig:
     # `friction` is not given (an evaluation seed varies it as a real trial's floor would)
     friction_jitter: float = 0.0
     command_latency_s: float = 0.0  # s: an action acts this long after step() (rounded up to physics steps)
+    # the motors' torque-speed shape: full torque up to this fraction of the no-load speed, then the
+    # line down to zero at it (0: the MJCF's line from the stall torque; envs/motors.py flat_torque_to)
+    motor_flat_to: float = 0.0
     terrain_info: str = "map"  # robot_state(): "map" carries the known terrain map, "blind" none
     reward: RewardConfig | None = field(default_factory=RewardConfig)  # None: reward 0, not computed
     observation: ObservationConfig = field(default_factory=ObservationConfig)
@@ -111,10 +117,19 @@ class EnvConfig:
         if not (math.isfinite(cfg.command_latency_s) and 0 <= cfg.command_latency_s <= MAX_COMMAND_LATENCY_S):
             raise ValueError(f"command_latency_s must be in [0, {MAX_COMMAND_LATENCY_S}] s, "
                              f"got {cfg.command_latency_s!r}")
+        if not (math.isfinite(cfg.motor_flat_to) and 0 <= cfg.motor_flat_to <= MAX_MOTOR_FLAT_TO):
+            raise ValueError(f"motor_flat_to must be in [0, {MAX_MOTOR_FLAT_TO}] of the no-load speed, "
+                             f"got {cfg.motor_flat_to!r}")
         if cfg.terrain_info not in TERRAIN_INFO:
             raise ValueError(f"unknown terrain_info {cfg.terrain_info!r}; expected one of: {', '.join(TERRAIN_INFO)}")
-        return replace(cfg, friction=_episode_value("friction", cfg.friction),
-                       added_mass=_episode_value("added_mass", cfg.added_mass, allow_negative=True),
+        added_mass = _episode_value("added_mass", cfg.added_mass, allow_negative=True)
+        if added_mass is not None:
+            spec = load_robot(cfg.robot)
+            torso = float(spec.model.body_mass[spec.torso_id])
+            if min(added_mass if isinstance(added_mass, tuple) else (added_mass,)) <= -torso:
+                raise ValueError(f"added_mass {cfg.added_mass!r} kg would leave the robot's torso {spec.torso_body!r} "
+                                 f"({torso:.2f} kg) with no mass; it must stay above {-torso:.2f} kg")
+        return replace(cfg, friction=_episode_value("friction", cfg.friction), added_mass=added_mass,
                        motor_strength=_episode_value("motor_strength", cfg.motor_strength))
 
 
@@ -285,6 +300,9 @@ class LocomotionCore:
         self.foot_contact = np.zeros((n, nf), dtype=bool)
         self.n_forbidden = np.zeros(n, dtype=np.int64)
         self.n_collisions = np.zeros(n, dtype=np.int64)
+        # the simulation blew up (MuJoCo found a NaN, an Inf or a huge qpos, qvel or qacc and reset the
+        # data, or a state is not finite): the episode ends as terminated, and its numbers mean nothing
+        self.diverged = np.zeros(n, dtype=bool)
         self.base_terrain_height = np.zeros(n)
         self.command = np.zeros((n, 3))
         self.v_heading = np.zeros((n, 3))
@@ -335,6 +353,7 @@ class LocomotionCore:
         model = mjspec.compile()
         model.opt.timestep = self.physics_dt
         _install_motor_model(model, self.spec)
+        flat_torque_to(model, self.spec.actuator_idx, self.config.motor_flat_to)
         index = _index(model, self.spec, terrain)
         if seeded:
             return model, terrain, index, key
@@ -379,12 +398,13 @@ class LocomotionCore:
         d.qpos[2] = spec.nominal_height + float(slot.terrain.height(0.0, 0.0, include_hidden=True))
         if cfg.init_joint_noise > 0:
             d.qpos[self._qi] += rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, spec.n_joints)
-            _lift_out_of_ground(m, d)
+            _lift_out_of_ground(m, d, slot.index.terrain_list)
         mujoco.mj_forward(m, d)
         slot.step, slot.energy = 0, 0.0
         if cfg.measure_energy:
             slot.meter = ContactMeter(m, slot.index.foot_list, slot.index.terrain_list, spec.foot_site_ids,
-                                      spec.actuator_idx, self._vi, self.physics_dt)
+                                      spec.actuator_idx, self._vi, self.physics_dt,
+                                      weight=slot.total_mass * float(-m.opt.gravity[2]))
         slot.push_force, slot.pushing = np.zeros(3), False
         slot.pending.clear()
         slot.command.reset(rng)
@@ -557,6 +577,9 @@ class LocomotionCore:
         d, idx = slot.data, slot.index
         self.qpos[i] = slot.qpos
         self.qvel[i] = slot.qvel
+        warning = d.warning
+        self.diverged[i] = bool(warning[_BADQPOS].number or warning[_BADQVEL].number or warning[_BADQACC].number
+                                or not math.isfinite(float(slot.qpos.sum() + slot.qvel.sum())))
         mujoco.mju_quat2Mat(self._rot_flat[i], slot.qpos[3:7])  # xmat lags qpos by one mj_step
         self.tau[i] = slot.actuator_force[self._ai]
         flags = [False] * self.spec.n_legs
@@ -564,8 +587,11 @@ class LocomotionCore:
         forbidden = collisions = 0
         if d.ncon:
             normal_z = d.contact.frame[:, 2].tolist() if walls is not None else None
+            terrain = idx.terrain_list
             for k, (g1, g2) in enumerate(d.contact.geom.tolist()):
-                robot = g2 if idx.terrain_list[g1] else g1
+                if not (terrain[g1] or terrain[g2]):  # two legs touching: no ground contact, no fall
+                    continue
+                robot = g2 if terrain[g1] else g1
                 foot = idx.foot_list[robot]
                 if foot >= 0:
                     flags[foot] = True
@@ -604,7 +630,12 @@ class LocomotionCore:
         self.derive()
         fell = self.terminated()
         reward = self.rewards(fell, contact_before, stepped)
-        return self.observations(), reward, fell, self.truncated()
+        obs = self.observations()
+        if self.diverged.any():  # a NaN handed on would poison a whole training batch
+            reward = np.where(self.diverged, 0.0, reward)
+            obs = ({k: _zero_diverged(v, self.diverged) for k, v in obs.items()} if isinstance(obs, dict)
+                   else _zero_diverged(obs, self.diverged))
+        return obs, reward, fell, self.truncated()
 
     def terminated(self) -> np.ndarray:
         """A fall: base too low over the terrain, roll/pitch beyond 60 deg, or a forbidden contact."""
@@ -612,7 +643,7 @@ class LocomotionCore:
         low = self.qpos[:, 2] - self.base_terrain_height < self._fall_height
         # |pitch| > 60 deg: |g_x| > sin 60;  |roll| > 60 deg: |g_y| > tan 60 * g_z (or g_z <= 0)
         tilted = (np.abs(g[:, 0]) > _SIN_TILT) | (np.abs(g[:, 1]) >= _TAN_TILT * g[:, 2])
-        return low | tilted | (self.n_forbidden > 0)
+        return low | tilted | (self.n_forbidden > 0) | self.diverged
 
     def truncated(self) -> np.ndarray:
         return self.episode_steps >= self.max_steps
@@ -738,6 +769,8 @@ class LocomotionCore:
         frames = contacts.frame
         foot_of, is_terrain = idx.foot_list, idx.terrain_list
         for c, (g1, g2) in enumerate(contacts.geom.tolist()):
+            if not (is_terrain[g1] or is_terrain[g2]):  # two legs touching: no ground force
+                continue
             foot, sign = (foot_of[g2], 1.0) if is_terrain[g1] else (foot_of[g1], -1.0)
             if foot < 0:
                 continue
@@ -752,14 +785,22 @@ class LocomotionCore:
         return Command(float(vx), float(vy), float(yaw))
 
 
-def _lift_out_of_ground(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """Raise the base by the deepest contact penetration, so that noisy joint angles start the robot
-    touching the ground rather than inside it (a buried foot is an impact at t = 0)."""
+def _zero_diverged(obs: np.ndarray, diverged: np.ndarray) -> np.ndarray:
+    """The observations with the diverged envs' rows zeroed (their state means nothing)."""
+    out = obs.copy()
+    out[diverged] = 0.0
+    return out
+
+
+def _lift_out_of_ground(m: mujoco.MjModel, d: mujoco.MjData, terrain: list[bool]) -> None:
+    """Raise the base by the deepest terrain contact's penetration, so that noisy joint angles start
+    the robot touching the ground rather than inside it (a buried foot is an impact at t = 0); two
+    legs touching each other lift nothing."""
     mujoco.mj_forward(m, d)
-    if d.ncon:
-        depth = -float(d.contact.dist[: d.ncon].min())
-        if depth > 0:
-            d.qpos[2] += depth
+    depths = [-dist for (g1, g2), dist in zip(d.contact.geom[: d.ncon].tolist(), d.contact.dist[: d.ncon].tolist(),
+                                               strict=True) if terrain[g1] or terrain[g2]]
+    if depths and max(depths) > 0:
+        d.qpos[2] += max(depths)
 
 
 def _fast_index(idx: np.ndarray) -> slice | np.ndarray:

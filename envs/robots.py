@@ -1,4 +1,4 @@
-"""RobotSpec: how the rest of the code learns about a robot, and the two shipped robots.
+"""RobotSpec: how the rest of the code learns about a robot; the shipped robots; load_robot().
 
 A spec names the parts (joints in a fixed order, feet, torso) and everything numeric is read from
 the compiled MJCF, so a controller built from a spec never hard-codes a mass, inertia or length.
@@ -7,13 +7,21 @@ the compiled MJCF, so a controller built from a spec never hard-codes a mass, in
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import importlib
+import importlib.util
+import re
+import sys
+import types
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache, cached_property
+from importlib.metadata import entry_points
 from pathlib import Path
+from typing import Any, TypeVar
 
 import mujoco
 import numpy as np
-from locobench.assets import asset_path
 from locobench.envs.motors import MotorEnvelope, check_motor, rated_speed
 
 
@@ -44,6 +52,9 @@ class RobotSpec:
     # the largest commands a benchmark scenario may give, a class's envelope rather than a training
     # distribution: generous (above what any controller here reaches) but short of the absurd
     command_limits: tuple[tuple[float, float], ...] = ((-1.5, 3.0), (-1.0, 1.0), (-3.0, 3.0))
+    # the string load_robot() builds this spec from (a name or package.module:factory), set by it;
+    # "" for a spec built in place, which cannot be handed to another process by name
+    ref: str = ""
 
     def __post_init__(self) -> None:
         n = len(self.leg_names)
@@ -108,8 +119,10 @@ class RobotSpec:
         need(mujoco.mjtObj.mjOBJ_KEY, self.home_key, "keyframe")
 
     def with_changes(self, **changes) -> RobotSpec:
-        """A copy with some fields replaced (e.g. another MJCF for a heavier variant)."""
-        return dataclasses.replace(self, **changes)
+        """A copy with some fields replaced (e.g. another MJCF for a heavier variant). The copy is no
+        longer what its `ref` loads, so it has none unless one is given; its controller, training
+        and benchmark settings are still those of its name (robot_part)."""
+        return dataclasses.replace(self, **{"ref": "", **changes})
 
     # ---- indices into the compiled model ------------------------------------------------------
     @cached_property
@@ -169,7 +182,7 @@ class RobotSpec:
         return self.home_qpos[self.qpos_idx].copy()
 
     @property
-    def _home_data(self) -> mujoco.MjData:
+    def home_data(self) -> mujoco.MjData:
         """A fresh MjData at `home`, for the properties read from it (each cached, the data not:
         a spec holds no simulation state, so handing one to a plug-in's process hands it none)."""
         d = mujoco.MjData(self.model)
@@ -189,13 +202,13 @@ class RobotSpec:
     @cached_property
     def com_offset_home(self) -> np.ndarray:
         """Whole-robot CoM at `home`, in the base frame (m)."""
-        d = self._home_data
+        d = self.home_data
         return d.xmat[self.torso_id].reshape(3, 3).T @ (d.subtree_com[self.torso_id] - d.xpos[self.torso_id])
 
     @cached_property
     def composite_inertia_home(self) -> np.ndarray:
         """Whole-robot rotational inertia at `home` about its CoM, in the base frame (kg m^2)."""
-        m, d = self.model, self._home_data
+        m, d = self.model, self.home_data
         com = d.subtree_com[self.torso_id]
         inertia = np.zeros((3, 3))
         for b in range(1, m.nbody):
@@ -208,7 +221,7 @@ class RobotSpec:
     @cached_property
     def hip_pos(self) -> np.ndarray:
         """(n_legs, 3) position of each leg's first joint in the base frame (m)."""
-        d = self._home_data
+        d = self.home_data
         first = self.joint_ids[[s.start for s in self.leg_joint_slices]]
         rot, pos = d.xmat[self.torso_id].reshape(3, 3), d.xpos[self.torso_id]
         return np.array([rot.T @ (d.xanchor[j] - pos) for j in first])
@@ -216,9 +229,31 @@ class RobotSpec:
     @cached_property
     def foot_pos_home(self) -> np.ndarray:
         """(n_legs, 3) foot site positions at `home`, in the base frame (m)."""
-        d = self._home_data
+        d = self.home_data
         rot, pos = d.xmat[self.torso_id].reshape(3, 3), d.xpos[self.torso_id]
         return (d.site_xpos[self.foot_site_ids] - pos) @ rot
+
+    @cached_property
+    def leg_length(self) -> float:
+        """Mean distance from each leg's first joint to its foot site with every joint at zero (the
+        leg straight, in both shipped robots), m."""
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = self.model.qpos0
+        mujoco.mj_forward(self.model, d)
+        first = self.joint_ids[[s.start for s in self.leg_joint_slices]]
+        return float(np.mean(np.linalg.norm(d.site_xpos[self.foot_site_ids] - d.xanchor[first], axis=1)))
+
+    @cached_property
+    def leg_bodies(self) -> tuple[frozenset[int], ...]:
+        """Each leg's bodies: the subtree of the body its first joint moves."""
+        m = self.model
+        roots = [int(m.jnt_bodyid[self.joint_ids[legs.start]]) for legs in self.leg_joint_slices]
+        return tuple(frozenset(b for b in range(m.nbody) if in_subtree(m, b, root)) for root in roots)
+
+    @cached_property
+    def leg_mass(self) -> float:
+        """Mean mass of a leg (every body below its first joint), kg."""
+        return float(np.mean([self.model.body_mass[list(bodies)].sum() for bodies in self.leg_bodies]))
 
     @cached_property
     def torque_limit(self) -> np.ndarray:
@@ -249,62 +284,163 @@ class RobotSpec:
         return self.model.geom_size[self.foot_geom_ids].copy()
 
 
-def quadruped_spec() -> RobotSpec:
-    """The Go1-class quadruped shipped in assets/quadruped.xml (Playground Go1 PD gains)."""
-    legs = ("FL", "FR", "RL", "RR")
-    return RobotSpec(
-        name="quadruped",
-        mjcf=str(asset_path("quadruped.xml")),
-        torso_body="trunk",
-        joint_names=tuple(f"{leg}_{j}" for leg in legs for j in ("hip_abd", "hip_pitch", "knee")),
-        leg_names=legs,
-        foot_sites=tuple(f"{leg}_foot" for leg in legs),
-        foot_geoms=tuple(f"{leg}_foot" for leg in legs),
-        foot_type="point",
-        kp=(35.0,) * 12,
-        kd=(0.5,) * 12,
-        action_scale=0.5,
-        contact_ok_bodies=tuple(f"{leg}_calf" for leg in legs),
-        command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
-    )
+# the shipped robots: name -> the factory in its module (locobench.robots), imported when first loaded
+ROBOTS: dict[str, str] = {name: f"locobench.robots.{name}:spec" for name in ("quadruped", "biped", "go2")}
+# whose straight leg size-scaled defaults are scaled from (the Go1's: RobotSpec.leg_length)
+REFERENCE_ROBOT = "quadruped"
+def in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
+    """Whether `body` is `root` or one of its descendants."""
+    while body > 0:
+        if body == root:
+            return True
+        body = int(model.body_parentid[body])
+    return False
 
 
-def biped_spec() -> RobotSpec:
-    """The flat-footed 12-DoF biped shipped in assets/biped.xml."""
-    legs = ("L", "R")
-    joints = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
-    return RobotSpec(
-        name="biped",
-        mjcf=str(asset_path("biped.xml")),
-        torso_body="pelvis",
-        joint_names=tuple(f"{leg}_{j}" for leg in legs for j in joints),
-        leg_names=legs,
-        foot_sites=tuple(f"{leg}_foot" for leg in legs),
-        foot_geoms=tuple(f"{leg}_foot" for leg in legs),
-        foot_type="flat",
-        kp=(100.0, 100.0, 100.0, 150.0, 40.0, 40.0) * 2,
-        kd=(2.0, 2.0, 2.0, 4.0, 2.0, 2.0) * 2,
-        # actions are clipped to [-1, 1]: with 0.25 rad the knee could not bend enough to lift a
-        # foot and PPO learnt to shuffle in place (feet_clearance ~0, measured)
-        action_scale=0.5,
-        command_ranges=((-0.5, 0.8), (-0.3, 0.3), (-0.8, 0.8)),
-        command_limits=((-1.0, 2.0), (-0.5, 0.5), (-1.5, 1.5)),
-    )
+T = TypeVar("T")
+# packages add robots by name here: [project.entry-points."locobench.robots"] my_robot = "pkg.module:factory"
+ENTRY_POINT_GROUP = "locobench.robots"
+# package.module:factory, or path/to/file.py:factory (a function returning a RobotSpec)
+ROBOT_PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+ROBOT_FILE = re.compile(r"^(?P<file>.+\.py):(?P<attr>[A-Za-z_]\w*)$")
 
 
-ROBOTS = {"quadruped": quadruped_spec, "biped": biped_spec}
+def robot_names() -> list[str]:
+    """Every robot known by name: the shipped ones, then those packages register as entry points."""
+    return list(dict.fromkeys([*ROBOTS, *(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))]))
 
 
 def load_robot(robot: str | RobotSpec) -> RobotSpec:
-    """A RobotSpec by name ("quadruped", "biped"), or the given spec unchanged."""
+    """A RobotSpec by name ("quadruped", a name a package registered) or by its factory, called with
+    no arguments: an import path ("mypkg.robots:my_robot") or a file ("robots/go2.py:go2", read
+    relative to the working directory); or the given spec unchanged.
+
+    A robot named by a string is rebuilt from that string in every process that needs it (a
+    worker, a Ray task, a plug-in's process), so a robot defined in a user's package works
+    everywhere; one defined in a running script's `__main__` would not, and has no string."""
     if isinstance(robot, RobotSpec):
         return robot
-    if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; expected one of: {', '.join(ROBOTS)} (or a RobotSpec)")
-    return _builtin_robot(robot)
+    if not isinstance(robot, str):
+        raise TypeError(f"robot must be a name, a package.module:factory path or a RobotSpec, got "
+                        f"{type(robot).__name__}")
+    text = robot.strip()
+    file = robot_file(text)
+    if file is not None:  # one string per file wherever it is read from (caches, records, workers)
+        text = f"{file}:{text.rpartition(':')[2]}"
+    return _robot_by_text(text)
+
+
+def robot_factory_path(robot: str) -> str | None:
+    """The `module:factory` (or `file.py:factory`) a robot string is built by: a shipped robot's
+    module, a registered entry point's, or the path itself; None for a string that names no robot."""
+    text = robot.strip()
+    if text in ROBOTS:
+        return ROBOTS[text]
+    if ROBOT_PATH.match(text) or ROBOT_FILE.match(text):  # no entry point's name has a colon
+        return text
+    registered = [ep.value for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == text]
+    return registered[0] if registered else None
 
 
 @cache
-def _builtin_robot(name: str) -> RobotSpec:
-    """One spec per shipped robot per process, so its compiled model and properties are shared."""
-    return ROBOTS[name]()
+def _robot_by_text(text: str) -> RobotSpec:
+    """One spec per robot string per process, so its compiled model and properties are shared."""
+    factory = robot_factory_path(text)
+    if factory is not None:
+        return _checked(_call_factory(factory, lambda: _import_attr(factory)), text)
+    raise ValueError(f"unknown robot {text!r}; expected one of: {', '.join(robot_names())}, "
+                     f"package.module:factory or path/to/file.py:factory (a function returning a RobotSpec)")
+
+
+def robot_file(text: str) -> Path | None:
+    """The Python file a `path/to/file.py:factory` robot string names, or None for another string."""
+    match = ROBOT_FILE.match(text.strip())
+    return Path(match["file"]).resolve() if match else None
+
+
+def _import_attr(path: str) -> Callable[[], RobotSpec]:
+    file = robot_file(path)
+    module_name, _, attr = path.rpartition(":") if file else path.partition(":")
+    try:
+        module = _import_file(file) if file else importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"cannot import robot module {module_name!r} ({exc}); is it installed or on "
+                         f"PYTHONPATH?") from exc
+    factory: Any = module
+    for name in attr.split("."):
+        factory = getattr(factory, name, None)
+    if factory is None or not callable(factory):
+        raise ValueError(f"module {module_name!r} has no callable {attr!r} (robot path {path!r})")
+    return factory
+
+
+def _import_file(file: Path) -> types.ModuleType:
+    """A robot module given by its file, imported under a name of its own (two files may share a stem)."""
+    if not file.is_file():
+        raise ImportError(f"no file {file}")
+    name = f"locobench_robot_file_{hashlib.sha256(str(file).encode()).hexdigest()[:12]}"
+    if name in sys.modules:
+        return sys.modules[name]
+    module_spec = importlib.util.spec_from_file_location(name, file)
+    module = importlib.util.module_from_spec(module_spec)
+    sys.modules[name] = module
+    try:
+        module_spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+    return module
+
+
+def _call_factory(path: str, load: Callable[[], Callable[[], RobotSpec]]) -> RobotSpec:
+    try:
+        factory = load()
+        spec = factory()
+    except ValueError:
+        raise
+    except Exception as exc:  # the user's module or factory is broken: name it
+        raise ValueError(f"robot factory {path!r} failed: {type(exc).__name__}: {exc}") from exc
+    if not isinstance(spec, RobotSpec):
+        raise ValueError(f"robot factory {path!r} returned {type(spec).__name__}, not a RobotSpec")
+    return spec
+
+
+def _checked(spec: RobotSpec, text: str) -> RobotSpec:
+    """The spec, compiled and validated now (a bad MJCF is named before an episode runs), under the
+    string that loads it (`ref`), which other processes are handed to build it again."""
+    spec = spec if spec.ref == text else dataclasses.replace(spec, ref=text)
+    spec.model  # noqa: B018 - compiles and validates
+    return spec
+
+
+def robot_part(spec: RobotSpec, part: str) -> Any | None:
+    """What the robot's own module says of `part` ("control", "training", "benchmark"): its function
+    of that name, called once per process; None where the module has none, or the spec was built in
+    place (the layer then scales a default from the spec)."""
+    factory = robot_factory_path(spec.ref or spec.name)  # a changed copy keeps its name's settings
+    return None if factory is None else _part_of(factory, part)
+
+
+def own_or_scaled(spec: RobotSpec, part: str, kind: type[T], scaled: Callable[[RobotSpec], T]) -> T:
+    """The robot module's `part` (checked to be a `kind`), else `scaled(spec)`."""
+    own = robot_part(spec, part)
+    if own is None:
+        return scaled(spec)
+    if not isinstance(own, kind):
+        raise ValueError(f"robot {spec.name!r}: {part}() returned {type(own).__name__}, not a {kind.__name__}")
+    return own
+
+
+@cache
+def _part_of(factory: str, part: str) -> Any | None:
+    """`part()` of the module the factory path names (not of the module a re-exported factory was
+    defined in)."""
+    file = robot_file(factory)
+    module = _import_file(file) if file else importlib.import_module(factory.partition(":")[0])
+    make = getattr(module, part, None)
+    return make() if callable(make) else None
+
+
+def size_scale(spec: RobotSpec) -> float:
+    """The robot's straight leg over the Go1's: the factor size-dependent defaults are scaled by."""
+    return spec.leg_length / load_robot(REFERENCE_ROBOT).leg_length

@@ -59,6 +59,19 @@ _ZERO_ALLOWED = ("patch_start", "stone_jitter")  # every other number must be > 
 _RAMP_THICKNESS = 0.2  # m; ramps are boxes and only their top face matters
 _HFIELD_BASE = 0.1  # m of solid heightfield below its lowest sample
 _JITTER_GAP_FRACTION = 0.4  # stones move at most this fraction of their gap, so they never touch
+# a terrain geom's contact priority: its friction and contact settings win over a robot geom's of a
+# lower one (a robot's feet must stay below it, or the scenario's friction is not the ground's)
+TERRAIN_PRIORITY = 1
+# the terrain's contact (it wins, by priority): a 10 ms time constant, critically damped (5 physics
+# steps; MuJoCo asks for at least two). MuJoCo's default 20 ms acted as a 1-2.5 cm suspension under
+# impacts: a 5 cm drop of the Go1 sank 6.5 mm, its four feet's peak forces summing to 2.3x the weight;
+# at 10 ms, 2.7 mm and 3.8x (the biped's soles 4.1x -> 7.9x), and walking feet sink 0.6 mm (quadruped) and
+# 1.7-2.1 mm (biped) at the 95th percentile. 5 ms sank less still but made walking soles ring at 3-5x
+# the weight, stiffer than a rubber-soled foot, and lost the biped's DCM walk on a 3 cm hidden step.
+TERRAIN_SOLREF = (0.01, 1.0)
+# the rest of the terrain's contact, set here so that none of it comes from the robot's MJCF (a geom
+# added to a robot's spec takes that file's default class): impedance 0.95-0.99 over 1 mm, no margin
+TERRAIN_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 _TORSION_ROLLING = (0.005, 0.0001)
 _OBSTACLE_RGBA = (0.62, 0.60, 0.56, 1.0)
 
@@ -287,14 +300,20 @@ class Terrain:
 
 
 def _add_geom(body: mujoco.MjsBody, name: str, mu: float, **attrs: object) -> None:
-    """Static terrain geom: collides with robot geoms only, and its friction wins (priority 1)."""
+    """Static terrain geom: collides with robot geoms only, and its friction and contact settings win
+    (a higher priority than any robot geom's); every contact setting is the terrain's own."""
     body.add_geom(
         name=name,
         contype=0,
         conaffinity=1,
         condim=3,
-        priority=1,
+        priority=TERRAIN_PRIORITY,
         friction=[mu, *_TORSION_ROLLING],
+        solref=list(TERRAIN_SOLREF),
+        solimp=list(TERRAIN_SOLIMP),
+        solmix=1.0,
+        margin=0.0,
+        gap=0.0,
         **attrs,
     )
 

@@ -9,8 +9,15 @@ import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from locobench.envs.robots import RobotSpec
 
 DEMO_SCENARIOS = ["flat:vx=0", "flat:vx=0.5", "push:dv=0.5,dir=90", "terrain:type=rough,amp=0.02"]
+
+
+DEFAULT_ROBOTS = ("quadruped", "biped")
 
 
 @dataclass(frozen=True)
@@ -25,6 +32,7 @@ class Preset:
     realtime: tuple[tuple[str, tuple[str, ...]], ...] = ()  # controller -> scenarios also run with realtime timing
     max_seeds: int = 0  # refinement: seeds per level where a threshold is uncertain (0: none)
     budget: int | None = None  # episodes in all
+    robots: tuple[str, ...] = DEFAULT_ROBOTS  # where --robot is not given
 
     def scenarios_of(self, controller: str, info: str, offers: list[str]) -> list[str]:
         """The scenarios one row runs: blind rows only the terrain ones where the controller also runs
@@ -39,7 +47,7 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     "quick": Preset(("flat:vx=0,duration=5", "speed_sweep:res=0.5,yaw_res=1,duration=5",
                      "push_sweep:res=0.5,max=2,dirs=4", "terrain_ladder:type=stairs_up,search=bisect",
-                     "terrain_ladder:type=rough,search=bisect"), episodes=1),
+                     "terrain_ladder:type=rough,search=bisect"), episodes=1, robots=("quadruped", "biped", "go2")),
     # stand is the baseline that proves the model sound: it fails every walking case by design, so it
     # runs standing only; nmpc and ilqg, the two that solve online, also run with realtime timing
     "full": Preset(("flat:vx=0", "speed_sweep", "push_sweep", "terrain_ladder", "mismatch"), episodes=5,
@@ -92,10 +100,13 @@ def _eval(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file; give a directory for results.jsonl and the summaries")
-    specs = {r: load_robot(r) for r in args.robot}
+    # each robot by the string that loads it (a relative file.py:factory path made absolute), which
+    # records, workers and Ray tasks are handed
+    robots = list(dict.fromkeys(load_robot(r).ref for r in args.robot or preset.robots))
+    specs = {r: load_robot(r) for r in robots}
     everything = args.controller == ["all"]
     parts = []  # (robot, controller, terrain offered, timing) and what it runs; fail fast on a bad name or option
-    for r in args.robot:
+    for r in robots:
         for c in list(CONTROLLERS) if everything else args.controller:
             try:
                 controller = make_controller(c, r)
@@ -329,17 +340,59 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from locobench.envs.robots import load_robot
     from locobench.training.config import PPOConfig
     from locobench.training.train import TrainConfig, train
 
-    cfg = TrainConfig(robot=args.robot, framework=args.framework, task=args.task, steps=args.steps, seed=args.seed,
-                      ppo=PPOConfig(num_envs=args.num_envs), overrides=tuple(args.set))
+    cfg = TrainConfig(robot=load_robot(args.robot).ref, framework=args.framework, task=args.task, steps=args.steps,
+                      seed=args.seed, ppo=PPOConfig(num_envs=args.num_envs), overrides=tuple(args.set))
     signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops training the way Ctrl-C does: checkpointed, exported
     summary = train(cfg, Path(args.out), resume=Path(args.resume) if args.resume else None,
                     evaluate=not args.no_eval)
     print(json.dumps({k: summary[k] for k in ("policy", "iterations", "env_steps", "wall_s", "evaluation")
                       if k in summary}, indent=2))
     return 0
+
+
+def smoke_episodes(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
+    """(controller, scenario) of robot check's episodes: stand, then a gentle walk at the robot's own
+    scale (the speed its push cases walk at, RobotBenchmark.push_vx)."""
+    from locobench.eval.robot_benchmark import benchmark_of
+
+    return (("stand", "flat:vx=0,duration=3"), ("convex_mpc", f"flat:vx={benchmark_of(spec).push_vx:.2g},duration=6"))
+
+
+def _robot_check(args: argparse.Namespace) -> int:
+    """Static checks of a robot, then short episodes of `stand` and `convex_mpc`; exit 1 on any error."""
+    from locobench.envs.robots import load_robot
+    from locobench.eval.robot_check import check_robot
+    from locobench.eval.runner import run_episode
+
+    try:
+        spec = load_robot(args.robot)
+    except (ValueError, FileNotFoundError) as exc:  # the spec's own validation: names, motors, keyframe
+        print(f"error: {' '.join(str(exc).split())}\nFAIL: {args.robot} cannot be loaded")
+        return 1
+    found = check_robot(spec, seed=args.seed)
+    width = max(len(k) for k, _ in found.facts)
+    print(f"robot {args.robot} ({spec.name})")
+    for key, value in found.facts:
+        print(f"  {key:<{width}}  {value}")
+    for text in found.errors:
+        print(f"error: {text}")
+    for text in found.warnings:
+        print(f"warning: {text}")
+    failed = len(found.errors)
+    if found.passed and not args.no_smoke:
+        for controller, scenario in smoke_episodes(spec):
+            r = run_episode(args.robot, controller, scenario, seed=args.seed)
+            verdict = "ok" if r["success"] else f"FAILED ({r['error'] or r['failure']})"
+            speed = f", {r['achieved'][0]:.2f} m/s" if r.get("achieved") else ""
+            print(f"smoke: {controller} {scenario}: {verdict}{speed}")
+            failed += not r["success"]
+    print(f"{'PASS' if not failed else 'FAIL'}: {len(found.errors)} error(s), {len(found.warnings)} warning(s)"
+          + ("" if args.no_smoke or found.errors else f", smoke episodes {'ok' if not failed else 'failed'}"))
+    return 1 if failed else 0
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -370,7 +423,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     e = sub.add_parser("eval", help="score controllers on scenarios; writes results.jsonl, summary.csv, summary.md")
-    e.add_argument("--robot", nargs="+", default=["quadruped", "biped"])
+    e.add_argument("--robot", nargs="+", help="names, package.module:factory or path/to/file.py:factory (default: "
+                   "the preset's robots, else quadruped biped)")
     e.add_argument("--controller", nargs="+", default=["all"],
                    help="names with options (convex_mpc:gait=bound), package.module:Factory[:key=value], or all")
     e.add_argument("--scenario", nargs="+", default=None,
@@ -454,6 +508,15 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--seed", type=int, help="the run's --seed (recorded; read from rsl-rl checkpoints)")
     x.add_argument("--out", required=True, help="where to write policy.pt")
     x.set_defaults(func=_export)
+
+    r = sub.add_parser("robot", help="robot tools: `robot check` says whether a robot is sound before it is scored")
+    robot_sub = r.add_subparsers(dest="robot_command", required=True)
+    rc = robot_sub.add_parser("check", help="mass, inertia, motors, leg order; errors for feet off the ground, a "
+                                            "wrong leg order, feet that override the ground's friction; smoke episodes")
+    rc.add_argument("robot", help="a name, package.module:factory or path/to/file.py:factory")
+    rc.add_argument("--no-smoke", action="store_true", help="static checks only (no stand / convex_mpc episode)")
+    rc.add_argument("--seed", type=int, default=0)
+    rc.set_defaults(func=_robot_check)
 
     v = sub.add_parser("view", help="watch one episode in the MuJoCo viewer, or write a video")
     v.add_argument("--robot", default="quadruped")

@@ -24,6 +24,7 @@ import numpy as np
 from locobench.controllers.registry import parse_spec_string
 from locobench.envs.robots import RobotSpec
 from locobench.envs.terrain import TERRAIN_KEYS, TERRAIN_LADDERS, TERRAIN_TYPES
+from locobench.eval.robot_benchmark import benchmark_of
 from locobench.eval.scenarios import MISMATCH_KEYS, terrain_ladder
 
 PASS_FRACTION = 0.8
@@ -33,12 +34,15 @@ PUSH_DIRECTIONS = 8
 # a G1's) leaves the robot faster than any of its gaits can catch; every controller's sweep ends at
 # its first failing level below it.
 PUSH_SWEEP_MAX = 4.0
+MISMATCH_UNITS = {"payload": "of mass", "strength": "of torque", "latency": "s", "noise": "x", "friction": "x mu",
+                  "flat_to": "of no-load speed"}
 MISMATCH_LEVELS: dict[str, tuple[float, ...]] = {  # the severities of the mismatch family, as modelled first
     "payload": (0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
     "strength": (1.0, 0.9, 0.8, 0.7),
     "latency": (0.0, 0.004, 0.01, 0.016, 0.02),  # whole 2 ms physics steps: what the env applies
     "noise": (0.0, 0.5, 1.0, 2.0),
     "friction": (1.0, 0.7, 0.5, 0.3),
+    "flat_to": (0.0, 0.7),  # the published line, and a current-limited drive's shape
 }
 
 
@@ -192,14 +196,14 @@ def _mismatch(text: str, p: dict[str, Any], spec: RobotSpec, quick: bool) -> lis
     for k in kinds:
         if k not in MISMATCH_LEVELS:
             raise ValueError(f"{text!r}: unknown mismatch kind {k!r}; expected one of: {', '.join(MISMATCH_LEVELS)}")
-    vx = p["vx"] if p["vx"] is not None else (0.3 if spec.n_legs == 2 else 0.5)
+    vx = p["vx"] if p["vx"] is not None else benchmark_of(spec).mismatch_vx
     duration = 5.0 if quick else p["duration"]
     out = []
     for k in kinds:
         values = MISMATCH_LEVELS[k]
         scen = tuple(f"flat:vx={vx:g},duration={duration:g}" + (f",{k}={v:g}" if v != MISMATCH_KEYS[k][0] else "")
                      for v in values)
-        unit = {"payload": "of mass", "strength": "of torque", "latency": "s", "noise": "x", "friction": "x mu"}[k]
+        unit = MISMATCH_UNITS[k]
         out.append(LevelSearch(text, k, unit, values, scen, _search_of(text, p, "grid")))
     return out
 

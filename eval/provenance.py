@@ -6,7 +6,8 @@ closure, over `import` statements (those inside functions too), of the episode r
 controller's own factory module, with each package's `__init__`. The controller registry imports
 a controller's module only when one is built, so `ppo`'s closure holds no stepping stack and
 editing `stepping.py` changes the hash (and reruns the episodes) of `convex_mpc`, not of `ppo`.
-A controller given by import path adds its own module's file. A test checks that every module an
+A controller given by import path adds its own module's file, and a robot given by one (or by an
+entry point) the closure of its factory's module. A test checks that every module an
 episode really loads is in its closure.
 
 The source hash is of each module's syntax tree without docstrings: rewording a comment or a
@@ -45,9 +46,9 @@ def _module_file(name: str) -> Path | None:
     return Path(found.origin)
 
 
-def _imports(path: Path, name: str, is_package: bool) -> set[str]:
-    """The locobench modules a module's import statements name (anywhere in it), and the
-    `from X import y` names that are themselves modules."""
+def _imports(path: Path, name: str, is_package: bool, packages: tuple[str, ...] = (PACKAGE,)) -> set[str]:
+    """The modules of `packages` (locobench's) a module's import statements name (anywhere in it),
+    and the `from X import y` names that are themselves modules."""
     tree = ast.parse(path.read_text(), filename=str(path))
     out: set[str] = set()
     package = name if is_package else name.rpartition(".")[0]
@@ -61,13 +62,13 @@ def _imports(path: Path, name: str, is_package: bool) -> set[str]:
                 base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
             out.add(base)
             out |= {f"{base}.{a.name}" for a in node.names}
-    return {m for m in out if m == PACKAGE or m.startswith(PACKAGE + ".")}
+    return {m for m in out if any(m == p or m.startswith(p + ".") for p in packages)}
 
 
 @cache
-def module_closure(roots: tuple[str, ...]) -> tuple[tuple[str, Path], ...]:
-    """(module name, file) of every locobench module reachable from `roots` by imports, with the
-    `__init__` of every package on the way, sorted by name."""
+def module_closure(roots: tuple[str, ...], packages: tuple[str, ...] = (PACKAGE,)) -> tuple[tuple[str, Path], ...]:
+    """(module name, file) of every module of `packages` (locobench's) reachable from `roots` by
+    imports, with the `__init__` of every package on the way, sorted by name."""
     found: dict[str, Path] = {}
     todo = list(roots)
     while todo:
@@ -80,7 +81,7 @@ def module_closure(roots: tuple[str, ...]) -> tuple[tuple[str, Path], ...]:
         if path is None:  # a name imported from a module (not a module), or the namespace package itself
             continue
         found[name] = path
-        todo += sorted(_imports(path, name, path.name == "__init__.py") - set(found))
+        todo += sorted(_imports(path, name, path.name == "__init__.py", packages) - set(found))
     return tuple(sorted(found.items()))
 
 
@@ -132,6 +133,19 @@ def plugin_files(path: str) -> list[Path]:
     except TypeError:
         pass
     return sorted(Path(p) for p in sources if p)
+
+
+def robot_source_files(factory: str) -> list[Path]:
+    """The files a robot factory (`module:factory` or `file.py:factory`) runs: its module, the
+    modules of its own top-level package it imports, and the locobench modules."""
+    from locobench.envs.robots import robot_file
+
+    file = robot_file(factory)
+    if file is None:  # its own package's modules too: a spec's gains may live in a helper module
+        module = factory.partition(":")[0]
+        return [p for _, p in module_closure((module,), (PACKAGE, module.split(".")[0]))] + plugin_files(factory)
+    imported = tuple(sorted(_imports(file, file.stem, False)))
+    return [file] + [p for _, p in module_closure(imported)]
 
 
 def mjb_hash(model: Any) -> str:
@@ -190,11 +204,14 @@ def _sources(robot: str, controller: str) -> tuple[list[Path], list[Path], str]:
         is_import_path,
         split_controller,
     )
-    from locobench.envs.robots import load_robot
+    from locobench.envs.robots import load_robot, robot_factory_path
 
     name, options = split_controller(controller)
     data = [Path(load_robot(robot).mjcf)]
     policy = ""
+    robot_paths: list[Path] = []
+    if factory := robot_factory_path(robot):  # a robot from another package: its spec is code too
+        robot_paths = robot_source_files(factory)
     if is_import_path(name):
         import_factory(name)  # a one-line error naming the path if it does not import
         module = name.partition(":")[0]
@@ -207,7 +224,7 @@ def _sources(robot: str, controller: str) -> tuple[list[Path], list[Path], str]:
             data.append(path)
     else:
         raise ValueError(f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}, or package.module:Factory")
-    return sorted(set(paths)), data, policy
+    return sorted(set(paths + robot_paths)), data, policy
 
 
 def source_hash(robot: str, controller: str) -> str:

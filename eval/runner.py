@@ -103,7 +103,8 @@ def run_episode(
     spec_robot = load_robot(robot)
     scen = scenario if isinstance(scenario, Scenario) else parse_scenario(scenario, spec_robot, quick=quick)
     text = controller if isinstance(controller, str) else controller.name
-    spec = EpisodeSpec(spec_robot.name, text, scen.text, seed, quick, terrain_info, timing, code or CodeIdentity())
+    spec = EpisodeSpec(spec_robot.ref or spec_robot.name, text, scen.text, seed, quick, terrain_info, timing,
+                       code or CodeIdentity())
     return _run(spec_robot, controller, scen, spec, render_mode, frames, frame_dt).as_dict()
 
 
@@ -135,7 +136,7 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
     busy_until, held = 0, 0  # realtime: the physics step the controller's last computation ends at
     start = state.base_pos.copy()
     trace = EpisodeTrace()
-    fell, reached, error = False, False, None
+    fell, reached, diverged, error = False, False, False, None
     next_frame = 0.0
     goal_x = scen.goal_x
     try:
@@ -163,7 +164,12 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
                 frames.append(env.render())
                 next_frame += frame_dt
             if terminated:
-                fell = True
+                diverged = bool(env.core.diverged[0])
+                if diverged:  # not the controller's fall: the numbers after it mean nothing
+                    error = (f"SimulationDiverged: MuJoCo found a NaN, Inf or huge value in the state at "
+                             f"t={state.time:.3f} s")
+                else:
+                    fell = True
                 break
             if goal_x is not None and state.base_pos[0] >= goal_x:
                 reached = True
@@ -186,8 +192,8 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
     progress, yaw_progress = trace.progress(ramp_end)
     achieved = trace.achieved(ramp_end)
     sim_t = env.time
-    return EpisodeRecord(
-        robot=robot.name, controller=spec.controller, scenario=scen.text, seed=spec.seed, controller_options=options,
+    record = EpisodeRecord(
+        robot=spec.robot, controller=spec.controller, scenario=scen.text, seed=spec.seed, controller_options=options,
         params=scen.params, quick=spec.quick, state_source=state.source, terrain_info=info,
         terrain_offered=spec.terrain_info, timing=spec.timing, code=spec.code.as_dict(),
         locobench_version=package_version(),
@@ -198,10 +204,13 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
         progress=progress, yaw_progress=yaw_progress, vel_rmse=vel_rmse, yaw_rate_rmse=yaw_rmse,
         vel_rmse_cycle=cycle_rmse[0], yaw_rate_rmse_cycle=cycle_rmse[1],
         cost_of_transport=cost_of_transport(env.mechanical_energy, robot.total_mass, GRAVITY, distance),
-        # heat in the windings (sum R/K^2 tau^2 dt, the reference robot's motor constants) per m g d
-        electrical_cost_of_transport=cost_of_transport(contact.copper_heat_j, robot.total_mass, GRAVITY, distance),
+        # the motors' electrical energy (mechanical power plus copper loss, none regenerated) per m g d
+        electrical_cost_of_transport=cost_of_transport(contact.electrical_energy_j, robot.total_mass, GRAVITY,
+                                                       distance),
         touchdown_count=contact.touchdown_count, touchdown_speed_median=contact.touchdown_speed_median,
-        touchdown_speed_max=contact.touchdown_speed_max, penetration_max_mm=contact.penetration_max_mm,
+        touchdown_speed_max=contact.touchdown_speed_max, touchdown_impulse_median=contact.touchdown_impulse_median,
+        peak_force_bw=contact.peak_force_bw, penetration_p95_mm=contact.penetration_p95_mm,
+        penetration_max_mm=contact.penetration_max_mm, leg_penetration_max_mm=contact.leg_penetration_max_mm,
         slip_speed_median=contact.slip_speed_median, slip_speed_p95=contact.slip_speed_p95,
         slip_events=contact.slip_events, envelope_frac=contact.envelope_frac,
         **stats,
@@ -211,6 +220,7 @@ def _episode(robot: RobotSpec, ctrl: Controller, controller: str | Controller, s
         ticks_held=held, friction=draws["friction"], push_start_s=list(draws["push_start_s"]),
         command_start_s=draws["command_start_s"], extra=scen.measures(end, robot),
     )
+    return record.unmeasured() if diverged else record
 
 
 def failed_record(spec: EpisodeSpec, error: str, lost: bool = False) -> dict[str, Any]:

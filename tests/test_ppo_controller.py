@@ -1,5 +1,7 @@
 """The policy checkpoint format and the `ppo` controller: exported policies act like the trained ones."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -130,13 +132,17 @@ def test_a_card_lists_every_training_segment_and_sums_their_wall_time():
 
 
 def test_ship_policy_installs_the_policy_and_writes_its_card(tmp_path, monkeypatch):
-    from locobench.training import card as card_module
+    from dataclasses import replace
+
+    from locobench.training import recipe
     from locobench.training.card import TrainingSegment, ship_policy
 
     out = tmp_path / "run"
     assert main(["train", "--robot", "biped", "--steps", "384", "--num-envs", "16", "--out", str(out),
                  "--no-eval"]) == 0
-    monkeypatch.setitem(card_module.CARD_SCENARIOS, 2, ("flat:vx=0,duration=0.2",))
+    own = recipe.training_of
+    quick = ("flat:vx=0,duration=0.2",)
+    monkeypatch.setattr(recipe, "training_of", lambda spec: replace(own(spec), card_scenarios=quick))
     text = ship_policy(out / "policy.pt", [TrainingSegment("locobench train --robot biped", 0, 1, 6.0, "abc")],
                        out_dir=tmp_path / "policies", log_dir=out / "logs")
     assert (tmp_path / "policies" / "biped.pt").exists()
@@ -203,3 +209,15 @@ def test_a_shipped_policy_in_a_gym_make_env_sees_what_the_controller_sees(robot,
         obs, *_ = env.step(network.act(obs))
     np.testing.assert_allclose(motor.data.qpos, env.data.qpos, atol=1e-6)
     assert env.data.qpos[0] > 0.3  # it walked
+
+
+def test_controller_bench_has_cases_for_every_robot_at_its_own_speed(monkeypatch):
+    from locobench.controllers import ppo
+    from locobench.eval.bench import controller_cases
+
+    monkeypatch.setattr(ppo, "shipped_policy", lambda spec: Path("/nonexistent.pt"))
+    cases = controller_cases(["go2", "biped"])
+    assert [(r, c) for r, c, _ in cases] == [("go2", c) for c in ("convex_mpc", "lip_dcm", "nmpc", "ilqg")] + [
+        ("biped", c) for c in ("convex_mpc", "lip_dcm", "nmpc", "ilqg")]
+    assert {s for r, _, s in cases if r == "biped"} == {"flat:vx=0.3,duration=10"}
+    assert {s for r, _, s in cases if r == "go2"} == {"flat:vx=0.5,duration=10"}

@@ -1,9 +1,18 @@
 """The stepping stack on its own: any ForcePlanner runs on it, failures fall back, profiles are per robot."""
 
+import math
+
 import numpy as np
 import pytest
 from locobench.controllers import make_controller
-from locobench.controllers.profiles import QUADRUPED, ControllerProfile, profile_for, register_profile
+from locobench.controllers.gait import BIPED_GAITS
+from locobench.controllers.profiles import (
+    _REGISTERED,
+    ControllerProfile,
+    profile_for,
+    register_profile,
+    scaled_profile,
+)
 from locobench.controllers.srb import GRAVITY
 from locobench.controllers.stepping import (
     ForcePlan,
@@ -12,6 +21,7 @@ from locobench.controllers.stepping import (
     PlanRequest,
     SteppingConfig,
     SteppingStack,
+    lateral_partners,
 )
 from locobench.envs import load_robot
 from locobench.eval.runner import run_episode
@@ -76,6 +86,35 @@ def test_a_planner_that_raises_is_counted_and_answered_with_the_weight_shared():
     assert r["success"]
 
 
+def test_a_plan_whose_feedback_gains_are_not_finite_is_a_failed_plan():
+    """NaN gains would put NaN in every tick's forces and end the episode in an error: the stack
+    counts the plan as failed and walks on with the weight shared."""
+    spec = load_robot("quadruped")
+    gains = np.full((12, 13), np.nan)
+    stack = SteppingStack(spec, WeightSharing(gains=gains), SteppingConfig(gait="stand"))
+    r = run_episode(spec, stack, "flat:vx=0,duration=1", seed=0)
+    assert r["error"] is None and r["success"]
+    assert r["solver_failures"] == len(stack.planner.requests) > 0
+
+
+def test_feedback_that_turns_non_finite_between_plans_is_a_failed_plan(monkeypatch):
+    """Checked gains can still give NaN forces at a tick between plans (an overflow in the feedback
+    term, here forced): that plan is counted as failed once and the weight shared answers; the
+    episode walks on with finite commands."""
+    spec = load_robot("quadruped")
+    stack = SteppingStack(spec, WeightSharing(gains=np.zeros((12, 13))), SteppingConfig(gait="stand"))
+    forces_now = stack._forces_now
+
+    def overflowing(state, stance):
+        forces = forces_now(state, stance)
+        return np.full_like(forces, np.nan) if stack._feedback is not None else forces
+
+    monkeypatch.setattr(stack, "_forces_now", overflowing)
+    r = run_episode(spec, stack, "flat:vx=0,duration=1", seed=0)
+    assert r["error"] is None and r["success"]
+    assert 0 < r["solver_failures"] <= len(stack.planner.requests)
+
+
 def test_feedback_gains_correct_the_forces_between_plans():
     """u = u_plan + K (x - x_pred): a gain on the CoM height pushes harder when the body sits low,
     within the friction pyramid and never pulling."""
@@ -132,25 +171,32 @@ def test_corrected_sole_moments_keep_the_centre_of_pressure_in_the_sole():
     assert np.allclose(np.abs(roll), half[:, 1] * fz) and np.allclose(np.abs(wrench[:, 5]), 0.02 * fz)
 
 
-def test_a_second_quadruped_gets_its_own_profile_or_a_clear_error():
-    spec = load_robot("quadruped").with_changes(name="go2")
-    for name in ("convex_mpc", "lip_dcm"):
-        with pytest.raises(ValueError, match="no controller profile for robot 'go2'"):
-            make_controller(name, spec)
-    own = ControllerProfile(default_gait="walk", gaits={}, state_weights=QUADRUPED.state_weights,
+def test_a_robot_without_a_profile_gets_the_go1s_scaled_to_it_and_a_registered_one_wins():
+    go1 = profile_for(load_robot("quadruped"))
+    same = load_robot("quadruped").with_changes(name="copy")  # built in place: no module, no profile
+    assert scaled_profile(same).swing.kp == pytest.approx(go1.swing.kp, rel=1e-3)  # the Go1's size: its gains
+    assert scaled_profile(same).swing_height == pytest.approx(go1.swing_height, rel=1e-3)
+    big = load_robot("biped").with_changes(name="tall")
+    scaled = profile_for(big)
+    s = big.leg_length / load_robot("quadruped").leg_length
+    assert scaled.gait_table == "biped" and scaled.lip_scheme == "dcm"  # what its legs and soles fit
+    assert scaled.swing_height == pytest.approx(0.08 * s, rel=1e-3)
+    assert scaled.swing.kp[0] == pytest.approx(700.0 * big.leg_mass / 1.885, rel=1e-3)
+    assert scaled.gaits["walk"]["period"] == pytest.approx(BIPED_GAITS["walk"].period * s ** 0.5, rel=1e-3)
+    own = ControllerProfile(gait_table="quadruped", default_gait="walk", gaits={}, state_weights=go1.state_weights,
                             lip_scheme="lip_zmp")
-    register_profile("go2", own)
+    register_profile("copy", own)
     try:
-        ctrl = make_controller("convex_mpc", spec)
+        ctrl = make_controller("convex_mpc", same)
         assert ctrl.profile is own and ctrl.gait.name == "walk"  # its own default, not the Go1's trot
     finally:
-        from locobench.controllers.profiles import PROFILES
-
-        del PROFILES["go2"]
-    assert make_controller("convex_mpc", spec, profile="quadruped").profile is QUADRUPED  # reuse, on purpose
+        _REGISTERED.pop("copy")
+    assert make_controller("convex_mpc", same, profile="quadruped").profile == go1  # reuse, on purpose
     with pytest.raises(ValueError, match="unknown setting"):
-        ControllerProfile(default_gait="trot", gaits={"trot": {"perod": 0.3}}, state_weights={},
-                          lip_scheme="lip_zmp")
+        ControllerProfile(gait_table="quadruped", default_gait="trot", gaits={"trot": {"perod": 0.3}},
+                          state_weights={}, lip_scheme="lip_zmp")
+    with pytest.raises(ValueError, match="not in the 'biped' table"):
+        ControllerProfile(gait_table="biped", default_gait="trot", gaits={}, state_weights={}, lip_scheme="dcm")
     assert profile_for(load_robot("biped")).lip_scheme == "dcm"
     with pytest.raises(ValueError, match="point feet"):
         make_controller("lip_dcm", "biped", profile="quadruped")  # the LIP/ZMP planner on soles: named
@@ -227,3 +273,21 @@ def test_a_plan_with_bad_foothold_offsets_is_refused():
     ctrl.planner.plan = wrong_shape
     record = run_episode("quadruped", ctrl, "flat:vx=0.3,duration=0.5", seed=0)  # the runner records a bug
     assert "foothold_offsets must have shape (4, 2), got (3,)" in record["error"]
+
+
+@pytest.mark.parametrize("yaw", [0.0, math.pi / 2, -2.5])
+def test_a_swing_foothold_across_its_partner_is_moved_back_to_its_own_side(yaw):
+    ctrl = make_controller("convex_mpc", "biped")
+    assert lateral_partners(ctrl.spec) == [(0, 1, 1.0), (1, 0, -1.0)]
+    left_axis = np.array([-math.sin(yaw), math.cos(yaw)])
+    forward = np.array([math.cos(yaw), math.sin(yaw)])
+    footholds = np.zeros((2, 3))
+    footholds[0, :2] = 0.1 * forward - 0.05 * left_axis  # the left foot planned 5 cm right of the right one
+    stance = np.array([False, True])
+    ctrl._keep_sides(yaw, footholds, stance)
+    across = footholds[0, :2] @ left_axis
+    assert across == pytest.approx(ctrl._crossing_gap)  # on its side, the gap apart
+    assert footholds[0, :2] @ forward == pytest.approx(0.1)  # fore and aft untouched
+    ok = footholds.copy()
+    ctrl._keep_sides(yaw, ok, stance)
+    assert np.allclose(ok, footholds)  # a foothold already on its side stays where it is
