@@ -18,7 +18,7 @@ import numpy as np
 from locobench.controllers.options import check
 from locobench.controllers.srb import GRAVITY, rot_z
 
-DEFAULT_MAX_OFFSET = 0.3  # m: where no robot profile gives one (the Go1's)
+DEFAULT_MAX_OFFSET = 0.3  # m, the Go1's foothold clamp: ControllerProfile's default, and where no profile is given
 
 
 @dataclass(frozen=True)

@@ -18,13 +18,13 @@ from dataclasses import dataclass, field
 from locobench.controllers.gait import GAIT_TABLES, default_table
 from locobench.controllers.leg_control import SwingGains
 from locobench.controllers.options import check, check_each
-from locobench.envs.robots import RobotSpec, load_robot, own_or_scaled, robot_part, size_scale
+from locobench.controllers.footstep import DEFAULT_MAX_OFFSET
+from locobench.envs.robots import REFERENCE_ROBOT, RobotSpec, load_robot, own_or_scaled, robot_part, size_scale
 
 # what a gait's entry may set; each is overridden by the controller's own option where given
 GAIT_KEYS = ("period", "duty", "stance_width", "feedback_gain", "period_per_speed", "velocity_ki",
              "quick_steps_above", "swing_height")
 LIP_SCHEMES = ("dcm", "lip_zmp")
-REFERENCE_ROBOT = "quadruped"  # whose tuning a robot without a profile starts from (the Go1's)
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ class ControllerProfile:
     swing: SwingGains = field(default_factory=SwingGains)
     swing_height: float = 0.08  # m above the higher end of the swing, for gaits that set none
     quick_steps_above: float = 0.5  # m/s, for gaits that set none (SteppingConfig.quick_steps_above)
-    foothold_limit: float = 0.3  # m, foothold offset from the hip's touch-down position, per axis
+    foothold_limit: float = DEFAULT_MAX_OFFSET  # m, foothold offset from the hip's touch-down position, per axis
     late_reach: float = 0.02  # m: a foot late for its touch-down keeps reaching this far below itself
     # m between a swing foot's foothold and its partner's foot across the body, beyond the feet's width
     crossing_margin: float = 0.02

@@ -106,6 +106,15 @@ class ContactMeter:
         self.depths: list[float] = []
         self._force6 = np.zeros(6)
 
+    def _start_impact(self, foot: int, normal: float) -> None:
+        """A landing's impulse window opens with this step's normal force (a one-step window is
+        complete at once)."""
+        impulse = normal * self.dt
+        if self._impact_steps == 1:
+            self.impulses.append(impulse)
+        else:
+            self._impact[foot] = (self._impact_steps - 1, impulse)
+
     def step(self, d: mujoco.MjData) -> None:
         pos = d.site_xpos[self.foot_sites]
         vel = None if self._prev_pos is None else (pos - self._prev_pos) / self.dt
@@ -155,7 +164,7 @@ class ContactMeter:
                 if now and not was[i]:
                     if self._airborne[i] >= self._flight_steps:  # a landing, not a re-contact
                         self.touchdown.append(max(0.0, -float(vel[i, 2])))
-                        self._impact[i] = (self._impact_steps - 1, normal[i] * self.dt)
+                        self._start_impact(i, normal[i])
                 elif now:
                     geom, k = where[i]
                     speed = self._contact_point_speed(d, geom, contacts.pos[k])

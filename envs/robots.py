@@ -286,7 +286,8 @@ class RobotSpec:
 
 # the shipped robots: name -> the factory in its module (locobench.robots), imported when first loaded
 ROBOTS: dict[str, str] = {name: f"locobench.robots.{name}:spec" for name in ("quadruped", "biped", "go2")}
-# whose straight leg size-scaled defaults are scaled from (the Go1's: RobotSpec.leg_length)
+# the robot whose tuning a robot without its own starts from, scaled by the straight leg
+# (RobotSpec.leg_length): the Go1
 REFERENCE_ROBOT = "quadruped"
 def in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
     """Whether `body` is `root` or one of its descendants."""

@@ -2,8 +2,10 @@
 hashes of the source an episode runs, of the compiled robot model and of the policy file.
 
 The source hash covers every `locobench` module an episode of that controller can load: the
-closure, over `import` statements (those inside functions too), of the episode runner and the
-controller's own factory module, with each package's `__init__`. The controller registry imports
+closure, over `import` statements (those inside functions too, not those under `if
+TYPE_CHECKING:`), of the episode runner and the controller's own factory module, with each
+package's `__init__`, less `locobench.training` (a robot module's training() imports it, and no
+episode calls that). The controller registry imports
 a controller's module only when one is built, so `ppo`'s closure holds no stepping stack and
 editing `stepping.py` changes the hash (and reruns the episodes) of `convex_mpc`, not of `ppo`.
 A controller given by import path adds its own module's file, and a robot given by one (or by an
@@ -33,6 +35,9 @@ from locobench.eval.code_identity import CodeIdentity, package_version
 PACKAGE = "locobench"
 EPISODE_ROOTS = ("locobench.eval.runner",)  # what every episode runs besides its controller
 PLUGIN_ROOTS = ("locobench.eval.plugin_host",)  # ... and a plug-in's, run in a process of its own
+# code no episode runs: the recipes a robot module's training() builds (only `locobench train` calls
+# it), so that editing a training recipe reruns no evaluation
+NOT_IN_EPISODES = ("locobench.training",)
 DIGITS = 16  # hex digits of sha256 kept: enough to tell versions apart, short enough to read
 
 
@@ -46,13 +51,34 @@ def _module_file(name: str) -> Path | None:
     return Path(found.origin)
 
 
+def _is_type_checking(node: ast.AST) -> bool:
+    """`if TYPE_CHECKING:` (or `typing.TYPE_CHECKING`): a block that never runs."""
+    if not isinstance(node, ast.If):
+        return False
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _run_nodes(tree: ast.AST) -> list[ast.AST]:
+    """Every node of the tree except the bodies of `if TYPE_CHECKING:` blocks."""
+    out, todo = [], [tree]
+    while todo:
+        node = todo.pop()
+        out.append(node)
+        children = node.orelse if _is_type_checking(node) else list(ast.iter_child_nodes(node))
+        todo.extend(children)
+    return out
+
+
 def _imports(path: Path, name: str, is_package: bool, packages: tuple[str, ...] = (PACKAGE,)) -> set[str]:
-    """The modules of `packages` (locobench's) a module's import statements name (anywhere in it),
-    and the `from X import y` names that are themselves modules."""
+    """The modules of `packages` (locobench's) a module's import statements name (anywhere in it but
+    `if TYPE_CHECKING:` blocks), and the `from X import y` names that are themselves modules; none
+    of NOT_IN_EPISODES."""
     tree = ast.parse(path.read_text(), filename=str(path))
     out: set[str] = set()
     package = name if is_package else name.rpartition(".")[0]
-    for node in ast.walk(tree):
+    for node in _run_nodes(tree):
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom):
@@ -62,7 +88,11 @@ def _imports(path: Path, name: str, is_package: bool, packages: tuple[str, ...] 
                 base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
             out.add(base)
             out |= {f"{base}.{a.name}" for a in node.names}
-    return {m for m in out if any(m == p or m.startswith(p + ".") for p in packages)}
+    return {m for m in out if _within(m, packages) and not _within(m, NOT_IN_EPISODES)}
+
+
+def _within(module: str, packages: tuple[str, ...]) -> bool:
+    return any(module == p or module.startswith(p + ".") for p in packages)
 
 
 @cache

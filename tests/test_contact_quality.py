@@ -106,3 +106,17 @@ def test_the_terrains_contact_settings_are_its_own_whatever_the_robots_mjcf_defa
         if robot == "biped":  # the legs' own settings differ, so the test can tell where the floor's come from
             assert not np.allclose(model.geom_solimp[foot], terrain.TERRAIN_SOLIMP)
         env.close()
+
+
+def test_a_touch_down_impulse_window_of_one_physics_step_is_still_recorded(monkeypatch):
+    """An impulse window shorter than a physics step rounds to one step: that step's impulse is the
+    landing's (it used to be dropped, and the drop reported no impulse at all)."""
+    from locobench.envs import metering
+    from locobench.envs.robots import load_robot
+    from locobench.eval.robot_check import drop_test
+
+    monkeypatch.setattr(metering, "IMPACT_S", 0.0005)  # a quarter of the 2 ms step
+    spec = load_robot("quadruped")
+    drop = drop_test(spec)
+    assert drop.touchdown_count >= spec.n_legs
+    assert drop.touchdown_impulse_median is not None and drop.touchdown_impulse_median > 0.0

@@ -49,6 +49,21 @@ def test_a_controllers_closure_holds_its_own_code_and_not_the_others():
     assert "locobench.eval.runner" in ppo & mpc and "locobench.eval.report" not in ppo | mpc
 
 
+def test_training_code_and_type_checking_imports_are_not_episode_code(tmp_path):
+    """A robot module's training() imports the training recipe, and its `if TYPE_CHECKING:` block
+    names the profile and benchmark types: an episode runs neither, so editing a recipe must not
+    rerun the full preset's evaluations."""
+    training = provenance._module_file("locobench.training.recipe").parent
+    for controller in ("stand", "convex_mpc", "ppo"):
+        hashed = provenance._sources("quadruped", controller)[0]
+        assert provenance._module_file("locobench.robots.quadruped") in hashed
+        assert not [p for p in hashed if p.is_relative_to(training)], controller
+    module = tmp_path / "typed.py"
+    module.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import locobench.eval.report\n"
+                      "else:\n    import locobench.eval.stats\n\ndef f():\n    import locobench.eval.seeds\n")
+    assert provenance._imports(module, "typed", False) == {"locobench.eval.stats", "locobench.eval.seeds"}
+
+
 def _edit(monkeypatch, tmp_path: Path, module: str) -> None:
     """The checkout as if `module`'s source had been edited (a comment appended): the closure reads
     the copy, and this process counts as one that loaded it (workers=1 runs episodes here)."""
