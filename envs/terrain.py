@@ -69,8 +69,10 @@ TERRAIN_PRIORITY = 1
 # 1.7-2.1 mm (biped) at the 95th percentile. 5 ms sank less still but made walking soles ring at 3-5x
 # the weight, stiffer than a rubber-soled foot, and lost the biped's DCM walk on a 3 cm hidden step.
 TERRAIN_SOLREF = (0.01, 1.0)
-# the rest of the terrain's contact, set here so that none of it comes from the robot's MJCF (a geom
-# added to a robot's spec takes that file's default class): impedance 0.95-0.99 over 1 mm, no margin
+# the rest of the terrain's contact, set here so that it does not come from the robot's MJCF (a geom
+# added to a robot's spec takes that file's default class): impedance 0.95-0.99 over 1 mm, no margin.
+# MuJoCo takes a contact's margin and gap as the larger of its two geoms', priority or not: robot
+# check refuses feet with either
 TERRAIN_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 _TORSION_ROLLING = (0.005, 0.0001)
 _OBSTACLE_RGBA = (0.62, 0.60, 0.56, 1.0)

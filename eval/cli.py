@@ -249,7 +249,7 @@ def _compare(args: argparse.Namespace) -> int:
             raise ValueError("--pair A B needs --robot, --family and --axis (an axis of the family, or mean)")
         if args.list:
             raise ValueError("give --pair or --list, not both")
-        comparisons, alpha = [Comparison(args.robot, args.family, args.axis, *args.pair)], 0.05
+        comparisons, alpha = [Comparison(_robot_ref(args.robot), args.family, args.axis, *args.pair)], 0.05
     elif args.robot or args.family or args.axis:
         raise ValueError("--robot, --family and --axis name the cell of a --pair; without --pair the list says them")
     else:
@@ -399,10 +399,20 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+def _robot_ref(robot: str) -> str:
+    """The string records and policies name a robot by, without loading it (a results directory
+    may be read where its robot's code is not): a file robot's with its absolute path."""
+    from locobench.envs.robots import robot_file
+
+    file = robot_file(robot)
+    return f"{file}:{robot.strip().rpartition(':')[2]}" if file is not None else robot.strip()
+
+
 def _export(args: argparse.Namespace) -> int:
     from locobench.training.train import export_checkpoint
 
-    meta = export_checkpoint(Path(args.checkpoint), Path(args.out), args.robot, args.task, args.num_envs, args.seed)
+    robot = _robot_ref(args.robot) if args.robot else None  # as training recorded it
+    meta = export_checkpoint(Path(args.checkpoint), Path(args.out), robot, args.task, args.num_envs, args.seed)
     print(json.dumps({"policy": args.out, **{k: meta[k] for k in ("framework", "iterations", "env_steps", "wall_s")}},
                      indent=2))
     return 0

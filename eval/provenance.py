@@ -158,16 +158,38 @@ def plugin_files(path: str) -> list[Path]:
     module_name, _, attr = path.partition(":")
     module = importlib.import_module(module_name)
     sources = {inspect.getsourcefile(module)}
+    target: Any = module
+    for name in attr.split("."):  # an entry point may name a class's attribute: Robots.spec
+        target = getattr(target, name, None)
     try:
-        sources.add(inspect.getsourcefile(getattr(module, attr)))
+        sources.add(inspect.getsourcefile(target))
     except TypeError:
         pass
     return sorted(Path(p) for p in sources if p)
 
 
+def _sibling_modules(file: Path) -> list[Path]:
+    """The modules beside a robot file that it imports by name (a helper holding its gains, say):
+    the robot's code as much as the file itself."""
+    tree = ast.parse(file.read_text(), filename=str(file))
+    names = set()
+    for node in _run_nodes(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            names.add(node.module.split(".")[0])
+    found = []
+    for name in sorted(names):
+        for candidate in (file.parent / f"{name}.py", file.parent / name / "__init__.py"):
+            if candidate.is_file() and candidate != file:
+                found.append(candidate)
+    return found
+
+
 def robot_source_files(factory: str) -> list[Path]:
     """The files a robot factory (`module:factory` or `file.py:factory`) runs: its module, the
-    modules of its own top-level package it imports, and the locobench modules."""
+    modules of its own top-level package it imports (a file's: the modules beside it that it
+    imports), and the locobench modules."""
     from locobench.envs.robots import robot_file
 
     file = robot_file(factory)
@@ -175,7 +197,7 @@ def robot_source_files(factory: str) -> list[Path]:
         module = factory.partition(":")[0]
         return [p for _, p in module_closure((module,), (PACKAGE, module.split(".")[0]))] + plugin_files(factory)
     imported = tuple(sorted(_imports(file, file.stem, False)))
-    return [file] + [p for _, p in module_closure(imported)]
+    return [file] + _sibling_modules(file) + [p for _, p in module_closure(imported)]
 
 
 def mjb_hash(model: Any) -> str:

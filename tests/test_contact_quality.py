@@ -52,8 +52,8 @@ def test_walking_feet_sink_at_most_3_mm_at_the_95th_percentile():
 
 
 def test_the_electrical_energy_is_mechanical_power_plus_copper_loss_with_no_regeneration(monkeypatch):
-    """Recomputed from every physics step's torques and speeds: the meter's integral clips each
-    joint's negative power (a braking joint returns nothing) and adds its copper loss."""
+    """Recomputed from every physics step's torques and speeds: per joint, mechanical power plus
+    copper loss, clipped at zero (a braking joint's power covers its copper loss; none is returned)."""
     import numpy as np
     from locobench.envs import metering
     from locobench.envs.motors import heating_coefficient

@@ -72,6 +72,18 @@ def test_feet_that_override_the_ground_friction_are_an_error(tmp_path):
     assert len(named) == 4, found.errors
 
 
+def _feet_with_a_margin(spec: mujoco.MjSpec) -> None:
+    spec.geom("FL_foot").margin = 0.005
+
+
+def test_a_foot_margin_is_an_error_since_the_terrains_priority_does_not_cover_it(tmp_path):
+    """MuJoCo takes the larger margin of two geoms whatever their priority: this foot would stand on
+    a cushion 5 mm above the ground."""
+    found = check_robot(_edited(tmp_path, "margin", _feet_with_a_margin))
+    named = [e for e in found.errors if "'FL_foot' has margin 0.005" in e and "5.0 mm above it" in e]
+    assert len(named) == 1, found.errors
+
+
 def test_a_dcmotor_speed_inherited_from_a_parent_class_is_named(tmp_path):
     xml = Path(load_robot("quadruped").mjcf).read_text()
     # a dcmotor in the top default: the knee class under it compiles to another no-load speed

@@ -11,6 +11,7 @@ from importlib.metadata import EntryPoint
 import pytest
 from locobench.envs import robots
 from locobench.envs.robots import RobotSpec, load_robot, robot_factory_path, robot_names
+from locobench.eval import provenance
 from locobench.eval.cli import main
 from locobench.eval.provenance import code_identity, module_closure
 
@@ -129,3 +130,42 @@ def test_a_file_robot_is_named_by_its_absolute_path(tmp_path, monkeypatch):
     assert spec.ref == f"{tmp_path / 'mybot.py'}:light_go1" and spec.kp == (30.0,) * 12
     assert load_robot(spec.ref) is spec  # the same robot from anywhere
     robots._robot_by_text.cache_clear()
+
+
+def test_a_file_robots_helper_module_beside_it_is_part_of_its_code(tmp_path, monkeypatch):
+    """Gains in a module next to the robot file change no compiled model: their edit must still
+    change the records' source hash, or old episodes would answer for the new robot."""
+    (tmp_path / "mybot.py").write_text(LIGHT_GO1.replace("KP = 30.0", "from mybot_gains import KP"))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    robot = f"{tmp_path / 'mybot.py'}:light_go1"
+    hashes = []
+    for kp in ("30.0", "31.0"):
+        (tmp_path / "mybot_gains.py").write_text(f"KP = {kp}\n")
+        module_closure.cache_clear()
+        hashes.append(code_identity(robot, "stand").source)
+    assert hashes[0] != hashes[1]
+
+
+def test_an_entry_point_naming_a_class_attribute_is_hashed_with_its_module(plugin_package, monkeypatch):
+    """An entry point's value may be `module:Class.attr`; its record's code identity is read, not a
+    traceback."""
+    _forget_user_modules()
+    plugin_package("userbots", nested=LIGHT_GO1 + "\n\nclass Robots:\n    spec = staticmethod(light_go1)\n")
+    point = EntryPoint(name="nested_go1", value="userbots.nested:Robots.spec", group=robots.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(robots, "entry_points", lambda group: [point] if group == robots.ENTRY_POINT_GROUP else [])
+    try:
+        assert [p.name for p in provenance.plugin_files("userbots.nested:Robots.spec")] == ["nested.py"]
+        assert load_robot("nested_go1").kp == (30.0,) * 12
+        assert code_identity("nested_go1", "stand").source
+    finally:
+        _forget_user_modules()
+
+
+def test_export_and_compare_name_a_file_robot_as_records_and_training_do(tmp_path, monkeypatch):
+    """Training records a file robot by its absolute path; `export --robot mybot.py:f` and `compare
+    --robot mybot.py:f` must mean the same robot, without loading it."""
+    from locobench.eval.cli import _robot_ref
+
+    monkeypatch.chdir(tmp_path)
+    assert _robot_ref("mybot.py:light_go1") == f"{tmp_path / 'mybot.py'}:light_go1"
+    assert _robot_ref(" quadruped ") == "quadruped" and _robot_ref("userbots.light:light_go1") == "userbots.light:light_go1"
