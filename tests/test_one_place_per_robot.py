@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from locobench.controllers.gait import BIPED_GAITS
 from locobench.controllers.profiles import profile_for
@@ -59,9 +60,12 @@ def test_a_robot_of_the_go1s_size_gets_the_go1s_benchmark_recipe_and_tuning():
     for name in ("gait_cycle_s", "push_vx", "terrain_vx", "mismatch_vx", "stair_tread"):
         assert getattr(scaled, name) == pytest.approx(getattr(ours, name), rel=0.01), name
     assert dict(scaled.terrain_highs) == pytest.approx(dict(ours.terrain_highs), rel=0.01)
-    recipe = training_of(copy)
-    assert recipe.gait == "trot" and recipe.clearance == pytest.approx(training_of(load_robot("quadruped")).clearance,
-                                                                       rel=0.01)
+    recipe, go1_recipe = training_of(copy), training_of(load_robot("quadruped"))
+    assert recipe.gait == "trot" and recipe.clearance == pytest.approx(go1_recipe.clearance, rel=0.01)
+    assert np.array(recipe.command_ranges) == pytest.approx(np.array(go1_recipe.command_ranges), rel=0.01)
+    assert recipe.push_dv == pytest.approx(go1_recipe.push_dv, rel=0.01)
+    assert (recipe.tracking_sigma, recipe.gait_weights, recipe.swing_height, recipe.stumble) == (
+        go1_recipe.tracking_sigma, go1_recipe.gait_weights, go1_recipe.swing_height, go1_recipe.stumble)
 
 
 def test_a_bigger_robot_gets_longer_cycles_and_larger_terrain():

@@ -4,9 +4,9 @@ robot gets (the Go1's recipe scaled to its size). A robot's module (locobench.ro
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
-from locobench.envs.robots import RobotSpec, own_or_scaled, size_scale
+from locobench.envs.robots import REFERENCE_ROBOT, RobotSpec, load_robot, own_or_scaled, size_scale
 from locobench.training.curriculum import TerrainCurriculum
 
 
@@ -42,22 +42,20 @@ class RobotTraining:
 def scaled_training(spec: RobotSpec) -> RobotTraining:
     """The Go1's recipe for a robot without one: speeds by the square root of its leg length over the
     Go1's (equal Froude numbers), the swing clearance by the leg length, on the controllers' default
-    gait for its legs."""
+    gait for its legs; the reward weights and the curriculum as the Go1's."""
     from locobench.controllers.profiles import profile_for
 
+    go1 = training_of(load_robot(REFERENCE_ROBOT))
     s = size_scale(spec)
     f = math.sqrt(s)
     vx = round(0.5 * f, 2)
-    return RobotTraining(
+    (vx_low, vx_high), (vy_low, vy_high), yaw = go1.command_ranges
+    return replace(
+        go1,
         gait=profile_for(spec).default_gait,
-        command_ranges=((-0.5 * f, 1.0 * f), (-0.3 * f, 0.3 * f), (-0.8, 0.8)),
-        clearance=0.12 * s,
-        push_dv=(0.1 * f, 0.7 * f),
-        curriculum=TerrainCurriculum(crossing_types=("stairs_up", "stairs_down")),
-        tracking_sigma=0.15,
-        gait_weights=(0.6, 0.6),
-        swing_height=-30.0,
-        stumble=-1.0,
+        command_ranges=((vx_low * f, vx_high * f), (vy_low * f, vy_high * f), yaw),
+        clearance=go1.clearance * s,
+        push_dv=(go1.push_dv[0] * f, go1.push_dv[1] * f),
         card_scenarios=(f"flat:vx={vx:g}", f"push:dv={vx:g},dir=90", f"push:dv={vx:g},dir=270"),
         check_scenario=f"flat:vx={vx:g},duration=10",
     )
