@@ -18,9 +18,10 @@ the ground and its motors:
   torque-speed envelope (current or voltage limit, envs/motors.py);
 - electrical energy: the integral over the joints of max(0, tau dq + R/K^2 tau^2), the motor's
   mechanical power plus its copper loss, with no regeneration (a braking joint's power goes into
-  its own copper loss, and what is left over is not returned to the battery); R and K are each dcmotor's, from its MJCF `nominal` (the rated
-  voltage, stall torque and no-load speed: envs/motors.py), R as the episode's motors have it (a
-  `motor_flat_to` shape lowers it); the copper loss alone is kept too.
+  its own copper loss, and what is left over is not returned to the battery); R and K are each
+  dcmotor's, from its MJCF `nominal` (the rated voltage, stall torque and no-load speed:
+  envs/motors.py), R as the episode's motors have it (a `motor_flat_to` shape lowers it); the
+  copper loss alone is kept too.
 
 Touch-downs and penetration are counted after the first SPAWN_SETTLE_S: a seed's joint noise
 spawns the feet at different heights, and the drop of a few millimetres onto the ground (up to
