@@ -32,7 +32,7 @@ def test_a_5_cm_drop_lands_hard_without_sinking_and_counts_one_touch_down_per_fo
 
     spec = load_robot(robot)
     drop = drop_test(spec)
-    assert drop.penetration_max_mm <= 3.5
+    assert drop.penetration_max_mm <= 3.0  # measured 2.55-2.86 mm
     assert sum(drop.peak_force_bw) >= 3.0  # the feet's peaks summed: several times the weight
     assert spec.n_legs <= drop.touchdown_count <= 2 * spec.n_legs  # each foot lands, a bounce at most once more
     momentum = spec.total_mass * (2 * 9.81 * 0.05) ** 0.5  # N s the ground must take out of the fall
