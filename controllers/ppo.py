@@ -11,17 +11,20 @@ from __future__ import annotations
 import os
 from importlib.resources import files
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 from locobench.controllers.base import ControllerStats, Timer
 from locobench.controllers.torch_files import is_sb3_zip, load_weights, require_keys
 from locobench.envs.gait_clock import GaitClock
-from locobench.envs.observations import ObservationConfig, actor_obs_from_state, actor_size
+from locobench.envs.observations import ObservationConfig
 from locobench.envs.robots import RobotSpec
 from locobench.envs.types import Command, JointCommand, RobotState
 from torch import nn
+
+if TYPE_CHECKING:
+    from locobench.controllers.policy_contract import PolicyContract
 
 POLICY_FORMAT = "locobench-policy-v1"
 ACTIVATIONS = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh}
@@ -73,6 +76,7 @@ def load_policy(path: str | Path) -> tuple[PolicyNetwork, dict[str, Any]]:
     if not path.exists():
         raise FileNotFoundError(f"no policy checkpoint at {path}")
     expected = f"a {POLICY_FORMAT} policy"
+    _refuse_other_kinds(path, expected)
     if is_sb3_zip(path):
         raise ValueError(f"{path} is a stable-baselines3 checkpoint, not {expected}: make one with "
                          f"`locobench export --checkpoint {path} --robot ROBOT --task TASK --out policy.pt`")
@@ -80,6 +84,10 @@ def load_policy(path: str | Path) -> tuple[PolicyNetwork, dict[str, Any]]:
     if isinstance(data, dict) and "actor_state_dict" in data:
         raise ValueError(f"{path} is an rsl-rl training checkpoint, not {expected}: make one with "
                          f"`locobench export --checkpoint {path} --out policy.pt`")
+    if isinstance(data, dict) and data and all(isinstance(v, torch.Tensor) for v in data.values()):
+        raise ValueError(f"{path} is a bare state_dict ({len(data)} tensors, no 'format' or meta), not {expected}: "
+                         f"load it into your network and export that to ONNX or TorchScript with a contract, or "
+                         f"write it with save_policy(path, PolicyNetwork, meta) (README: Bring your own policy)")
     if not isinstance(data, dict) or data.get("format") != POLICY_FORMAT:
         raise ValueError(f"{path} is not {expected} (its 'format' entry is not {POLICY_FORMAT!r})")
     require_keys(data, ("state_dict", "obs_dim", "act_dim", "hidden", "activation", "meta"), path, expected)
@@ -93,6 +101,19 @@ def load_policy(path: str | Path) -> tuple[PolicyNetwork, dict[str, Any]]:
         raise ValueError(f"{path} is a damaged {POLICY_FORMAT} file: its 'meta' entry is not a dict")
     network.eval()
     return network, data["meta"]
+
+
+def _refuse_other_kinds(path: Path, expected: str) -> None:
+    """ONNX, TorchScript and text files say what they are rather than failing inside torch.load."""
+    from locobench.controllers.policy_files import file_kind
+
+    kind = file_kind(path)
+    if kind in ("onnx", "torchscript"):
+        name = "an ONNX model" if kind == "onnx" else "a TorchScript module"
+        raise ValueError(f"{path} is {name}, not {expected}: score it with ppo:policy={path} (with its contract "
+                         f"inside it, beside it as {path.with_suffix('.contract.json').name}, or ppo:contract=FILE)")
+    if kind in ("text", "contract"):
+        raise ValueError(f"{path} is {'a policy contract' if kind == 'contract' else 'a text file'}, not {expected}")
 
 
 def policy_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
@@ -111,74 +132,110 @@ def shipped_policy(spec: RobotSpec) -> Path:
 
 
 class PPOController:
-    """Runs a policy at its training control rate; position actions become the JointCommand
-    q_des = q_home + scale * a with the robot's default gains (what the env does in position mode)."""
+    """Runs a policy file (locobench's own, TorchScript or ONNX) as its contract says: the contract
+    builds the network's observation from the RobotState and turns its output into the JointCommand
+    by joint name, at the contract's control rate. A native file's contract comes from its meta (the
+    observation `locobench train` builds); others carry one, sit beside one (NAME.contract.json), or
+    are given one (`contract=FILE`, or a shipped convention's name)."""
 
     name = "ppo"
-    uses_terrain_map = False  # the actor is proprioceptive: it never reads the map
 
-    def __init__(self, spec: RobotSpec, policy: str | Path | None = None, other_robot: bool = False):
+    def __init__(self, spec: RobotSpec, policy: str | Path | None = None, other_robot: bool = False,
+                 contract: str | Path | None = None):
+        from locobench.controllers.policy_contract import ActionMap, ObservationBuilder
+        from locobench.controllers.policy_files import open_policy
+
         path = Path(policy) if policy is not None else shipped_policy(spec)
         if policy is None and not path.exists():
             raise FileNotFoundError(f"no shipped policy for {spec.name!r} at {path}; train one with "
                                     f"`locobench train --robot {spec.name} ...` and pass ppo:policy=PATH")
-        self.network, self.meta = load_policy(path)
-        trained_on = self.meta.get("robot")
-        if trained_on is not None and trained_on not in (spec.name, spec.ref) and not other_robot:
-            # a policy of one 12-joint robot runs on another without a shape error, and measures nothing
-            raise ValueError(f"policy {path} was trained on robot {trained_on!r}, not {spec.name!r}; pass "
-                             f"ppo:other_robot=true to score it on this robot anyway (the record says so)")
-        if self.network.linear_layers()[-1].out_features != spec.n_joints:
-            raise ValueError(f"policy {path} outputs {self.network.linear_layers()[-1].out_features} actions, "
-                             f"robot {spec.name!r} has {spec.n_joints} joints")
-        trained_scale = self.meta.get("action_scale")
-        if trained_scale is None:  # written before policies recorded it (the biped's scale changed then)
-            raise ValueError(f"policy {path} does not record the action_scale it was trained with; retrain it "
-                             f"(policies record it since the biped's scale changed from 0.25 to 0.5)")
-        if not np.isclose(trained_scale, spec.action_scale):
-            raise ValueError(f"policy {path} was trained with action_scale {trained_scale}, robot {spec.name!r} "
-                             f"now has {spec.action_scale}: retrain it or restore the scale")
+        self.runner, embedded, self.meta = open_policy(path)
+        self.contract = resolve_contract(path, spec, embedded, self.meta, contract)
+        check_robot(self.contract, spec, path, other_robot)
+        if self.runner.n_outputs is not None and self.runner.n_outputs != self.contract.n_joints:
+            raise ValueError(f"policy {path} outputs {self.runner.n_outputs} actions, its contract has "
+                             f"{self.contract.n_joints} joints (robot {spec.name!r} has {spec.n_joints})")
+        if self.runner.n_inputs is not None and self.runner.n_inputs != self.contract.obs_size:
+            raise ValueError(f"policy {path} takes {self.runner.n_inputs} inputs, but its contract's observation "
+                             f"has {self.contract.obs_size} for {spec.name!r}"
+                             + (": re-export it from its checkpoint" if self.meta is not None else ""))
         self.spec = spec
-        self.control_dt = float(self.meta.get("control_dt", 0.02))
-        try:
+        self.control_dt = self.contract.control_dt
+        self.observe = ObservationBuilder(self.contract, spec)
+        self.command_of = ActionMap(self.contract, spec)
+        self.uses_terrain_map = self.contract.reads_terrain_map()  # a blind actor never reads the map
+        if self.meta is not None:  # the env options a gym.make env needs to see what this policy sees
             trained = policy_env_kwargs(self.meta)
             self.obs_config, self.gait_clock = trained["observation"], trained["gait_clock"]
-        except (TypeError, KeyError, ValueError) as exc:
-            raise ValueError(f"policy {path}: its recorded observation or gait clock is malformed ({exc})") from exc
-        inputs = self.network.linear_layers()[0].in_features
-        expected = actor_size(spec.n_joints, spec.n_joints, self.gait_clock is not None)
-        if inputs != expected:
-            clock_text = "with" if self.gait_clock is not None else "without"
-            raise ValueError(f"policy {path} takes {inputs} inputs, but the observation it records ({clock_text} a "
-                             f"gait clock) has {expected} for {spec.name!r}: re-export it from its checkpoint")
+        if self.runner.n_inputs is None:  # a TorchScript module does not say: one call tells
+            self._probe(path)
         self.stats = ControllerStats()
         torch.set_num_threads(1)
 
+    def _probe(self, path: Path) -> None:
+        try:
+            out = self.runner(np.zeros(self.contract.obs_size, dtype=np.float32))
+        except Exception as exc:  # noqa: BLE001 - a shape error from inside the module
+            raise ValueError(f"policy {path} does not take the {self.contract.obs_size} inputs its contract's "
+                             f"observation has for {self.spec.name!r}: {str(exc).strip().splitlines()[-1]}") from exc
+        if out.shape != (self.contract.n_joints,):
+            raise ValueError(f"policy {path} outputs {out.size} actions, its contract has {self.contract.n_joints} "
+                             f"joints")
+
     def reset(self, spec: RobotSpec, state: RobotState) -> None:
-        self.last_action = np.zeros(self.spec.n_joints)
+        self.last_action = np.zeros(self.contract.n_joints)
+        self.observe.reset()
         self.stats.clear()
 
     def act(self, state: RobotState, command: Command) -> JointCommand:
         with Timer(self.stats.act_ms):
-            obs = actor_obs_from_state(self.obs_config, self.spec.q_home, state, self.last_action, command,
-                                       self.gait_clock)
-            with torch.no_grad():
-                action = self.network(torch.as_tensor(obs, dtype=torch.float32)[None])[0].numpy().astype(np.float64)
+            action = self.runner(self.observe(state, command, self.last_action))
             self.last_action = action  # unclipped, as the env's observation holds it in training
-            spec = self.spec
-            zeros = np.zeros(spec.n_joints)
-            q_des = spec.q_home + spec.action_scale * np.clip(action, -1.0, 1.0)
-            return JointCommand(q_des, zeros, np.asarray(spec.kp, float),
-                                np.asarray(spec.kd, float), zeros)
+            return self.command_of(action)
+
+
+def resolve_contract(path: Path, spec: RobotSpec, embedded: PolicyContract | None, meta: dict[str, Any] | None,
+                     given: str | Path | None) -> PolicyContract:
+    """The contract a policy runs under: the one given, else the one beside the file, else the one
+    inside it, else (a native file) the one its meta describes. A file with none is refused."""
+    from locobench.controllers.policy_contract import native_contract, read_contract, sidecar_path
+
+    if given is not None:
+        return read_contract(given)
+    if sidecar_path(path).is_file():
+        return read_contract(sidecar_path(path))
+    if embedded is not None:
+        return embedded
+    if meta is None:
+        raise ValueError(f"policy {path} carries no contract and none sits beside it ({sidecar_path(path).name}): "
+                         f"pass ppo:contract=FILE, or a shipped convention by name")
+    if meta.get("action_scale") is None:  # written before policies recorded it (the biped's scale changed then)
+        raise ValueError(f"policy {path} does not record the action_scale it was trained with; retrain it "
+                         f"(policies record it since the biped's scale changed from 0.25 to 0.5)")
+    try:
+        return native_contract(meta, spec)
+    except (TypeError, KeyError, ValueError) as exc:
+        raise ValueError(f"policy {path}: its recorded observation or gait clock is malformed ({exc})") from exc
+
+
+def check_robot(contract: PolicyContract, spec: RobotSpec, path: Path, other_robot: bool) -> None:
+    """A policy of one 12-joint robot runs on another without a shape error, and measures nothing:
+    refused unless `other_robot` (then labelled so in the record's controller string)."""
+    if contract.robot not in (spec.name, spec.ref) and not other_robot:
+        raise ValueError(f"policy {path} was trained on robot {contract.robot!r}, not {spec.name!r}; pass "
+                         f"ppo:other_robot=true to score it on this robot anyway (the record says so)")
 
 
 def ppo_controller(spec: RobotSpec, policy: str | os.PathLike | None = None,
-                   other_robot: bool = False) -> PPOController:
-    """The registry's factory: `ppo:policy=PATH`, or the robot's shipped policy without it;
-    `other_robot=true` runs a policy recorded for another robot (a transfer test, labelled so in the
-    record's controller string)."""
+                   other_robot: bool = False, contract: str | os.PathLike | None = None) -> PPOController:
+    """The registry's factory: `ppo:policy=PATH` (a locobench .pt, TorchScript or ONNX file), or the
+    robot's shipped policy without it; `contract=FILE` (or a shipped convention's name) says what the
+    network reads and outputs where the file does not; `other_robot=true` runs a policy recorded for
+    another robot (a transfer test, labelled so in the record's controller string)."""
     if policy is not None and not isinstance(policy, (str, os.PathLike)):
         raise ValueError(f"ppo: policy must be a file path, got {policy!r}")
+    if contract is not None and not isinstance(contract, (str, os.PathLike)):
+        raise ValueError(f"ppo: contract must be a file path or a shipped convention's name, got {contract!r}")
     if not isinstance(other_robot, bool):
         raise ValueError(f"ppo: other_robot must be true or false, got {other_robot!r}")
-    return PPOController(spec, policy, other_robot)
+    return PPOController(spec, policy, other_robot, contract)

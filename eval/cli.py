@@ -409,12 +409,17 @@ def _robot_ref(robot: str) -> str:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from locobench.training.train import export_checkpoint
+    from locobench.training.train import export_checkpoint, export_policy
 
     robot = _robot_ref(args.robot) if args.robot else None  # as training recorded it
-    meta = export_checkpoint(Path(args.checkpoint), Path(args.out), robot, args.task, args.num_envs, args.seed)
-    print(json.dumps({"policy": args.out, **{k: meta[k] for k in ("framework", "iterations", "env_steps", "wall_s")}},
-                     indent=2))
+    if args.policy is not None:
+        files = export_policy(args.policy, Path(args.out), args.format, robot)
+        print(json.dumps({"policy": str(files[0]), "contract": str(files[1]), "format": args.format}, indent=2))
+        return 0
+    meta = export_checkpoint(Path(args.checkpoint), Path(args.out), robot, args.task, args.num_envs, args.seed,
+                             args.format)
+    print(json.dumps({"policy": args.out, "format": args.format,
+                      **{k: meta[k] for k in ("framework", "iterations", "env_steps", "wall_s")}}, indent=2))
     return 0
 
 
@@ -510,13 +515,19 @@ def build_parser() -> argparse.ArgumentParser:
                         "env.* or curriculum.*; repeatable, e.g. --set reward.action_rate=-0.02")
     t.set_defaults(func=_train)
 
-    x = sub.add_parser("export", help="policy.pt from a training checkpoint (a stopped run, or an earlier iteration)")
-    x.add_argument("--checkpoint", required=True, help="rsl-rl model_N.pt or SB3 .zip from the run's logs/")
+    x = sub.add_parser("export", help="a policy file (locobench, TorchScript or ONNX, with its contract) from a "
+                                      "training checkpoint or a policy")
+    source = x.add_mutually_exclusive_group(required=True)
+    source.add_argument("--checkpoint", help="rsl-rl model_N.pt or SB3 .zip (a run's logs/, or SB3 trained elsewhere)")
+    source.add_argument("--policy", help="a locobench policy .pt, or a robot name for its shipped policy")
+    x.add_argument("--format", choices=["locobench", "torchscript", "onnx"], default="locobench",
+                   help="locobench: the native .pt; torchscript and onnx carry the contract inside too")
     x.add_argument("--robot", help="the run's --robot (read from rsl-rl checkpoints; needed for SB3 ones)")
     x.add_argument("--task", choices=["flat", "rough"], help="the run's --task (read from rsl-rl checkpoints)")
     x.add_argument("--num-envs", type=int, help="the run's --num-envs (env-step count)")
     x.add_argument("--seed", type=int, help="the run's --seed (recorded; read from rsl-rl checkpoints)")
-    x.add_argument("--out", required=True, help="where to write policy.pt")
+    x.add_argument("--out", required=True, help="where to write the policy (its contract goes beside it, "
+                                                 "NAME.contract.json)")
     x.set_defaults(func=_export)
 
     r = sub.add_parser("robot", help="robot tools: `robot check` says whether a robot is sound before it is scored")

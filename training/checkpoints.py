@@ -42,6 +42,7 @@ class Sb3Checkpoint:
     network: PolicyNetwork
     num_timesteps: int
     n_envs: int
+    n_steps: int | None = None  # rollout length per env and update; None where the zip does not say
 
 
 def read_sb3_zip(path: str | Path) -> Sb3Checkpoint:
@@ -66,7 +67,10 @@ def read_sb3_zip(path: str | Path) -> Sb3Checkpoint:
     if any(isinstance(v, bool) or not isinstance(v, int) for v in counts) or steps < 0 or n_envs < 1:
         raise ValueError(f"{path} is not {SB3_CHECKPOINT}: num_timesteps {steps!r} / n_envs {n_envs!r} are not "
                          f"step and env counts")
-    return Sb3Checkpoint(network, steps, n_envs)
+    n_steps = data.get("n_steps")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+        n_steps = None
+    return Sb3Checkpoint(network, steps, n_envs, n_steps)
 
 
 SB3_ACTIVATIONS = {"ELU": "elu", "ReLU": "relu", "Tanh": "tanh"}

@@ -384,16 +384,19 @@ def _sb3_wall(checkpoint: Path) -> float | None:
 
 
 def export_checkpoint(checkpoint: Path, out: Path, robot: str | None = None, task: str | None = None,
-                      num_envs: int | None = None, seed: int | None = None) -> dict[str, Any]:
-    """policy.pt from a framework checkpoint (rsl-rl model_N.pt or SB3 .zip) of a `locobench train`
-    run: for a run that was stopped, or to ship an earlier iteration. Returns the meta it wrote.
+                      num_envs: int | None = None, seed: int | None = None, fmt: str = "locobench") -> dict[str, Any]:
+    """A policy file (`fmt`: locobench, torchscript or onnx, with its contract beside it) from a
+    framework checkpoint (rsl-rl model_N.pt or SB3 .zip): a `locobench train` run that was stopped,
+    an earlier iteration, or an SB3 run of a plain `gym.make` env. Returns the meta it wrote.
 
     rsl-rl checkpoints of this version describe their run (robot, task, env count, seed and the
     observation and action scale the policy was trained with), and those win: a value given here
     that contradicts them is an error. Older rsl-rl and SB3 checkpoints do not, so `robot` is then
     required and the rest is the current code's (SB3's env count comes from the model)."""
+    from locobench.controllers.policy_contract import native_contract
     from locobench.controllers.torch_files import is_sb3_zip
     from locobench.training.checkpoints import read_rsl_rl_checkpoint, read_sb3_zip
+    from locobench.training.policy_formats import write_policy
     from locobench.training.export import from_rsl_rl_checkpoint
 
     given = {"robot": robot, "task": task, "num_envs": num_envs, "seed": seed}
@@ -401,12 +404,14 @@ def export_checkpoint(checkpoint: Path, out: Path, robot: str | None = None, tas
         sb3 = read_sb3_zip(checkpoint)
         network, framework, run = sb3.network, "sb3", {"num_envs": sb3.n_envs}
         done_steps, wall, last_iter = sb3.num_timesteps, _sb3_wall(checkpoint), None
+        rollout = sb3.n_steps
     else:
         saved = read_rsl_rl_checkpoint(checkpoint)
         infos = saved.get("infos") if isinstance(saved.get("infos"), dict) else {}
         run, wall, done_steps, last_iter = dict(infos.get("run") or {}), infos.get("wall_s"), None, saved["iter"]
         activation = apply(PPOConfig(), "ppo", tuple(run.get("overrides") or ())).activation
         network, framework = from_rsl_rl_checkpoint(saved, activation, path=checkpoint), "rsl_rl"
+        rollout = None
     for key, value in given.items():
         if value is not None and key in run and run[key] != value:
             raise ValueError(f"{checkpoint} was trained with {key}={run[key]!r}, not {value!r}")
@@ -415,17 +420,38 @@ def export_checkpoint(checkpoint: Path, out: Path, robot: str | None = None, tas
     if settings.get("robot") is None:
         raise ValueError(f"{checkpoint} does not say which robot it was trained on: give robot (--robot)")
     overrides = tuple(settings.get("overrides") or ())
-    per_iteration = settings["num_envs"] * apply(PPOConfig(), "ppo", overrides).steps_per_env
+    # an SB3 zip says its own rollout length (a run trained elsewhere has its own); rsl-rl's is the recipe's
+    per_iteration = settings["num_envs"] * (rollout or apply(PPOConfig(), "ppo", overrides).steps_per_env)
     iterations = done_steps // per_iteration if done_steps is not None else _iterations_done(checkpoint, last_iter)
     meta = policy_meta(settings["robot"], framework, settings["task"], iterations, per_iteration, settings["seed"],
                        wall, {}, overrides)
+    if done_steps is not None:
+        meta["env_steps"] = done_steps
     meta.update({k: run[k] for k in ("action_scale", "control_dt", "observation", "gait_clock") if k in run})
     if framework == "sb3":  # the zip records no observation layout: the network's input size tells it
         meta.update(_sb3_observation(checkpoint, network.linear_layers()[0].in_features, settings["robot"], meta))
     meta["checkpoint"] = str(checkpoint)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    save_policy(out, network, meta)
+    write_policy(network, meta, native_contract(meta, load_robot(settings["robot"])), out, fmt)
     return meta
+
+
+def export_policy(policy: str | Path, out: Path, fmt: str, robot: str | None = None) -> list[Path]:
+    """A locobench policy file, or a robot's shipped one (`policy` a robot name), written as `fmt`
+    with its contract; returns the files written. `robot` runs a policy on another robot than the
+    one it records (its contract then names that robot)."""
+    from locobench.controllers.policy_contract import native_contract
+    from locobench.controllers.ppo import load_policy, shipped_policy
+    from locobench.training.policy_formats import write_policy
+
+    path = Path(policy)
+    if not path.exists() and robot is None:
+        try:
+            path = shipped_policy(load_robot(str(policy)))
+        except ValueError:
+            raise FileNotFoundError(f"no policy file at {policy} (and it is not a robot name)") from None
+    network, meta = load_policy(path)
+    spec = load_robot(robot or meta.get("robot") or str(policy))
+    return write_policy(network, meta, native_contract(meta, spec), out, fmt)
 
 
 def _iterations_done(source: str | Path, last_iter: Any) -> int:
