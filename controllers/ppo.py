@@ -149,8 +149,8 @@ class PPOController:
         if policy is None and not path.exists():
             raise FileNotFoundError(f"no shipped policy for {spec.name!r} at {path}; train one with "
                                     f"`locobench train --robot {spec.name} ...` and pass ppo:policy=PATH")
-        self.runner, embedded, self.meta = open_policy(path)
-        self.contract = resolve_contract(path, spec, embedded, self.meta, contract)
+        self.runner, self.embedded, self.meta = open_policy(path)
+        self.contract = resolve_contract(path, spec, self.embedded, self.meta, contract)
         check_robot(self.contract, spec, path, other_robot)
         if self.runner.n_outputs is not None and self.runner.n_outputs != self.contract.n_joints:
             raise ValueError(f"policy {path} outputs {self.runner.n_outputs} actions, its contract has "

@@ -362,6 +362,14 @@ def smoke_episodes(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
     return (("stand", "flat:vx=0,duration=3"), ("convex_mpc", f"flat:vx={benchmark_of(spec).push_vx:.2g},duration=6"))
 
 
+def _policy_check(args: argparse.Namespace) -> int:
+    from locobench.eval.policy_check import check_policy
+
+    report = check_policy(args.file, _robot_ref(args.robot), args.contract, args.other_robot, args.seed)
+    print(report.text(args.file, args.robot))
+    return 0 if report.ok else 1
+
+
 def _robot_check(args: argparse.Namespace) -> int:
     """Static checks of a robot, then short episodes of `stand` and `convex_mpc`; exit 1 on any error."""
     from locobench.envs.robots import load_robot
@@ -538,6 +546,18 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--no-smoke", action="store_true", help="static checks only (no stand / convex_mpc episode)")
     rc.add_argument("--seed", type=int, default=0)
     rc.set_defaults(func=_robot_check)
+
+    pol = sub.add_parser("policy", help="policy tools: `policy check` says whether a policy file runs on a robot")
+    policy_sub = pol.add_subparsers(dest="policy_command", required=True)
+    pc = policy_sub.add_parser("check", help="the contract against the robot, then a short stand and walk: falls, "
+                                             "saturated actions, joint limits, speed; exit 1 with hints on a fault")
+    pc.add_argument("file", help="a locobench .pt, TorchScript or ONNX policy")
+    pc.add_argument("--robot", required=True, help="a name, package.module:factory or path/to/file.py:factory")
+    pc.add_argument("--contract", help="a contract file or a shipped convention's name (default: the file's own, "
+                                       "or NAME.contract.json beside it)")
+    pc.add_argument("--other-robot", action="store_true", help="check a policy recorded for another robot")
+    pc.add_argument("--seed", type=int, default=0)
+    pc.set_defaults(func=_policy_check)
 
     v = sub.add_parser("view", help="watch one episode in the MuJoCo viewer, or write a video")
     v.add_argument("--robot", default="quadruped")
