@@ -19,7 +19,7 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -c constraints.txt --upgrade pip
 	$(BIN)/python -m pip install $(TORCH)
-	$(BIN)/python -m pip install -c constraints.txt -e ".[dev]"
+	$(BIN)/python -m pip install -c constraints.txt -e ".[dev,onnx]"
 	touch $@
 
 install: $(VENV)/.installed gl browser
@@ -65,7 +65,7 @@ test-latest: gl
 	.venv-latest/bin/python -m pip install --upgrade pip
 	.venv-latest/bin/python -m pip install $(TORCH)
 	echo "$(TORCH)" > .venv-latest/torch.txt  # torch stays the CPU build: a newer one would be a CUDA download
-	.venv-latest/bin/python -m pip install -c .venv-latest/torch.txt --upgrade --upgrade-strategy eager -e ".[dev]"
+	.venv-latest/bin/python -m pip install -c .venv-latest/torch.txt --upgrade --upgrade-strategy eager -e ".[dev,onnx]"
 	.venv-latest/bin/python -m pip freeze --all --exclude-editable | sed 's/^torch==\([0-9.]*\)+.*/torch==\1/' \
 	  | grep -v -e '^setuptools==' -e '^wheel==' > .venv-latest/freeze.txt
 	.venv-latest/bin/python -m pytest -q
@@ -86,7 +86,7 @@ test-lowest: gl
 	rm -rf .venv-lowest
 	$(PYTHON) -m venv .venv-lowest
 	.venv-lowest/bin/python -m pip install $(TORCH)
-	.venv-lowest/bin/python -m pip install -c constraints-lowest.txt -e ".[dev]"
+	.venv-lowest/bin/python -m pip install -c constraints-lowest.txt -e ".[dev,onnx]"
 	.venv-lowest/bin/python -m pytest -q
 
 clean:

@@ -13,6 +13,7 @@ language with no access to Python), not pickled Python objects. ONNX files run i
 from __future__ import annotations
 
 import json
+import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -133,7 +134,9 @@ def open_policy(path: str | Path) -> tuple[PolicyRunner, PolicyContract | None, 
     if kind == "torchscript":
         extra = {TORCHSCRIPT_EXTRA_FILE: ""}
         try:
-            module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
+            with warnings.catch_warnings():  # torch 2.13 deprecates TorchScript; legged_gym and rsl-rl deploy it
+                warnings.simplefilter("ignore", DeprecationWarning)
+                module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
         except Exception as exc:  # noqa: BLE001 - RuntimeError from the TorchScript loader
             raise ValueError(f"{path} looks like TorchScript but does not load: {str(exc).splitlines()[0]}") from exc
         module.eval()
@@ -150,9 +153,10 @@ def open_policy(path: str | Path) -> tuple[PolicyRunner, PolicyContract | None, 
         raise ValueError(f"{path} is a policy contract, not a policy: pass it as contract={path} beside "
                          f"policy=FILE (or name the policy file, and keep this beside it as NAME.contract.json)")
     if kind == "text":
-        raise ValueError(f"{path} is a text file, not a policy: expected a {POLICY_FORMAT} .pt, a TorchScript "
-                         f"file (torch.jit.save) or an ONNX model")
-    raise ValueError(f"{path} is not a policy locobench can read (not a {POLICY_FORMAT} .pt, TorchScript or ONNX)")
+        raise ValueError(f"{path} is a text file, not a {POLICY_FORMAT} policy, a TorchScript file (torch.jit.save) "
+                         f"or an ONNX model")
+    load_policy(path)  # not a zip, text or ONNX: torch.load's own reason (an empty or cut-short file, ...)
+    raise ValueError(f"{path} is not a {POLICY_FORMAT} policy, TorchScript or ONNX")
 
 
 def contract_text_of(contract: PolicyContract) -> str:

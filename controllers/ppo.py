@@ -113,7 +113,8 @@ def _refuse_other_kinds(path: Path, expected: str) -> None:
         raise ValueError(f"{path} is {name}, not {expected}: score it with ppo:policy={path} (with its contract "
                          f"inside it, beside it as {path.with_suffix('.contract.json').name}, or ppo:contract=FILE)")
     if kind in ("text", "contract"):
-        raise ValueError(f"{path} is {'a policy contract' if kind == 'contract' else 'a text file'}, not {expected}")
+        raise ValueError(f"{path} is {'a policy contract' if kind == 'contract' else 'a text file'}, not {expected} "
+                         f"(nor TorchScript or ONNX)")
 
 
 def policy_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:

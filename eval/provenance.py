@@ -272,11 +272,22 @@ def _sources(robot: str, controller: str) -> tuple[list[Path], list[Path], str]:
         paths = [p for _, p in episode_modules(factory_module(name))]
         if name == "ppo":
             path = Path(str(options["policy"])) if "policy" in options else shipped_policy(load_robot(robot))
-            policy = file_hash(path) if path.is_file() else ""
-            data.append(path)
+            contract = _contract_file(path, options.get("contract"))
+            policy = "+".join(file_hash(p) for p in (path, contract) if p is not None and p.is_file())
+            data += [p for p in (path, contract) if p is not None]
     else:
         raise ValueError(f"unknown controller {name!r}; available: {', '.join(CONTROLLERS)}, or package.module:Factory")
     return sorted(set(paths + robot_paths)), data, policy
+
+
+def _contract_file(policy: Path, given: object) -> Path | None:
+    """The contract file a ppo episode reads besides its policy: the one given (a path or a shipped
+    convention's name), else the one beside the policy, if any."""
+    from locobench.controllers.policy_contract import shipped_contracts, sidecar_path
+
+    if given is not None:
+        return shipped_contracts().get(str(given), Path(str(given)))
+    return sidecar_path(policy) if sidecar_path(policy).is_file() else None
 
 
 def source_hash(robot: str, controller: str) -> str:

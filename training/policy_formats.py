@@ -8,6 +8,7 @@ exporter) and is checked with `onnx.checker`.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -38,9 +39,10 @@ def write_policy(network: PolicyNetwork, meta: dict[str, Any], contract: PolicyC
     if fmt == "locobench":
         save_policy(out, network, meta)
     elif fmt == "torchscript":
-        with torch.no_grad():
+        with torch.no_grad(), warnings.catch_warnings():  # torch 2.13 deprecates TorchScript; others deploy it
+            warnings.simplefilter("ignore", DeprecationWarning)
             module = torch.jit.trace(network, torch.zeros(1, n_inputs))
-        torch.jit.save(module, str(out), _extra_files={TORCHSCRIPT_EXTRA_FILE: contract_text_of(contract)})
+            torch.jit.save(module, str(out), _extra_files={TORCHSCRIPT_EXTRA_FILE: contract_text_of(contract)})
     else:
         write_onnx(network, n_inputs, contract, out)
     side = sidecar_path(out)
