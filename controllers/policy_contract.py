@@ -4,7 +4,7 @@ A network alone is a function from numbers to numbers; running it on a robot nee
 trained with: which robot, at what control rate, the joints in the network's order, each
 observation term with its scale, clip and history, and how an action becomes a joint target. The
 contract says all of that in one small document that travels with the policy file (beside it as
-`NAME.contract.json`, inside an ONNX file as metadata, inside a TorchScript file as an extra file),
+`FILE.contract.json`, inside an ONNX file as metadata, inside a TorchScript file as an extra file),
 so a policy trained in another framework, with another joint order or other scales, runs here
 without mapping code. `ObservationBuilder` and `ActionMap` are the contract applied to a RobotState.
 
@@ -200,6 +200,26 @@ def _floats(value: Any, what: str) -> float | tuple[float, ...]:
     raise ValueError(f"policy contract: {what} must be a number or a list of numbers, got {value!r}")
 
 
+FIELDS = ("format", "robot", "control_dt", "joint_names", "joint_map", "default_joint_pos", "kp", "kd", "observation",
+          "gait_clock", "height_scan", "action", "source")
+
+
+def _known_keys(data: dict, known: tuple[str, ...], where: str) -> None:
+    """A misspelt key would silently fall back to a default (the robot's gains for `kpp`): refused."""
+    unknown = [k for k in data if k not in known]
+    if unknown:
+        raise ValueError(f"policy contract: {where}unknown key {unknown[0]!r}; known: {', '.join(known)}")
+
+
+def _number(value: Any, what: str) -> float | None:
+    if value is None:
+        return None
+    v = _floats(value, what)
+    if isinstance(v, tuple):
+        raise ValueError(f"policy contract: {what} must be one number, got {value!r}")
+    return v
+
+
 def _per_joint(value: Any, what: str, n: int) -> tuple[float, ...] | None:
     if value is None:
         return None
@@ -218,6 +238,8 @@ def contract_from_json(data: Any, origin: str = "the contract") -> PolicyContrac
                    if k not in data]
         if missing:
             raise ValueError(f"policy contract: no {missing[0]!r} entry")
+        _known_keys(data, FIELDS, "")
+        _known_keys(data["action"] if isinstance(data["action"], dict) else {}, ("kind", "scale", "clip"), "action.")
         names = tuple(str(n) for n in data["joint_names"])
         action = data["action"]
         if not isinstance(action, dict) or action.get("kind", "joint_position") not in ACTION_KINDS:
@@ -227,16 +249,17 @@ def contract_from_json(data: Any, origin: str = "the contract") -> PolicyContrac
         for t in data["observation"]:
             if not isinstance(t, dict) or "name" not in t:
                 raise ValueError(f"policy contract: each observation term is {{name, scale, clip, history}}, got {t!r}")
+            _known_keys(t, ("name", "scale", "clip", "history"), f"term {t['name']!r}: ")
             terms.append(ObservationTerm(str(t["name"]), _floats(t.get("scale", 1.0), f"{t['name']} scale"),
-                                         None if t.get("clip") is None else float(t["clip"]), t.get("history", 1)))
+                                         _number(t.get("clip"), f"{t['name']} clip"), t.get("history", 1)))
         clock, scan = data.get("gait_clock"), data.get("height_scan")
         default = _per_joint(data["default_joint_pos"], "default_joint_pos", len(names))
         assert default is not None
         return PolicyContract(
-            robot=str(data["robot"]), control_dt=float(data["control_dt"]), joint_names=names,
+            robot=str(data["robot"]), control_dt=_number(data["control_dt"], "control_dt"), joint_names=names,
             default_joint_pos=default, observation=tuple(terms),
             action_scale=_floats(action.get("scale", 1.0), "action scale"),
-            action_clip=None if action.get("clip") is None else float(action["clip"]),
+            action_clip=_number(action.get("clip"), "action clip"),
             kp=_per_joint(data.get("kp"), "kp", len(names)), kd=_per_joint(data.get("kd"), "kd", len(names)),
             joint_map={str(k): str(v) for k, v in (data.get("joint_map") or {}).items()},
             gait_clock=None if clock is None else GaitClock(float(clock["period"]), tuple(clock["offsets"]),
@@ -276,8 +299,10 @@ def read_contract(ref: str | Path) -> PolicyContract:
 
 
 def sidecar_path(policy: str | Path) -> Path:
-    """Where a policy file's contract sits beside it: policy.onnx -> policy.contract.json."""
-    return Path(policy).with_suffix(".contract.json")
+    """Where a policy file's contract sits beside it: policy.onnx -> policy.onnx.contract.json (one
+    per file: policy.pt and policy.onnx do not share one)."""
+    path = Path(policy)
+    return path.with_name(path.name + ".contract.json")
 
 
 def native_contract(meta: dict[str, Any], spec: RobotSpec) -> PolicyContract:
@@ -294,9 +319,8 @@ def native_contract(meta: dict[str, Any], spec: RobotSpec) -> PolicyContract:
              ObservationTerm("command", (obs.lin_vel_scale, obs.lin_vel_scale, obs.ang_vel_scale), c)]
     if clock is not None:
         terms.append(ObservationTerm("gait_clock", 1.0, c))
-    home = meta.get("default_joint_pos", spec.q_home)
     return PolicyContract(robot=str(meta.get("robot") or spec.name), control_dt=trained["control_dt"],
-                          joint_names=tuple(spec.joint_names), default_joint_pos=tuple(float(v) for v in home),
+                          joint_names=tuple(spec.joint_names), default_joint_pos=tuple(float(v) for v in spec.q_home),
                           observation=tuple(terms), action_scale=float(meta["action_scale"]), action_clip=1.0,
                           kp=tuple(float(v) for v in spec.kp), kd=tuple(float(v) for v in spec.kd),
                           gait_clock=clock, source="locobench train")
@@ -306,12 +330,16 @@ def joint_index(contract: PolicyContract, spec: RobotSpec) -> np.ndarray:
     """For each of the policy's joints, the robot joint it drives (index into spec.joint_names).
     Every robot joint must be driven exactly once."""
     robot_names = contract.robot_joint_names()
+    twice = sorted({r for r in robot_names if robot_names.count(r) > 1})
+    if twice:
+        raise ValueError(f"policy contract: robot joint(s) {', '.join(map(repr, twice))} are driven by more than one "
+                         f"of the policy's joints (check joint_map)")
     unknown = [p for p, r in zip(contract.joint_names, robot_names, strict=True) if r not in spec.joint_names]
     if unknown:
         raise ValueError(f"policy contract: joint(s) {', '.join(map(repr, unknown))} are not joints of robot "
                          f"{spec.name!r} ({', '.join(spec.joint_names)}); map them with joint_map")
     missing = [j for j in spec.joint_names if j not in robot_names]
-    if missing or len(robot_names) != spec.n_joints:
+    if missing:
         raise ValueError(f"policy contract: robot {spec.name!r} joint(s) {', '.join(map(repr, missing))} are not "
                          f"driven by the policy ({len(robot_names)} joints for the robot's {spec.n_joints})")
     return np.array([spec.joint_names.index(r) for r in robot_names])
@@ -395,4 +423,5 @@ class ActionMap:
         a = np.asarray(action, dtype=np.float64)[self.order]
         if self.clip is not None:
             a = np.clip(a, -self.clip, self.clip)
-        return JointCommand(self.default + self.scale * a, self.zeros, self.kp, self.kd, self.zeros)
+        return JointCommand(self.default + self.scale * a, self.zeros.copy(), self.kp.copy(), self.kd.copy(),
+                            self.zeros.copy())

@@ -5,9 +5,10 @@ pickled code, and returns a `PolicyRunner` (observation row in, action out) with
 file carries, if any. A file of another kind is a one-line error that says what it is and what to
 do with it.
 
-TorchScript files are read with `torch.jit.load`, which runs the file's TorchScript (a restricted
-language with no access to Python), not pickled Python objects. ONNX files run in onnxruntime (the
-`onnx` extra, which `make` installs).
+ONNX files hold a graph of operators and weights, no code; they run in onnxruntime (the `onnx`
+extra, which `make` installs). A TorchScript file is a program that runs when it loads (PyTorch's
+security policy: running an untrusted model is running untrusted code), so it is loaded only when
+the caller says its source is trusted (`ppo:trust_code=true`).
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ def file_kind(path: Path) -> str:
         if any(n.endswith("/constants.pkl") for n in names) and any("/code/" in n for n in names):
             return "torchscript"
         return "torch"  # locobench-policy-v1 or another torch.save; the loader tells which
-    head = path.read_bytes()[:4096]
+    with path.open("rb") as f:
+        head = f.read(4096)
     try:
         text = head.decode("utf-8")
     except UnicodeDecodeError:
@@ -70,6 +72,9 @@ def _is_onnx(path: Path) -> bool:
         model = onnx.load(str(path), load_external_data=False)
     except Exception:  # noqa: BLE001 - not protobuf, or not a ModelProto
         return False
+    if any(t.data_location == onnx.TensorProto.EXTERNAL for t in model.graph.initializer):
+        raise ValueError(f"{path} is an ONNX model whose weights are in other files (external data): save it "
+                         f"as one file (onnx.save_model(model, path, save_as_external_data=False))")
     return len(model.graph.node) > 0
 
 
@@ -119,18 +124,22 @@ def _last_dim(shape: Any) -> int | None:
     return shape[-1] if shape and isinstance(shape[-1], int) else None
 
 
-def open_policy(path: str | Path) -> tuple[PolicyRunner, PolicyContract | None, dict[str, Any] | None]:
+def open_policy(path: str | Path, trust_code: bool = False
+                ) -> tuple[PolicyRunner, PolicyContract | None, dict[str, Any] | None]:
     """(runner, the contract the file carries or None, the native file's meta or None)."""
     from locobench.controllers.ppo import POLICY_FORMAT, load_policy
 
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"no policy file at {path}")
+        raise FileNotFoundError(f"no policy file at {path}" + (" (a directory)" if path.is_dir() else ""))
     kind = file_kind(path)
-    if kind in ("torch", "sb3"):
+    if kind in ("torch", "sb3", "unknown"):  # unknown: torch's legacy (non-zip) format, or torch.load's reason
         network, meta = load_policy(path)  # says what a state_dict, a training checkpoint or an SB3 zip is
         layers = network.linear_layers()
         return TorchRunner(network, layers[0].in_features, layers[-1].out_features), None, meta
+    if kind == "torchscript" and not trust_code:
+        raise ValueError(f"{path} is TorchScript, a program that runs when it loads: pass ppo:trust_code=true "
+                         f"(policy check --trust-code) if you trust its source, or export it to ONNX")
     if kind == "torchscript":
         extra = {TORCHSCRIPT_EXTRA_FILE: ""}
         try:
@@ -151,12 +160,9 @@ def open_policy(path: str | Path) -> tuple[PolicyRunner, PolicyContract | None, 
         return runner, contract, None
     if kind == "contract":
         raise ValueError(f"{path} is a policy contract, not a policy: pass it as contract={path} beside "
-                         f"policy=FILE (or name the policy file, and keep this beside it as NAME.contract.json)")
-    if kind == "text":
-        raise ValueError(f"{path} is a text file, not a {POLICY_FORMAT} policy, a TorchScript file (torch.jit.save) "
-                         f"or an ONNX model")
-    load_policy(path)  # not a zip, text or ONNX: torch.load's own reason (an empty or cut-short file, ...)
-    raise ValueError(f"{path} is not a {POLICY_FORMAT} policy, TorchScript or ONNX")
+                         f"policy=FILE (or name the policy file, and keep this beside it as FILE.contract.json)")
+    raise ValueError(f"{path} is a text file, not a {POLICY_FORMAT} policy, a TorchScript file (torch.jit.save) "
+                     f"or an ONNX model: point ppo:policy= at the policy itself")
 
 
 def contract_text_of(contract: PolicyContract) -> str:

@@ -73,8 +73,8 @@ def load_policy(path: str | Path) -> tuple[PolicyNetwork, dict[str, Any]]:
     else (a training checkpoint, another torch file, not a torch file) is a one-line ValueError
     naming the file and saying what to do."""
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no policy checkpoint at {path}")
+    if not path.is_file():
+        raise FileNotFoundError(f"no policy checkpoint at {path}" + (" (a directory)" if path.is_dir() else ""))
     expected = f"a {POLICY_FORMAT} policy"
     _refuse_other_kinds(path, expected)
     if is_sb3_zip(path):
@@ -111,10 +111,10 @@ def _refuse_other_kinds(path: Path, expected: str) -> None:
     if kind in ("onnx", "torchscript"):
         name = "an ONNX model" if kind == "onnx" else "a TorchScript module"
         raise ValueError(f"{path} is {name}, not {expected}: score it with ppo:policy={path} (with its contract "
-                         f"inside it, beside it as {path.with_suffix('.contract.json').name}, or ppo:contract=FILE)")
+                         f"inside it, beside it as {path.name}.contract.json, or ppo:contract=FILE)")
     if kind in ("text", "contract"):
         raise ValueError(f"{path} is {'a policy contract' if kind == 'contract' else 'a text file'}, not {expected} "
-                         f"(nor TorchScript or ONNX)")
+                         f"(nor TorchScript or ONNX): point at the policy file itself")
 
 
 def policy_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
@@ -136,13 +136,14 @@ class PPOController:
     """Runs a policy file (locobench's own, TorchScript or ONNX) as its contract says: the contract
     builds the network's observation from the RobotState and turns its output into the JointCommand
     by joint name, at the contract's control rate. A native file's contract comes from its meta (the
-    observation `locobench train` builds); others carry one, sit beside one (NAME.contract.json), or
-    are given one (`contract=FILE`, or a shipped convention's name)."""
+    observation `locobench train` builds); others carry one, sit beside one (FILE.contract.json), or
+    are given one (`contract=FILE`, or a shipped convention's name). A TorchScript file is a program
+    that runs when it loads: it is refused unless `trust_code` says its source is trusted."""
 
     name = "ppo"
 
     def __init__(self, spec: RobotSpec, policy: str | Path | None = None, other_robot: bool = False,
-                 contract: str | Path | None = None):
+                 contract: str | Path | None = None, trust_code: bool = False):
         from locobench.controllers.policy_contract import ActionMap, ObservationBuilder
         from locobench.controllers.policy_files import open_policy
 
@@ -150,9 +151,11 @@ class PPOController:
         if policy is None and not path.exists():
             raise FileNotFoundError(f"no shipped policy for {spec.name!r} at {path}; train one with "
                                     f"`locobench train --robot {spec.name} ...` and pass ppo:policy=PATH")
-        self.runner, self.embedded, self.meta = open_policy(path)
+        self.runner, self.embedded, self.meta = open_policy(path, trust_code)
         self.contract = resolve_contract(path, spec, self.embedded, self.meta, contract)
         check_robot(self.contract, spec, path, other_robot)
+        if self.meta is not None and contract is None:
+            check_scale(self.meta, spec, path)
         if self.runner.n_outputs is not None and self.runner.n_outputs != self.contract.n_joints:
             raise ValueError(f"policy {path} outputs {self.runner.n_outputs} actions, its contract has "
                              f"{self.contract.n_joints} joints (robot {spec.name!r} has {spec.n_joints})")
@@ -165,8 +168,9 @@ class PPOController:
         self.observe = ObservationBuilder(self.contract, spec)
         self.command_of = ActionMap(self.contract, spec)
         self.uses_terrain_map = self.contract.reads_terrain_map()  # a blind actor never reads the map
+        self.network = self.runner.module if self.meta is not None else None  # the native PolicyNetwork
         if self.meta is not None:  # the env options a gym.make env needs to see what this policy sees
-            trained = policy_env_kwargs(self.meta)
+            trained = _trained_env(self.meta, path)
             self.obs_config, self.gait_clock = trained["observation"], trained["gait_clock"]
         if self.runner.n_inputs is None:  # a TorchScript module does not say: one call tells
             self._probe(path)
@@ -178,7 +182,8 @@ class PPOController:
             out = self.runner(np.zeros(self.contract.obs_size, dtype=np.float32))
         except Exception as exc:  # noqa: BLE001 - a shape error from inside the module
             raise ValueError(f"policy {path} does not take the {self.contract.obs_size} inputs its contract's "
-                             f"observation has for {self.spec.name!r}: {str(exc).strip().splitlines()[-1]}") from exc
+                             f"observation has for {self.spec.name!r} ({_last_line(exc)}): is this the contract "
+                             f"it was trained with?") from exc
         if out.shape != (self.contract.n_joints,):
             raise ValueError(f"policy {path} outputs {out.size} actions, its contract has {self.contract.n_joints} "
                              f"joints")
@@ -204,7 +209,11 @@ def resolve_contract(path: Path, spec: RobotSpec, embedded: PolicyContract | Non
     if given is not None:
         return read_contract(given)
     if sidecar_path(path).is_file():
-        return read_contract(sidecar_path(path))
+        beside = read_contract(sidecar_path(path))
+        if embedded is not None and beside != embedded:
+            raise ValueError(f"policy {path}: the contract beside it ({sidecar_path(path).name}) differs from the one "
+                             f"inside it; remove the wrong one, or choose with ppo:contract=FILE")
+        return beside
     if embedded is not None:
         return embedded
     if meta is None:
@@ -213,10 +222,29 @@ def resolve_contract(path: Path, spec: RobotSpec, embedded: PolicyContract | Non
     if meta.get("action_scale") is None:  # written before policies recorded it (the biped's scale changed then)
         raise ValueError(f"policy {path} does not record the action_scale it was trained with; retrain it "
                          f"(policies record it since the biped's scale changed from 0.25 to 0.5)")
+    _trained_env(meta, path)
+    return native_contract(meta, spec)
+
+
+def _trained_env(meta: dict[str, Any], path: Path) -> dict[str, Any]:
     try:
-        return native_contract(meta, spec)
+        return policy_env_kwargs(meta)
     except (TypeError, KeyError, ValueError) as exc:
         raise ValueError(f"policy {path}: its recorded observation or gait clock is malformed ({exc})") from exc
+
+
+def _last_line(exc: Exception) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[-1] if lines else type(exc).__name__
+
+
+def check_scale(meta: dict[str, Any], spec: RobotSpec, path: Path) -> None:
+    """A native policy's action scale must be the robot's: a `gym.make` env (which has no contract)
+    applies the robot's, and the two ways of running one policy must not differ."""
+    trained = meta.get("action_scale")
+    if trained is not None and not np.isclose(trained, spec.action_scale):
+        raise ValueError(f"policy {path} was trained with action_scale {trained}, robot {spec.name!r} now has "
+                         f"{spec.action_scale}: retrain it or restore the scale")
 
 
 def check_robot(contract: PolicyContract, spec: RobotSpec, path: Path, other_robot: bool) -> None:
@@ -227,16 +255,18 @@ def check_robot(contract: PolicyContract, spec: RobotSpec, path: Path, other_rob
                          f"ppo:other_robot=true to score it on this robot anyway (the record says so)")
 
 
-def ppo_controller(spec: RobotSpec, policy: str | os.PathLike | None = None,
-                   other_robot: bool = False, contract: str | os.PathLike | None = None) -> PPOController:
+def ppo_controller(spec: RobotSpec, policy: str | os.PathLike | None = None, other_robot: bool = False,
+                   contract: str | os.PathLike | None = None, trust_code: bool = False) -> PPOController:
     """The registry's factory: `ppo:policy=PATH` (a locobench .pt, TorchScript or ONNX file), or the
     robot's shipped policy without it; `contract=FILE` (or a shipped convention's name) says what the
     network reads and outputs where the file does not; `other_robot=true` runs a policy recorded for
-    another robot (a transfer test, labelled so in the record's controller string)."""
+    another robot (a transfer test, labelled so in the record's controller string); `trust_code=true`
+    loads a TorchScript file (a program: only from a source you trust; ONNX needs no such trust)."""
     if policy is not None and not isinstance(policy, (str, os.PathLike)):
         raise ValueError(f"ppo: policy must be a file path, got {policy!r}")
     if contract is not None and not isinstance(contract, (str, os.PathLike)):
         raise ValueError(f"ppo: contract must be a file path or a shipped convention's name, got {contract!r}")
-    if not isinstance(other_robot, bool):
-        raise ValueError(f"ppo: other_robot must be true or false, got {other_robot!r}")
-    return PPOController(spec, policy, other_robot, contract)
+    for name, value in (("other_robot", other_robot), ("trust_code", trust_code)):
+        if not isinstance(value, bool):
+            raise ValueError(f"ppo: {name} must be true or false, got {value!r}")
+    return PPOController(spec, policy, other_robot, contract, trust_code)

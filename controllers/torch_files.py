@@ -1,8 +1,9 @@
 """Reading the torch files a user points at (policies, training checkpoints) without running code.
 
 `torch.load(weights_only=False)` unpickles arbitrary objects, and unpickling can execute code: a
-checkpoint from a colleague or a download must not be able to do that. Every file locobench reads
-from a user goes through `load_weights` (tensors, numbers, strings, lists, dicts only), and every
+checkpoint from a colleague or a download must not be able to do that. Every torch file locobench
+reads from a user goes through `load_weights` (tensors, numbers, strings, lists, dicts only; a
+TorchScript policy, which is a program, loads only when the user says to trust it), and every
 failure is one line that names the file and what it was expected to be.
 """
 

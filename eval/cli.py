@@ -365,7 +365,8 @@ def smoke_episodes(spec: RobotSpec) -> tuple[tuple[str, str], ...]:
 def _policy_check(args: argparse.Namespace) -> int:
     from locobench.eval.policy_check import check_policy
 
-    report = check_policy(args.file, _robot_ref(args.robot), args.contract, args.other_robot, args.seed)
+    report = check_policy(args.file, _robot_ref(args.robot), args.contract, args.other_robot, args.seed,
+                          trust_code=args.trust_code)
     print(report.text(args.file, args.robot))
     return 0 if report.ok else 1
 
@@ -421,8 +422,11 @@ def _export(args: argparse.Namespace) -> int:
 
     robot = _robot_ref(args.robot) if args.robot else None  # as training recorded it
     if args.policy is not None:
-        files = export_policy(args.policy, Path(args.out), args.format, robot)
-        print(json.dumps({"policy": str(files[0]), "contract": str(files[1]), "format": args.format}, indent=2))
+        if robot is not None:
+            raise ValueError("export --policy: a policy records its robot; --robot is for --checkpoint")
+        files = export_policy(args.policy, Path(args.out), args.format)
+        print(json.dumps({"policy": str(files[0]), "contract": str(files[-1]) if len(files) > 1 else None,
+                          "format": args.format}, indent=2))
         return 0
     meta = export_checkpoint(Path(args.checkpoint), Path(args.out), robot, args.task, args.num_envs, args.seed,
                              args.format)
@@ -534,8 +538,8 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--task", choices=["flat", "rough"], help="the run's --task (read from rsl-rl checkpoints)")
     x.add_argument("--num-envs", type=int, help="the run's --num-envs (env-step count)")
     x.add_argument("--seed", type=int, help="the run's --seed (recorded; read from rsl-rl checkpoints)")
-    x.add_argument("--out", required=True, help="where to write the policy (its contract goes beside it, "
-                                                 "NAME.contract.json)")
+    x.add_argument("--out", required=True, help="where to write the policy (TorchScript and ONNX: with its "
+                                                 "contract beside it, FILE.contract.json)")
     x.set_defaults(func=_export)
 
     r = sub.add_parser("robot", help="robot tools: `robot check` says whether a robot is sound before it is scored")
@@ -554,8 +558,10 @@ def build_parser() -> argparse.ArgumentParser:
     pc.add_argument("file", help="a locobench .pt, TorchScript or ONNX policy")
     pc.add_argument("--robot", required=True, help="a name, package.module:factory or path/to/file.py:factory")
     pc.add_argument("--contract", help="a contract file or a shipped convention's name (default: the file's own, "
-                                       "or NAME.contract.json beside it)")
+                                       "or FILE.contract.json beside it)")
     pc.add_argument("--other-robot", action="store_true", help="check a policy recorded for another robot")
+    pc.add_argument("--trust-code", action="store_true", help="load a TorchScript file (a program: only from a "
+                                                              "source you trust)")
     pc.add_argument("--seed", type=int, default=0)
     pc.set_defaults(func=_policy_check)
 

@@ -12,6 +12,7 @@ x1/2 and x2): a change that makes it walk is a measured hint at the mistake, not
 from __future__ import annotations
 
 import itertools
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -140,23 +141,41 @@ def differences(used: PolicyContract, recorded: PolicyContract) -> list[tuple[st
         out.append(("observation", "the observation terms, scales or clips differ from those the file records"))
     if used.robot != recorded.robot:
         out.append(("robot", f"the robot is {used.robot!r}, the file records {recorded.robot!r}"))
+    for name, a, b in (("default_joint_pos", used.default_joint_pos, recorded.default_joint_pos),
+                       ("kp", used.kp, recorded.kp), ("kd", used.kd, recorded.kd)):
+        same = (a is None and b is None) or (a is not None and b is not None
+                                             and np.allclose(_by_robot(used, a), _by_robot(recorded, b)))
+        if not same:
+            out.append((name, f"{name} differs from the file's"))
+    if used.action_clip != recorded.action_clip:
+        out.append(("action clip", f"the action clip is {used.action_clip}, the file records {recorded.action_clip}"))
     return out
 
 
+def _by_robot(contract: PolicyContract, values: tuple[float, ...]) -> list[float]:
+    """Per-joint values keyed by the robot joint they act on, so two joint orders compare."""
+    return [v for _, v in sorted(zip(contract.robot_joint_names(), values, strict=True))]
+
+
 def _recorded(ctrl: Any, spec: RobotSpec) -> PolicyContract | None:
-    """The contract the policy file itself records (inside it, or a native file's meta)."""
+    """The contract the policy file itself records (inside it, or a native file's meta); None where
+    it records none, or a meta too malformed to say."""
     from locobench.controllers.policy_contract import native_contract
 
     if ctrl.embedded is not None:
         return ctrl.embedded
-    return None if ctrl.meta is None else native_contract(ctrl.meta, spec)
+    try:
+        return None if ctrl.meta is None else native_contract(ctrl.meta, spec)
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def _walk_scenario(spec: RobotSpec) -> str:
+    """A 4 s walk at the speed of the robot's training check (its recipe's flat walk)."""
     from locobench.training.recipe import training_of
 
-    scenario = training_of(spec).check_scenario
-    return scenario.replace("duration=10", "duration=4")
+    speed = re.search(r"vx=([-+0-9.eE]+)", training_of(spec).check_scenario)
+    return f"flat:vx={float(speed.group(1)) if speed else 0.5:g},duration=4"
 
 
 def _passes(spec: RobotSpec, ctrl: Any, walk: str, seed: int) -> tuple[bool, list[Watch]]:
@@ -167,38 +186,31 @@ def _passes(spec: RobotSpec, ctrl: Any, walk: str, seed: int) -> tuple[bool, lis
     return walked.passed(walking=True), [stand, walked]
 
 
-def _leg_blocks(contract: PolicyContract, spec: RobotSpec) -> list[list[int]]:
-    """The policy-order indices of each leg's joints (by the robot's leg of each joint)."""
+def _slots(contract: PolicyContract, spec: RobotSpec) -> list[tuple[int, int]]:
+    """(leg, joint within the leg) of each of the policy's joints, from the robot joint it drives
+    (a RobotSpec lists its joints leg by leg, the same number per leg)."""
     from locobench.controllers.policy_contract import joint_index
 
-    index = joint_index(contract, spec)
     per_leg = spec.n_joints // spec.n_legs
-    return [[k for k in range(contract.n_joints) if index[k] // per_leg == leg] for leg in range(spec.n_legs)]
+    return [(int(i) // per_leg, int(i) % per_leg) for i in joint_index(contract, spec)]
 
 
 def variants(contract: PolicyContract, spec: RobotSpec) -> list[tuple[str, PolicyContract]]:
     """The contract with one fact changed, each with the hint it would confirm."""
     out: list[tuple[str, PolicyContract]] = []
-    names = list(contract.joint_names)
-    blocks = _leg_blocks(contract, spec)
-    for a, b in itertools.combinations(range(len(blocks)), 2):
-        if len(blocks[a]) != len(blocks[b]):
-            continue
-        order = list(range(len(names)))
-        for i, j in zip(blocks[a], blocks[b], strict=True):
-            order[i], order[j] = j, i
-        legs = spec.leg_names
+    slots = _slots(contract, spec)
+    where = {slot: k for k, slot in enumerate(slots)}
+    legs = spec.leg_names
+    for a, b in itertools.combinations(range(spec.n_legs), 2):  # leg a's joints where leg b's were, and back
+        order = [where[(b if leg == a else a if leg == b else leg, j)] for leg, j in slots]
         out.append((f"joint order: with the {legs[a]} and {legs[b]} legs' joints swapped in joint_names it walks; "
                     f"the contract's joint order is not the network's", _reorder(contract, order)))
-    per_leg = len(blocks[0]) if blocks else 0
-    if per_leg > 1 and all(len(b) == per_leg for b in blocks):  # by leg <-> by joint type (Isaac Lab's order)
-        by_type = [blocks[leg][j] for j in range(per_leg) for leg in range(len(blocks))]
-        by_leg = [k for b in blocks for k in b]
-        order = [0] * len(names)
-        for slot, k in zip(by_type, by_leg, strict=True):
-            order[slot] = k
-        out.append(("joint order: with joint_names grouped by joint type instead of by leg it walks; the network "
-                    "was trained with the other grouping", _reorder(contract, order)))
+    for label, key in (("by joint type", lambda k: (slots[k][1], slots[k][0])),  # Isaac Lab's order
+                       ("by leg", lambda k: slots[k])):
+        order = sorted(range(len(slots)), key=key)
+        if order != list(range(len(slots))):
+            out.append((f"joint order: with joint_names grouped {label} it walks; the network was trained with "
+                        f"that grouping", _reorder(contract, order)))
     for factor in (0.25, 0.5, 2.0, 4.0):
         scale = np.asarray(contract.action_scale) * factor
         out.append((f"action scale: at {_fmt(scale)} instead of {_fmt(np.asarray(contract.action_scale))} it walks",
@@ -214,14 +226,19 @@ def variants(contract: PolicyContract, spec: RobotSpec) -> list[tuple[str, Polic
 
 
 def _reorder(contract: PolicyContract, order: list[int]) -> PolicyContract:
-    """The contract whose k-th joint is the original's order[k] (names and per-joint values move)."""
+    """The contract whose k-th joint is the original's order[k]: the names and every per-joint value
+    (default, gains, action scale, per-entry scales of the joint terms) move with it."""
     def pick(values: Any) -> Any:
         return None if values is None else tuple(values[i] for i in order)
 
-    scale = contract.action_scale
+    def per_joint(value: Any) -> Any:
+        return pick(value) if isinstance(value, tuple) else value
+
+    terms = tuple(replace(t, scale=per_joint(t.scale)) if t.name in ("joint_pos", "joint_vel", "last_action") else t
+                  for t in contract.observation)
     return replace(contract, joint_names=pick(contract.joint_names), default_joint_pos=pick(contract.default_joint_pos),
-                   kp=pick(contract.kp), kd=pick(contract.kd),
-                   action_scale=pick(scale) if isinstance(scale, tuple) else scale)
+                   kp=pick(contract.kp), kd=pick(contract.kd), action_scale=per_joint(contract.action_scale),
+                   observation=terms)
 
 
 def _as_scale(scale: np.ndarray) -> float | tuple[float, ...]:
@@ -233,14 +250,14 @@ def _fmt(scale: np.ndarray) -> str:
 
 
 def check_policy(policy: str | Path, robot: str | RobotSpec, contract: str | None = None, other_robot: bool = False,
-                 seed: int = 0, search: bool = True) -> PolicyCheck:
+                 seed: int = 0, search: bool = True, trust_code: bool = False) -> PolicyCheck:
     """The verdict on `policy` for `robot` (see the module docstring)."""
     from locobench.controllers.ppo import PPOController
 
     spec = load_robot(robot)
     report = PolicyCheck()
     try:
-        ctrl = PPOController(spec, Path(policy), other_robot=other_robot, contract=contract)
+        ctrl = PPOController(spec, Path(policy), other_robot=other_robot, contract=contract, trust_code=trust_code)
     except (ValueError, FileNotFoundError) as exc:
         report.problems.append(str(exc))
         if "was trained on robot" in str(exc):

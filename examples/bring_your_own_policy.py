@@ -3,8 +3,9 @@ contract, checked, and scored by the benchmark: the README's "Bring your own pol
 
     python examples/bring_your_own_policy.py [OUT_DIR]
 
-The training here is far too short to walk (200k steps is a start), so `policy check` is expected
-to say FAIL and why; the export, the contract and the scoring are the real thing.
+The training here is 512 steps, far too short to walk (the README's 200k steps is a start), so
+`policy check` is expected to say FAIL and why; the export, the contract and the scoring are the
+real thing.
 """
 
 import sys

@@ -22,7 +22,12 @@ from locobench.eval.runner import run_episode
 
 ROBOTS = ("quadruped", "biped")
 WALK = "flat:vx=0.4,duration=3"
-COMPARED = ("success", "fell", "distance_m", "vel_rmse", "touchdown_speed_median", "cost_of_transport")
+NOT_COMPARED = ("controller", "controller_options", "code", "wall_s", "act_ms", "solve", "quantiles")  # names, timing
+
+
+def _outcome(record: dict) -> dict:
+    """A record without the controller's name, the code identity and wall-clock timings."""
+    return {k: v for k, v in record.items() if not any(k.startswith(n) or n in k for n in NOT_COMPARED)}
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +71,7 @@ def test_exported_files_give_the_native_networks_actions_on_1000_recorded_observ
     with torch.no_grad():
         native = network(torch.as_tensor(obs)).numpy()
     for fmt in ("torchscript", "onnx"):
-        runner, contract, _ = open_policy(exported[robot, fmt])
+        runner, contract, _ = open_policy(exported[robot, fmt], trust_code=True)
         assert contract == native_contract(load_policy(shipped_policy(load_robot(robot)))[1], load_robot(robot))
         actions = np.array([runner(o) for o in obs])
         assert np.max(np.abs(actions - native)) <= 1e-5, fmt
@@ -76,23 +81,24 @@ def test_exported_files_give_the_native_networks_actions_on_1000_recorded_observ
 def test_eval_of_the_torchscript_file_gives_the_native_records_and_onnx_the_same_outcome(robot, exported):
     spec = load_robot(robot)
     native = run_episode(spec, PPOController(spec), WALK, seed=1)
-    script = run_episode(spec, PPOController(spec, exported[robot, "torchscript"]), WALK, seed=1)
+    script = run_episode(spec, PPOController(spec, exported[robot, "torchscript"], trust_code=True), WALK, seed=1)
     onnx = run_episode(spec, PPOController(spec, exported[robot, "onnx"]), WALK, seed=1)
     assert native["success"] and native["distance_m"] > 0.5
-    assert {k: script[k] for k in COMPARED} == {k: native[k] for k in COMPARED}
+    assert len(_outcome(native)) > 30 and _outcome(script) == _outcome(native)
     assert onnx["success"] == native["success"]
     assert onnx["distance_m"] == pytest.approx(native["distance_m"], rel=0.01)
 
 
 def _permuted_reexport(robot: str, out: Path) -> tuple[Path, PolicyContract]:
-    """The shipped network rewired to read its joints in another order and its joint velocities at
+    """The shipped network rewired to read its joints grouped by type (every leg's first joint, then
+    every leg's second, ...: a permutation that is not its own inverse) and its joint velocities at
     twice the scale, and to output its actions in that order, written with the contract that says so."""
     spec = load_robot(robot)
     network, meta = load_policy(shipped_policy(spec))
     contract = native_contract(meta, spec)
     per_leg = spec.n_joints // spec.n_legs
-    legs = list(range(spec.n_legs))[::-1]  # the legs in reverse order
-    order = [leg * per_leg + j for leg in legs for j in range(per_leg)]  # new joint k is old joint order[k]
+    order = [leg * per_leg + j for j in range(per_leg) for leg in range(spec.n_legs)]  # new joint k: old order[k]
+    assert [order[i] for i in order] != list(range(spec.n_joints))
     entries, columns = [], []
     offset = 0
     for term in contract.observation:  # the input index each new entry reads, and the factor on it
@@ -113,7 +119,8 @@ def _permuted_reexport(robot: str, out: Path) -> tuple[Path, PolicyContract]:
         last.bias.copy_(network.linear_layers()[-1].bias[order])
     terms = tuple(replace(t, scale=t.scale * 2) if t.name == "joint_vel" else t for t in contract.observation)
     names = tuple(f"j{k}" for k in range(spec.n_joints))  # the policy's own joint names, mapped to the robot's
-    new = replace(contract, joint_names=names, joint_map={names[k]: spec.joint_names[order[k]] for k in range(spec.n_joints)},
+    joint_map = {names[k]: spec.joint_names[order[k]] for k in range(spec.n_joints)}
+    new = replace(contract, joint_names=names, joint_map=joint_map,
                   default_joint_pos=tuple(contract.default_joint_pos[i] for i in order),
                   kp=tuple(contract.kp[i] for i in order), kd=tuple(contract.kd[i] for i in order),
                   observation=terms)
@@ -127,7 +134,7 @@ def _permuted_reexport(robot: str, out: Path) -> tuple[Path, PolicyContract]:
 def test_a_policy_with_permuted_joints_and_other_scales_runs_the_same_episode_under_its_contract(robot, tmp_path):
     spec = load_robot(robot)
     path, contract = _permuted_reexport(robot, tmp_path)
-    original, permuted = PPOController(spec), PPOController(spec, path)
+    original, permuted = PPOController(spec), PPOController(spec, path, contract=sidecar_path(path))
     assert permuted.contract == contract and contract.joint_names != tuple(spec.joint_names)
     env = LocomotionEnv(robot=robot, action_mode="motor", control_dt=0.02, command={"vx": 0.4})
     env.reset(seed=2)
@@ -154,6 +161,29 @@ def _fault(contract: PolicyContract, fault: str, spec) -> PolicyContract:
     if fault == "rate x2":
         return replace(contract, control_dt=contract.control_dt * 2)
     return replace(contract, robot="go2")
+
+
+@pytest.fixture(scope="module")
+def bare_torchscript(tmp_path_factory) -> Path:
+    """The shipped quadruped network as TorchScript with no contract inside: only what it does shows."""
+    path = tmp_path_factory.mktemp("bare") / "quadruped.ts"
+    network = load_policy(shipped_policy(load_robot("quadruped")))[0].eval()
+    torch.jit.save(torch.jit.trace(network, torch.zeros(1, 47)), str(path))
+    return path
+
+
+@pytest.mark.parametrize("fault,hint", [
+    ("joint order swapped", "hint: joint order: with the FL and FR legs' joints swapped in joint_names it walks"),
+    ("action scale x4", "hint: action scale: at 0.5 instead of 2 it walks")])
+def test_policy_check_finds_a_fault_in_a_file_without_a_contract_by_what_makes_it_walk(
+        fault, hint, bare_torchscript, exported, tmp_path, capsys):
+    bad = tmp_path / "bad.contract.json"
+    bad.write_text(_fault(read_contract(sidecar_path(exported["quadruped", "onnx"])), fault,
+                          load_robot("quadruped")).dumps())
+    assert main(["policy", "check", str(bare_torchscript), "--robot", "quadruped", "--contract", str(bad),
+                 "--trust-code"]) == 1
+    out = capsys.readouterr().out
+    assert ": FAIL" in out and hint in out and "contradicts the file" not in out, out
 
 
 @pytest.mark.parametrize("fault,hint", [("joint order swapped", "hint: joint order"),
@@ -198,16 +228,24 @@ def test_a_file_of_each_wrong_kind_gets_a_one_line_error_naming_it(exported, tmp
         capsys, "eval", "--robot", "quadruped", "--controller", f"ppo:policy={state}", "--out", str(tmp_path / "o"))
     small = tmp_path / "small.ts"
     torch.jit.save(torch.jit.trace(PolicyNetwork(40, 12, [16]).eval(), torch.zeros(1, 40)), str(small))
+    assert "is TorchScript, a program that runs when it loads: pass ppo:trust_code=true" in _one_line_error(
+        capsys, "eval", "--robot", "quadruped", "--controller", f"ppo:policy={small}", "--out", str(tmp_path / "o"))
     err = _one_line_error(capsys, "eval", "--robot", "quadruped", "--controller",
-                          f"ppo:policy={small},contract={sidecar_path(onnx)}", "--out", str(tmp_path / "o"))
+                          f"ppo:policy={small},contract={sidecar_path(onnx)},trust_code=true", "--out",
+                          str(tmp_path / "o"))
     assert "does not take the 47 inputs its contract's observation has" in err
     contract = _one_line_error(capsys, "eval", "--robot", "quadruped", "--controller",
                                f"ppo:policy={sidecar_path(onnx)}", "--out", str(tmp_path / "o"))
     assert "is a policy contract, not a policy: pass it as contract=" in contract
     bare = tmp_path / "bare.ts"
     torch.jit.save(torch.jit.trace(PolicyNetwork(47, 12, [16]).eval(), torch.zeros(1, 47)), str(bare))
-    assert "carries no contract" in _one_line_error(
-        capsys, "eval", "--robot", "quadruped", "--controller", f"ppo:policy={bare}", "--out", str(tmp_path / "o"))
+    assert "carries no contract" in _one_line_error(capsys, "eval", "--robot", "quadruped", "--controller",
+                                                    f"ppo:policy={bare},trust_code=true", "--out", str(tmp_path / "o"))
+    misspelt = tmp_path / "misspelt.contract.json"
+    misspelt.write_text(sidecar_path(onnx).read_text().replace('"kp"', '"kpp"'))
+    assert "unknown key 'kpp'" in _one_line_error(capsys, "eval", "--robot", "quadruped", "--controller",
+                                                  f"ppo:policy={onnx},contract={misspelt}", "--out",
+                                                  str(tmp_path / "o"))
 
 
 def _moved(env: LocomotionEnv, steps: int = 30) -> None:

@@ -1,9 +1,10 @@
 """Write a policy in the formats other tools deploy: locobench's own, TorchScript and ONNX.
 
-Each file carries its contract (controllers/policy_contract.py) inside it where the format allows
-(ONNX metadata, a TorchScript extra file) and always beside it as NAME.contract.json, so a reader
-needs nothing else to run it. ONNX goes through `torch.onnx.export` (the torch.export-based
-exporter) and is checked with `onnx.checker`.
+TorchScript and ONNX files carry their contract (controllers/policy_contract.py) inside (a
+TorchScript extra file, ONNX metadata) and beside them as FILE.contract.json, so a reader needs
+nothing else to run them; locobench's own format records what its contract is made from in its
+meta. ONNX goes through `torch.onnx.export` (the torch.export-based exporter) and is checked with
+`onnx.checker`.
 """
 
 from __future__ import annotations
@@ -22,12 +23,11 @@ from locobench.controllers.policy_contract import (
 from locobench.controllers.policy_files import KINDS, contract_text_of
 from locobench.controllers.ppo import PolicyNetwork, save_policy
 
-SUFFIX = {"locobench": ".pt", "torchscript": ".pt", "onnx": ".onnx"}
-
 
 def write_policy(network: PolicyNetwork, meta: dict[str, Any], contract: PolicyContract, out: str | Path,
                  fmt: str = "locobench") -> list[Path]:
-    """Write `network` as `fmt` to `out` and its contract beside it; returns the files written."""
+    """Write `network` as `fmt` to `out` (TorchScript and ONNX with the contract beside); returns the
+    files written."""
     if fmt not in KINDS:
         raise ValueError(f"unknown policy format {fmt!r}; expected one of: {', '.join(KINDS)}")
     out = Path(out)
@@ -36,9 +36,10 @@ def write_policy(network: PolicyNetwork, meta: dict[str, Any], contract: PolicyC
         raise ValueError(f"the network takes {n_inputs} inputs, its contract's observation has {contract.obs_size}")
     out.parent.mkdir(parents=True, exist_ok=True)
     network = network.eval()
-    if fmt == "locobench":
+    if fmt == "locobench":  # its meta is its contract: a second copy beside it could only go stale
         save_policy(out, network, meta)
-    elif fmt == "torchscript":
+        return [out]
+    if fmt == "torchscript":
         with torch.no_grad(), warnings.catch_warnings():  # torch 2.13 deprecates TorchScript; others deploy it
             warnings.simplefilter("ignore", DeprecationWarning)
             module = torch.jit.trace(network, torch.zeros(1, n_inputs))

@@ -396,8 +396,8 @@ def export_checkpoint(checkpoint: Path, out: Path, robot: str | None = None, tas
     from locobench.controllers.policy_contract import native_contract
     from locobench.controllers.torch_files import is_sb3_zip
     from locobench.training.checkpoints import read_rsl_rl_checkpoint, read_sb3_zip
-    from locobench.training.policy_formats import write_policy
     from locobench.training.export import from_rsl_rl_checkpoint
+    from locobench.training.policy_formats import write_policy
 
     given = {"robot": robot, "task": task, "num_envs": num_envs, "seed": seed}
     if is_sb3_zip(checkpoint):
@@ -435,23 +435,23 @@ def export_checkpoint(checkpoint: Path, out: Path, robot: str | None = None, tas
     return meta
 
 
-def export_policy(policy: str | Path, out: Path, fmt: str, robot: str | None = None) -> list[Path]:
+def export_policy(policy: str | Path, out: Path, fmt: str) -> list[Path]:
     """A locobench policy file, or a robot's shipped one (`policy` a robot name), written as `fmt`
-    with its contract; returns the files written. `robot` runs a policy on another robot than the
-    one it records (its contract then names that robot)."""
+    with its contract, for the robot the policy records; returns the files written."""
     from locobench.controllers.policy_contract import native_contract
     from locobench.controllers.ppo import load_policy, shipped_policy
     from locobench.training.policy_formats import write_policy
 
     path = Path(policy)
-    if not path.exists() and robot is None:
+    if not path.exists():
         try:
             path = shipped_policy(load_robot(str(policy)))
         except ValueError:
             raise FileNotFoundError(f"no policy file at {policy} (and it is not a robot name)") from None
     network, meta = load_policy(path)
-    spec = load_robot(robot or meta.get("robot") or str(policy))
-    return write_policy(network, meta, native_contract(meta, spec), out, fmt)
+    if meta.get("robot") is None:
+        raise ValueError(f"{path} does not record the robot it was trained on")
+    return write_policy(network, meta, native_contract(meta, load_robot(str(meta["robot"]))), out, fmt)
 
 
 def _iterations_done(source: str | Path, last_iter: Any) -> int:
