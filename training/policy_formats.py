@@ -9,6 +9,7 @@ meta. ONNX goes through `torch.onnx.export` (the torch.export-based exporter) an
 
 from __future__ import annotations
 
+import logging
 import warnings
 from pathlib import Path
 from typing import Any
@@ -57,8 +58,14 @@ def write_onnx(network: torch.nn.Module, n_inputs: int, contract: PolicyContract
     import onnx
 
     batch = torch.export.Dim("batch", min=1, max=4096)
-    program = torch.onnx.export(network, (torch.zeros(2, n_inputs),), input_names=["obs"], output_names=["action"],
-                                dynamic_shapes=({0: batch},), dynamo=True, verbose=False)
+    registry = logging.getLogger("torch.onnx._internal.exporter._registration")
+    level = registry.level
+    registry.setLevel(logging.ERROR)  # it warns about every torchvision operator it cannot register
+    try:
+        program = torch.onnx.export(network, (torch.zeros(2, n_inputs),), input_names=["obs"],
+                                    output_names=["action"], dynamic_shapes=({0: batch},), dynamo=True, verbose=False)
+    finally:
+        registry.setLevel(level)
     model = program.model_proto
     entry = model.metadata_props.add()
     entry.key, entry.value = ONNX_METADATA_KEY, contract_text_of(contract)
