@@ -577,13 +577,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Exit 0 on success, 1 when `eval` ran but episodes ended in errors, 2 on bad input (a one-line
-    error; LOCOBENCH_TRACEBACK=1 shows the traceback instead)."""
+    error; LOCOBENCH_TRACEBACK=1 shows the traceback instead), 130 when interrupted (Ctrl-C, `kill`)."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
     if hasattr(args, "argv"):  # what the report says reproduces it
         args.argv = ["locobench", *(sys.argv[1:] if argv is None else argv)]
     try:
         return args.func(args)
+    except KeyboardInterrupt as exc:  # Ctrl-C or `kill`: one line, not a traceback
+        if os.environ.get("LOCOBENCH_TRACEBACK"):
+            raise
+        resume = ("; finished episodes are kept, and the same command runs the rest" if args.command == "eval"
+                  else "")
+        print(f"locobench {args.command}: interrupted ({exc or 'Ctrl-C'}){resume}", file=sys.stderr)
+        return 130
     except (ValueError, RuntimeError, OSError) as exc:
         if os.environ.get("LOCOBENCH_TRACEBACK"):
             raise

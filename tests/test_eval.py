@@ -206,7 +206,9 @@ def test_a_killed_eval_records_its_sitting_as_interrupted(tmp_path):
         time.sleep(0.1)
     time.sleep(1.0)  # inside the episode
     proc.send_signal(signal.SIGTERM)
-    assert proc.wait(timeout=120) != 0
+    assert proc.wait(timeout=120) == 130
+    err = proc.stderr.read()
+    assert "locobench eval: interrupted (signal 15)" in err and "Traceback" not in err, err
     run = json.loads((out / "run.json").read_text())[-1]
     assert run["status"] == "interrupted" and run["wall_s"] >= 1.0
 
