@@ -179,8 +179,8 @@ def _foot_contact_settings(spec: RobotSpec, model: mujoco.MjModel, out: RobotChe
         margin, gap = float(model.geom_margin[geom]), float(model.geom_gap[geom])
         if margin != 0.0 or gap != 0.0:  # MuJoCo takes the larger of two geoms' margins, whatever the priority
             out.errors.append(f"foot geom {name!r} has margin {margin:g} and gap {gap:g}: a contact's margin is the "
-                              f"larger of its two geoms', so the foot would touch the ground {1e3 * (margin - gap):.1f} "
-                              f"mm above it; set both to 0")
+                              f"larger of its two geoms', so the foot would touch the ground "
+                              f"{1e3 * (margin - gap):.1f} mm above it; set both to 0")
     feet = set(int(g) for g in spec.foot_geom_ids)
     for p in range(model.npair):
         if int(model.pair_geom1[p]) in feet or int(model.pair_geom2[p]) in feet:

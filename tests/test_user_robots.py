@@ -168,4 +168,5 @@ def test_export_and_compare_name_a_file_robot_as_records_and_training_do(tmp_pat
 
     monkeypatch.chdir(tmp_path)
     assert _robot_ref("mybot.py:light_go1") == f"{tmp_path / 'mybot.py'}:light_go1"
-    assert _robot_ref(" quadruped ") == "quadruped" and _robot_ref("userbots.light:light_go1") == "userbots.light:light_go1"
+    assert _robot_ref(" quadruped ") == "quadruped"
+    assert _robot_ref("userbots.light:light_go1") == "userbots.light:light_go1"
