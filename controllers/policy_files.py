@@ -42,8 +42,9 @@ class PolicyRunner(Protocol):
 
 
 def file_kind(path: Path) -> str:
-    """What a file holds: locobench | torchscript | onnx | sb3 | torch (another torch.save) | contract
-    | text | unknown. From the content: torch's files are zips, ONNX files are protobuf."""
+    """What a file holds: torchscript | onnx | sb3 | torch (locobench's own or another torch.save) |
+    contract | text | unknown. From the content: torch's files are zips, ONNX files are protobuf
+    (binary: field tags and lengths are control bytes), text is printable."""
     if zipfile.is_zipfile(path):
         if is_sb3_zip(path):
             return "sb3"
@@ -54,13 +55,21 @@ def file_kind(path: Path) -> str:
         return "torch"  # locobench-policy-v1 or another torch.save; the loader tells which
     with path.open("rb") as f:
         head = f.read(4096)
-    try:
-        text = head.decode("utf-8")
-    except UnicodeDecodeError:
-        text = None
+    text = _printable(head)
     if text is not None and text.strip():
         return "contract" if text.lstrip().startswith("{") and "locobench-policy-contract" in text else "text"
     return "onnx" if _is_onnx(path) else "unknown"
+
+
+def _printable(head: bytes) -> str | None:
+    """The bytes as text if they are printable UTF-8 (a multi-byte character cut at the end allowed)."""
+    for cut in range(4):
+        try:
+            text = head[:len(head) - cut].decode("utf-8")
+        except UnicodeDecodeError:
+            continue
+        return text if text.replace("\n", "").replace("\r", "").replace("\t", "").isprintable() else None
+    return None
 
 
 def _is_onnx(path: Path) -> bool:

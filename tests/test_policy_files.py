@@ -312,3 +312,18 @@ def test_a_policy_trained_by_plain_sb3_is_scored_through_onnx_as_the_readme_says
                  "--out", str(meta_policy)]) == 0
     meta = load_policy(meta_policy)[1]
     assert (meta["iterations"], meta["env_steps"]) == (4, 256)
+
+
+def test_an_onnx_file_is_known_by_its_content_whatever_its_name_and_header(exported, tmp_path):
+    """Protobuf's field tags are control bytes: a long ASCII doc string up front is still ONNX, and a
+    suffix says nothing."""
+    import onnx
+    from locobench.controllers.policy_files import file_kind, open_policy
+
+    model = onnx.load(str(exported["quadruped", "onnx"]))
+    model.doc_string = "a policy " * 1000
+    renamed = tmp_path / "policy.pt"
+    onnx.save(model, str(renamed))
+    assert file_kind(renamed) == "onnx"
+    runner, contract, meta = open_policy(renamed)
+    assert contract is not None and meta is None and runner.n_inputs == 47
