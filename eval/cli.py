@@ -236,6 +236,17 @@ def _write_report(args: argparse.Namespace, out: Path, records: list[dict], plan
     return 0
 
 
+def _diff(args: argparse.Namespace) -> int:
+    from locobench.eval.run_diff import diff_rows, markdown
+
+    rows = diff_rows(args.old, args.new, args.robot, args.changed_only)
+    text = markdown(rows, Path(args.old).name or args.old, Path(args.new).name or args.new)
+    if args.out:
+        Path(args.out).write_text(text)
+    print(text, end="")
+    return 0
+
+
 def _compare(args: argparse.Namespace) -> int:
     from locobench.eval.benchmark import read_families
     from locobench.eval.comparisons import Comparison, compare_all, load_comparisons, markdown, records_digest
@@ -500,6 +511,15 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--family", help="the family string as run, e.g. push_sweep")
     cp.add_argument("--axis", help="an axis of the family (dir=90, forward, stairs_up, payload) or mean")
     cp.set_defaults(func=_compare)
+
+    df = sub.add_parser("diff", help="what moved between two runs: thresholds and success rates with their "
+                                     "intervals, row by row (up / down where the intervals do not overlap)")
+    df.add_argument("old", help="the earlier run's --out directory (after `locobench report`)")
+    df.add_argument("new", help="the later run's --out directory")
+    df.add_argument("--robot", help="only this robot's rows")
+    df.add_argument("--changed-only", action="store_true", help="leave out cells that are the same or within")
+    df.add_argument("--out", help="also write the table to this markdown file")
+    df.set_defaults(func=_diff)
 
     b = sub.add_parser("bench", help="env step costs against raw mj_step on the same model")
     b.add_argument("--robot", nargs="+", default=["quadruped", "biped"])
