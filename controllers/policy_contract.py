@@ -253,6 +253,16 @@ def contract_from_json(data: Any, origin: str = "the contract") -> PolicyContrac
             terms.append(ObservationTerm(str(t["name"]), _floats(t.get("scale", 1.0), f"{t['name']} scale"),
                                          _number(t.get("clip"), f"{t['name']} clip"), t.get("history", 1)))
         clock, scan = data.get("gait_clock"), data.get("height_scan")
+        for part, keys, name in ((clock, ("period", "offsets", "duty"), "gait_clock."),
+                                 (scan, ("x", "y", "offset"), "height_scan.")):
+            if part is not None:
+                if not isinstance(part, dict):
+                    raise ValueError(f"policy contract: {name[:-1]} must be an object {{{', '.join(keys)}}}")
+                _known_keys(part, keys, name)
+        joint_map = data.get("joint_map") or {}
+        if not isinstance(joint_map, dict):
+            raise ValueError(f"policy contract: joint_map must be an object {{policy joint: robot joint}}, got "
+                             f"{joint_map!r}")
         default = _per_joint(data["default_joint_pos"], "default_joint_pos", len(names))
         assert default is not None
         return PolicyContract(
@@ -261,7 +271,7 @@ def contract_from_json(data: Any, origin: str = "the contract") -> PolicyContrac
             action_scale=_floats(action.get("scale", 1.0), "action scale"),
             action_clip=_number(action.get("clip"), "action clip"),
             kp=_per_joint(data.get("kp"), "kp", len(names)), kd=_per_joint(data.get("kd"), "kd", len(names)),
-            joint_map={str(k): str(v) for k, v in (data.get("joint_map") or {}).items()},
+            joint_map={str(k): str(v) for k, v in joint_map.items()},
             gait_clock=None if clock is None else GaitClock(float(clock["period"]), tuple(clock["offsets"]),
                                                             float(clock["duty"])),
             height_scan=None if scan is None else HeightScan(tuple(scan["x"]), tuple(scan["y"]),
@@ -273,11 +283,17 @@ def contract_from_json(data: Any, origin: str = "the contract") -> PolicyContrac
         raise ValueError(f"{origin}: {exc}") from exc
 
 
+def _no_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number a contract may hold")
+
+
 def contract_from_text(text: str, origin: str) -> PolicyContract:
     try:
-        data = json.loads(text)
+        data = json.loads(text, parse_constant=_no_constant)  # NaN and Infinity are not positions or gains
     except json.JSONDecodeError as exc:
         raise ValueError(f"{origin} is not JSON ({exc}), so not a policy contract") from exc
+    except ValueError as exc:
+        raise ValueError(f"{origin}: policy contract: {exc}") from exc
     return contract_from_json(data, origin)
 
 
@@ -425,3 +441,44 @@ class ActionMap:
             a = np.clip(a, -self.clip, self.clip)
         return JointCommand(self.default + self.scale * a, self.zeros.copy(), self.kp.copy(), self.kd.copy(),
                             self.zeros.copy())
+
+
+def format_values(values: Any) -> str:
+    """One value as '0.5', per-joint values as '[0.5, 0.5, ...]'."""
+    a = np.asarray(values, dtype=float)
+    return f"{float(a):g}" if a.ndim == 0 else "[" + ", ".join(f"{v:g}" for v in a) + "]"
+
+
+def contract_differences(used: PolicyContract, recorded: PolicyContract, spec: RobotSpec) -> list[tuple[str, str]]:
+    """(fact, what differs) between the contract a policy runs under and the one its file records,
+    compared joint by joint on the robot (two joint orders that say the same thing agree; null
+    gains are the robot's)."""
+    out = []
+    if used.robot != recorded.robot:
+        out.append(("robot", f"the robot is {used.robot!r}, the file records {recorded.robot!r}"))
+    if used.control_dt != recorded.control_dt:
+        out.append(("control rate", f"control_dt is {used.control_dt:g} s, the file records {recorded.control_dt:g} s"))
+    if used.robot_joint_names() != recorded.robot_joint_names():
+        out.append(("joint order", "joint_names name the robot's joints in another order than the file records"))
+    if sorted(used.robot_joint_names()) != sorted(recorded.robot_joint_names()):
+        return out  # other joints: nothing per joint compares
+    if used.observation != recorded.observation:
+        out.append(("observation", "the observation terms, scales or clips differ from those the file records"))
+    for name in ("action_scale", "default_joint_pos", "kp", "kd"):
+        a, b = (_by_robot(c, getattr(c, name), spec, name) for c in (used, recorded))
+        if not np.allclose(a, b):
+            out.append((name.replace("_", " ") if name == "action_scale" else name,
+                        f"{name} is {format_values(a)} by robot joint, the file records {format_values(b)}"))
+    if used.action_clip != recorded.action_clip:
+        out.append(("action clip", f"the action clip is {used.action_clip}, the file records {recorded.action_clip}"))
+    return out
+
+
+def _by_robot(contract: PolicyContract, values: Any, spec: RobotSpec, name: str) -> np.ndarray:
+    """Per-joint values (one value for all; None: the robot's gains) in robot-joint-name order."""
+    if values is None:
+        names, per_joint = spec.joint_names, np.asarray(getattr(spec, name), dtype=float)
+    else:
+        names = contract.robot_joint_names()
+        per_joint = np.broadcast_to(np.asarray(values, dtype=float), (contract.n_joints,))
+    return np.array([v for _, v in sorted(zip(names, per_joint, strict=True))])

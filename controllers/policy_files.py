@@ -65,7 +65,7 @@ def _printable(head: bytes) -> str | None:
     """The bytes as text if they are printable UTF-8 (a multi-byte character cut at the end allowed)."""
     for cut in range(4):
         try:
-            text = head[:len(head) - cut].decode("utf-8")
+            text = head[:len(head) - cut].decode("utf-8").removeprefix("\ufeff")  # a byte-order mark is text's
         except UnicodeDecodeError:
             continue
         return text if text.replace("\n", "").replace("\r", "").replace("\t", "").isprintable() else None
@@ -81,10 +81,21 @@ def _is_onnx(path: Path) -> bool:
         model = onnx.load(str(path), load_external_data=False)
     except Exception:  # noqa: BLE001 - not protobuf, or not a ModelProto
         return False
-    if any(t.data_location == onnx.TensorProto.EXTERNAL for t in model.graph.initializer):
+    if any(t.data_location == onnx.TensorProto.EXTERNAL for t in _tensors(model.graph)):
         raise ValueError(f"{path} is an ONNX model whose weights are in other files (external data): save it "
                          f"as one file (onnx.save_model(model, path, save_as_external_data=False))")
     return len(model.graph.node) > 0
+
+
+def _tensors(graph: Any) -> list[Any]:
+    """Every tensor a graph holds: its initializers and its nodes' tensor attributes, subgraphs included."""
+    out = list(graph.initializer)
+    for node in graph.node:
+        for attr in node.attribute:
+            out += ([attr.t] if attr.HasField("t") else []) + list(attr.tensors)
+            for sub in ([attr.g] if attr.HasField("g") else []) + list(attr.graphs):
+                out += _tensors(sub)
+    return out
 
 
 @dataclass

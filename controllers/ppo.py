@@ -162,11 +162,15 @@ class PPOController:
         if self.runner.n_inputs is not None and self.runner.n_inputs != self.contract.obs_size:
             raise ValueError(f"policy {path} takes {self.runner.n_inputs} inputs, but its contract's observation "
                              f"has {self.contract.obs_size} for {spec.name!r}"
-                             + (": re-export it from its checkpoint" if self.meta is not None else ""))
+                             + (": re-export it from its checkpoint" if self.meta is not None and contract is None
+                                else ""))
         self.spec = spec
         self.control_dt = self.contract.control_dt
-        self.observe = ObservationBuilder(self.contract, spec)
-        self.command_of = ActionMap(self.contract, spec)
+        try:
+            self.observe = ObservationBuilder(self.contract, spec)
+            self.command_of = ActionMap(self.contract, spec)
+        except ValueError as exc:  # its joints are not the robot's
+            raise ValueError(f"policy {path}: {exc}") from exc
         self.uses_terrain_map = self.contract.reads_terrain_map()  # a blind actor never reads the map
         self.network = self.runner.module if self.meta is not None else None  # the native PolicyNetwork
         if self.meta is not None:  # the env options a gym.make env needs to see what this policy sees
@@ -204,21 +208,30 @@ def resolve_contract(path: Path, spec: RobotSpec, embedded: PolicyContract | Non
                      given: str | Path | None) -> PolicyContract:
     """The contract a policy runs under: the one given, else the one beside the file, else the one
     inside it, else (a native file) the one its meta describes. A file with none is refused."""
-    from locobench.controllers.policy_contract import native_contract, read_contract, sidecar_path
+    from locobench.controllers.policy_contract import contract_differences, read_contract, sidecar_path
 
     if given is not None:
         return read_contract(given)
     if sidecar_path(path).is_file():
         beside = read_contract(sidecar_path(path))
-        if embedded is not None and beside != embedded:
+        recorded = embedded if embedded is not None else _native(meta, spec, path) if meta is not None else None
+        differ = [] if recorded is None else contract_differences(beside, recorded, spec)
+        if differ:  # two records of one policy that disagree: which one is right is not ours to guess
             raise ValueError(f"policy {path}: the contract beside it ({sidecar_path(path).name}) differs from the one "
-                             f"inside it; remove the wrong one, or choose with ppo:contract=FILE")
+                             f"the file records ({'; '.join(text for _, text in differ)}); remove the wrong one, or "
+                             f"choose with ppo:contract=FILE")
         return beside
     if embedded is not None:
         return embedded
     if meta is None:
         raise ValueError(f"policy {path} carries no contract and none sits beside it ({sidecar_path(path).name}): "
                          f"pass ppo:contract=FILE, or a shipped convention by name")
+    return _native(meta, spec, path)
+
+
+def _native(meta: dict[str, Any], spec: RobotSpec, path: Path) -> PolicyContract:
+    from locobench.controllers.policy_contract import native_contract
+
     if meta.get("action_scale") is None:  # written before policies recorded it (the biped's scale changed then)
         raise ValueError(f"policy {path} does not record the action_scale it was trained with; retrain it "
                          f"(policies record it since the biped's scale changed from 0.25 to 0.5)")

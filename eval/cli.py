@@ -239,8 +239,9 @@ def _write_report(args: argparse.Namespace, out: Path, records: list[dict], plan
 def _diff(args: argparse.Namespace) -> int:
     from locobench.eval.run_diff import diff_rows, markdown
 
-    rows = diff_rows(args.old, args.new, args.robot, args.changed_only)
-    text = markdown(rows, Path(args.old).name or args.old, Path(args.new).name or args.new)
+    rows = diff_rows(args.old, args.new, _robot_ref(args.robot) if args.robot else None, args.changed_only)
+    names = (Path(args.old).name, Path(args.new).name)
+    text = markdown(rows, *(names if names[0] != names[1] else (args.old, args.new)))
     if args.out:
         Path(args.out).write_text(text)
     print(text, end="")
@@ -597,7 +598,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Exit 0 on success, 1 when `eval` ran but episodes ended in errors, 2 on bad input (a one-line
-    error; LOCOBENCH_TRACEBACK=1 shows the traceback instead), 130 when interrupted (Ctrl-C, `kill`)."""
+    error; LOCOBENCH_TRACEBACK=1 shows the traceback instead), 130 when interrupted (Ctrl-C; a `kill`
+    during `eval`, which also records the sitting as interrupted)."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
     if hasattr(args, "argv"):  # what the report says reproduces it
@@ -609,7 +611,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         resume = ("; finished episodes are kept, and the same command runs the rest" if args.command == "eval"
                   else "")
-        print(f"locobench {args.command}: interrupted ({exc or 'Ctrl-C'}){resume}", file=sys.stderr)
+        print(f"locobench {args.command}: interrupted ({str(exc) or 'Ctrl-C'}){resume}", file=sys.stderr)
         return 130
     except (ValueError, RuntimeError, OSError) as exc:
         if os.environ.get("LOCOBENCH_TRACEBACK"):

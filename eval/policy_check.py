@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from locobench.controllers.policy_contract import PolicyContract
+from locobench.controllers.policy_contract import PolicyContract, contract_differences, format_values
 from locobench.envs.robots import RobotSpec, load_robot
 
 STAND = "flat:vx=0,duration=3"
@@ -126,37 +126,6 @@ def static_problems(contract: PolicyContract, spec: RobotSpec, physics_dt: float
     return problems
 
 
-def differences(used: PolicyContract, recorded: PolicyContract) -> list[tuple[str, str]]:
-    """(field, what differs) between the contract a policy runs under and the one its file records."""
-    out = []
-    if used.control_dt != recorded.control_dt:
-        out.append(("control rate", f"control_dt is {used.control_dt:g} s, the file records {recorded.control_dt:g} s"))
-    if used.robot_joint_names() != recorded.robot_joint_names():
-        out.append(("joint order", "joint_names name the robot's joints in another order than the file records"))
-    if not np.allclose(np.broadcast_to(used.action_scale, (used.n_joints,)),
-                       np.broadcast_to(recorded.action_scale, (recorded.n_joints,))):
-        out.append(("action scale", f"the action scale is {_fmt(np.asarray(used.action_scale))}, the file records "
-                                    f"{_fmt(np.asarray(recorded.action_scale))}"))
-    if used.observation != recorded.observation:
-        out.append(("observation", "the observation terms, scales or clips differ from those the file records"))
-    if used.robot != recorded.robot:
-        out.append(("robot", f"the robot is {used.robot!r}, the file records {recorded.robot!r}"))
-    for name, a, b in (("default_joint_pos", used.default_joint_pos, recorded.default_joint_pos),
-                       ("kp", used.kp, recorded.kp), ("kd", used.kd, recorded.kd)):
-        same = (a is None and b is None) or (a is not None and b is not None
-                                             and np.allclose(_by_robot(used, a), _by_robot(recorded, b)))
-        if not same:
-            out.append((name, f"{name} differs from the file's"))
-    if used.action_clip != recorded.action_clip:
-        out.append(("action clip", f"the action clip is {used.action_clip}, the file records {recorded.action_clip}"))
-    return out
-
-
-def _by_robot(contract: PolicyContract, values: tuple[float, ...]) -> list[float]:
-    """Per-joint values keyed by the robot joint they act on, so two joint orders compare."""
-    return [v for _, v in sorted(zip(contract.robot_joint_names(), values, strict=True))]
-
-
 def _recorded(ctrl: Any, spec: RobotSpec) -> PolicyContract | None:
     """The contract the policy file itself records (inside it, or a native file's meta); None where
     it records none, or a meta too malformed to say."""
@@ -213,7 +182,8 @@ def variants(contract: PolicyContract, spec: RobotSpec) -> list[tuple[str, Polic
                         f"that grouping", _reorder(contract, order)))
     for factor in (0.25, 0.5, 2.0, 4.0):
         scale = np.asarray(contract.action_scale) * factor
-        out.append((f"action scale: at {_fmt(scale)} instead of {_fmt(np.asarray(contract.action_scale))} it walks",
+        out.append((f"action scale: at {format_values(scale)} instead of {format_values(contract.action_scale)} it "
+                    f"walks",
                     replace(contract, action_scale=_as_scale(scale))))
     physics_dt = float(spec.model.opt.timestep)
     for factor in (0.5, 2.0):
@@ -245,10 +215,6 @@ def _as_scale(scale: np.ndarray) -> float | tuple[float, ...]:
     return float(scale) if scale.ndim == 0 else tuple(float(v) for v in scale)
 
 
-def _fmt(scale: np.ndarray) -> str:
-    return f"{float(scale):g}" if scale.ndim == 0 else "[" + ", ".join(f"{v:g}" for v in scale) + "]"
-
-
 def check_policy(policy: str | Path, robot: str | RobotSpec, contract: str | None = None, other_robot: bool = False,
                  seed: int = 0, search: bool = True, trust_code: bool = False) -> PolicyCheck:
     """The verdict on `policy` for `robot` (see the module docstring)."""
@@ -270,7 +236,7 @@ def check_policy(policy: str | Path, robot: str | RobotSpec, contract: str | Non
                             "steps)")
         return report
     recorded = _recorded(ctrl, spec)
-    for what, text in differences(ctrl.contract, recorded) if recorded is not None else []:
+    for what, text in contract_differences(ctrl.contract, recorded, spec) if recorded is not None else []:
         report.problems.append(f"the contract contradicts the file: {text}")
         report.hints.append(f"{what}: the contract given differs from the one the file records; fix whichever is "
                             f"wrong")

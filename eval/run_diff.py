@@ -4,8 +4,9 @@ A change to the physics, a controller or the protocol is judged by the threshold
 it moves. This reads the two directories' `families.csv` (thresholds with their intervals) and
 `summary.csv` (plain scenarios' success with its Wilson interval) as `locobench report` wrote them,
 joins them on (robot, controller, terrain, timing, family or scenario, axis), and says of each
-whether it moved: "up" or "down" where the two intervals do not overlap, "within" where they do,
-"same" where the value did not change, and "new" or "gone" for cells in one run only. It compares
+whether it moved: "up" or "down" where the two intervals do not overlap, "within" where they do
+(or where a cell has no interval), "same" where the value did not change, and "new" or "gone" for
+cells with a value in one run only. It compares
 intervals, not paired seeds: `locobench compare` is the test for a ranking.
 """
 
@@ -27,14 +28,25 @@ class Cell:
     low: float
     high: float
     unit: str = ""
-    bound: str = ""  # "<" the first level failed, ">" every level passed, "" a threshold inside
+    bound: str = ""  # "floor" the first level failed, "ceiling" every level passed, "both", "" a threshold inside
+    up: bool = True  # the ladder's levels grow harder upwards (friction and motor strength run down)
+    complete: bool = True
 
     def text(self) -> str:
-        if not math.isfinite(self.value):
-            return "–"
+        """As the report writes a cell: a bound states the interval's known end, not the fitted value."""
         unit = f" {self.unit}" if self.unit and self.unit != "rate" else ""
-        interval = f" [{self.low:.3g}–{self.high:.3g}]" if math.isfinite(self.low) and math.isfinite(self.high) else ""
-        return f"{self.bound}{self.value:.3g}{interval}{unit}"
+        if not math.isfinite(self.value):
+            text = "–"
+        elif self.bound == "both":
+            text = "? (no level decides)"
+        elif self.bound == "ceiling":
+            text = f"{'>' if self.up else '<'} {self.low if self.up else self.high:.3g}{unit}"
+        elif self.bound == "floor":
+            text = f"{'<' if self.up else '>'} {self.high if self.up else self.low:.3g}{unit}"
+        else:
+            finite = math.isfinite(self.low) and math.isfinite(self.high)
+            text = f"{self.value:.3g}" + (f" [{self.low:.3g}–{self.high:.3g}]" if finite else "") + unit
+        return text + ("" if self.complete else " …")
 
 
 def _float(text: str | None) -> float:
@@ -58,9 +70,11 @@ def run_cells(directory: str | Path) -> dict[tuple[str, ...], Cell]:
     cells: dict[tuple[str, ...], Cell] = {}
     families = directory / "families.csv"
     for row in _read(families) if families.is_file() else []:
-        bound = "<" if row.get("floor") == "True" else ">" if row.get("ceiling") == "True" else ""
+        floor, ceiling = row.get("floor") == "True", row.get("ceiling") == "True"
+        bound = "both" if floor and ceiling else "floor" if floor else "ceiling" if ceiling else ""
         key = (*(row[k] for k in ROW_KEYS), row["family"], row["axis"])
-        cells[key] = Cell(_float(row["value"]), _float(row["low"]), _float(row["high"]), row.get("unit", ""), bound)
+        cells[key] = Cell(_float(row["value"]), _float(row["low"]), _float(row["high"]), row.get("unit", ""), bound,
+                          _runs_up(row.get("levels", "")), row.get("complete", "True") == "True")
     for row in _read(summary):
         key = (*(row[k] for k in ROW_KEYS), row["scenario"], "success")
         cells[key] = Cell(_float(row["success_rate"]), _float(row["success_low"]), _float(row["success_high"]),
@@ -68,8 +82,19 @@ def run_cells(directory: str | Path) -> dict[tuple[str, ...], Cell]:
     return cells
 
 
+def _runs_up(levels: str) -> bool:
+    """Whether a ladder's levels (families.csv's 'value:successes/n ...', easiest first) grow upwards."""
+    values = [_float(item.split(":")[0]) for item in levels.split()]
+    return len(values) < 2 or values[-1] >= values[0]
+
+
 def verdict(old: Cell | None, new: Cell | None) -> str:
-    """How a cell moved from one run to the other (see the module docstring)."""
+    """How a cell moved from one run to the other (see the module docstring); a cell with no value
+    (no level run) counts as absent."""
+    old = old if old is not None and math.isfinite(old.value) else None
+    new = new if new is not None and math.isfinite(new.value) else None
+    if old is None and new is None:
+        return "same"
     if old is None:
         return "new"
     if new is None:
@@ -111,5 +136,5 @@ def markdown(rows: list[tuple[tuple[str, ...], Cell | None, Cell | None, str]], 
                      f"| {v} |")
     counts = {v: sum(1 for *_, w in rows if w == v) for v in ("up", "down", "within", "same", "new", "gone")}
     lines.append("")
-    lines.append(", ".join(f"{n} {v}" for v, n in counts.items() if n))
+    lines.append(", ".join(f"{n} {v}" for v, n in counts.items() if n) or "no cells to compare")
     return "\n".join(lines) + "\n"

@@ -213,6 +213,17 @@ def test_a_killed_eval_records_its_sitting_as_interrupted(tmp_path):
     assert run["status"] == "interrupted" and run["wall_s"] >= 1.0
 
 
+def test_ctrl_c_in_any_command_is_one_line_and_exit_130(tmp_path, monkeypatch, capsys):
+    from locobench.eval import cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_report", interrupted)
+    assert cli.main(["report", str(tmp_path)]) == 130
+    assert capsys.readouterr().err.strip() == "locobench report: interrupted (Ctrl-C)"
+
+
 def test_report_leaves_out_records_of_another_protocol(tmp_path, capsys):
     from locobench.eval.episode import EpisodeSpec
     from locobench.eval.runner import failed_record

@@ -186,18 +186,73 @@ def test_policy_check_finds_a_fault_in_a_file_without_a_contract_by_what_makes_i
     assert ": FAIL" in out and hint in out and "contradicts the file" not in out, out
 
 
-@pytest.mark.parametrize("fault,hint", [("joint order swapped", "hint: joint order"),
-                                        ("action scale x4", "hint: action scale"),
-                                        ("rate x2", "hint: control rate"),
-                                        ("wrong robot", "hint: wrong robot")])
-def test_policy_check_catches_each_seeded_fault_with_a_hint_naming_it(fault, hint, exported, tmp_path, capsys):
+@pytest.mark.parametrize("fault,problem,hint", [
+    ("joint order swapped", "contradicts the file: joint_names name the robot's joints in another order",
+     "hint: joint order"),
+    ("action scale x4", "contradicts the file: action_scale is [2, 2,", "hint: action scale"),
+    ("rate x2", "contradicts the file: control_dt is 0.04 s, the file records 0.02 s", "hint: control rate"),
+    ("wrong robot", "was trained on robot 'go2', not 'quadruped'", "hint: wrong robot")])
+def test_policy_check_catches_each_seeded_fault_with_a_hint_naming_it(fault, problem, hint, exported, tmp_path,
+                                                                      capsys):
     spec = load_robot("quadruped")
     path = exported["quadruped", "onnx"]
     bad = tmp_path / "bad.contract.json"
     bad.write_text(_fault(read_contract(sidecar_path(path)), fault, spec).dumps())
     assert main(["policy", "check", str(path), "--robot", "quadruped", "--contract", str(bad)]) == 1
     out = capsys.readouterr().out
-    assert ": FAIL" in out and hint in out, out
+    assert ": FAIL" in out and problem in out and hint in out, out
+
+
+def test_the_joint_order_variants_are_the_orders_they_name():
+    from locobench.eval.policy_check import variants
+
+    spec = load_robot("go2")
+    contract = read_contract("unitree_rl_gym_go2")  # by leg, FL FR RL RR
+    by_hint = dict((hint, c) for hint, c in variants(contract, spec))
+    by_type = next(c for h, c in by_hint.items() if "grouped by joint type" in h)
+    assert by_type.robot_joint_names()[:4] == ("FL_hip_abd", "FR_hip_abd", "RL_hip_abd", "RR_hip_abd")
+    assert by_type.default_joint_pos[:4] == (0.1, -0.1, 0.1, -0.1)  # the values moved with their joints
+    back = next(c for h, c in variants(by_type, spec) if "grouped by leg" in h)
+    assert back.robot_joint_names() == contract.robot_joint_names()
+    assert back.default_joint_pos == contract.default_joint_pos
+    swapped = next(c for h, c in by_hint.items() if "FL and FR legs" in h)
+    assert swapped.robot_joint_names()[:6] == ("FR_hip_abd", "FR_hip_pitch", "FR_knee", "FL_hip_abd", "FL_hip_pitch",
+                                               "FL_knee")
+    assert not any("grouped by leg" in h for h in by_hint)  # it is grouped by leg already
+
+
+def test_a_contract_beside_a_file_that_contradicts_the_file_is_refused(exported, tmp_path):
+    import shutil
+
+    spec = load_robot("quadruped")
+    onnx = tmp_path / "q.onnx"
+    shutil.copy(exported["quadruped", "onnx"], onnx)
+    contract = read_contract(sidecar_path(exported["quadruped", "onnx"]))
+    sidecar_path(onnx).write_text(replace(contract, source="a note").dumps())  # says the same: accepted
+    assert PPOController(spec, onnx).contract.source == "a note"
+    sidecar_path(onnx).write_text(replace(contract, action_scale=0.25).dumps())
+    with pytest.raises(ValueError, match=r"differs from the one the file records \(action_scale is \[0.25"):
+        PPOController(spec, onnx)
+    native = tmp_path / "native.pt"
+    shutil.copy(shipped_policy(spec), native)
+    sidecar_path(native).write_text(replace(contract, control_dt=0.04).dumps())
+    with pytest.raises(ValueError, match="control_dt is 0.04 s, the file records 0.02 s"):
+        PPOController(spec, native)
+
+
+def test_odd_inputs_are_clear_errors(exported, tmp_path, capsys):
+    import onnx
+    from locobench.controllers.policy_files import open_policy
+
+    with pytest.raises(FileNotFoundError, match="a directory"):
+        PPOController(load_robot("quadruped"), tmp_path)
+    model = onnx.load(str(exported["quadruped", "onnx"]))
+    split = tmp_path / "split.onnx"
+    onnx.save_model(model, str(split), save_as_external_data=True, location="weights.bin", size_threshold=0)
+    with pytest.raises(ValueError, match="external data"):
+        open_policy(split)
+    assert "a policy records its robot; --robot is for --checkpoint" in _one_line_error(
+        capsys, "export", "--policy", "quadruped", "--robot", "go2", "--format", "onnx", "--out", str(tmp_path / "x"))
 
 
 @pytest.mark.parametrize("robot", ["quadruped", "biped", "go2"])

@@ -16,7 +16,8 @@ def _run(directory, thresholds: dict[str, tuple[float, float, float]], success: 
         writer.writeheader()
         for axis, (value, low, high) in thresholds.items():
             writer.writerow({**ROW, "kind": "push_sweep", "family": "push_sweep", "axis": axis, "unit": "m/s",
-                             "value": value, "low": low, "high": high, "floor": False, "ceiling": False})
+                             "value": value, "low": low, "high": high, "floor": False, "ceiling": False,
+                             "complete": True})
     with (directory / "summary.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=SUMMARY_FIELDS, extrasaction="ignore")
         writer.writeheader()
@@ -52,3 +53,18 @@ def test_a_run_without_its_report_is_a_one_line_error(tmp_path, capsys):
     assert main(["diff", str(tmp_path / "bare"), str(tmp_path / "bare")]) == 2
     err = capsys.readouterr().err.strip()
     assert "run `locobench report" in err and len(err.splitlines()) == 1
+
+
+def test_bounds_read_as_the_report_writes_them_and_empty_cells_are_absent():
+    from locobench.eval.run_diff import Cell, _runs_up, verdict
+
+    nan = float("nan")
+    assert _runs_up("0.25:5/5 0.5:0/5") and not _runs_up("1:0/5 0.8:0/5")
+    assert Cell(0.1, 0.0, 0.25, "m/s", "floor").text() == "< 0.25 m/s"  # failed at the first level
+    assert Cell(2.0, 1.75, 9.0, "m/s", "ceiling").text() == "> 1.75 m/s"  # passed the last level
+    assert Cell(0.9, 0.6, 1.0, "mu", "floor", up=False).text() == "> 0.6 mu"  # friction runs down
+    assert Cell(1.0, 0.0, 2.0, "m/s", "both").text() == "? (no level decides)"
+    assert Cell(1.0, 0.9, 1.1, complete=False).text() == "1 [0.9–1.1] …"
+    assert verdict(Cell(nan, nan, nan), Cell(nan, nan, nan)) == "same"
+    assert verdict(Cell(nan, nan, nan), Cell(1.0, 0.9, 1.1)) == "new"
+    assert verdict(Cell(1.0, 0.9, 1.1), Cell(nan, nan, nan)) == "gone"
